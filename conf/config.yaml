@@ -1,0 +1,30 @@
+# ducct-run's top-level config. Compose groups on the command line, e.g.
+#   ducct-run controller=dra scenario=c9p9 seed=3
+#   ducct-run calibration/localization=over calibration/prediction=under
+defaults:
+  - base_config                       # the typed schema (sim/harness/schema.py)
+  - controller: vanilla
+  - localization: amcl
+  - calibration/localization: standard
+  - calibration/prediction: standard
+  - scenario: c3p3
+  - world: default
+  - tracking: default
+  - prediction: default
+  - override hydra/launcher: joblib
+  - _self_
+
+seed: 0
+device: cpu          # cpu | cuda | cuda:N
+torch_threads: 1     # bitwise-identical reruns hold for the same thread count
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra.runtime.choices.controller}_${hydra.runtime.choices.scenario}_s${seed}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
+  launcher:
+    n_jobs: 2

@@ -1,0 +1,12 @@
+# DUCCT-MPPI (the paper): DRA's machinery plus the one-tube UT of the localization
+# belief; the robot occupancy is the closed-form erf of eq:occ_closed_form.
+defaults:
+  - vanilla
+  - _self_
+name: ducct
+use_risk: true
+robot_uncertainty: tube
+critics:
+  costmap: {include_pedestrians: false}
+risk:
+  kernel: erf

@@ -1,0 +1,2 @@
+# The true pose with a zero covariance (no localization uncertainty).
+kind: ground_truth

@@ -1,0 +1,146 @@
+"""The MPPI core of paper Sec. II-D (eq:mppi_update), batched in torch.
+
+One iteration per control cycle: perturb the warm start with Gaussian noise, clamp to
+the velocity and acceleration limits, roll out, score with the critics, drop rejected
+rollouts, weight with the softmin of temperature beta, and average. The average of
+clamped sequences is itself within the (convex) limits, so u*_0 needs no extra clamp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+
+from ducct.planning import dynamics
+
+
+@dataclass
+class MppiConfig:
+    """Sampling and limits (paper Sec. V-B-2; Nav2 MPPI for what the paper leaves out).
+
+    noise_std: (v, omega) std of the control perturbation; gamma: Nav2's control-cost
+    factor gamma * u^T Sigma^-1 eps; accel limits act between consecutive steps and
+    between the last applied command and the first step.
+    """
+
+    K: int = 400
+    T: int = 40
+    dt: float = 0.05
+    temperature: float = 0.25
+    noise_std: list[float] = field(default_factory=lambda: [0.2, 0.4])
+    v_min: float = -0.3
+    v_max: float = 1.0
+    w_max: float = 1.8
+    a_max: float = 2.5
+    alpha_max: float = 3.2
+    gamma: float = 0.015
+    all_rejected: str = "least_risk"  # least_risk | brake
+    fallback_keep: int = 10
+
+    def __post_init__(self):
+        for key in ("K", "T", "fallback_keep"):
+            if getattr(self, key) <= 0:
+                raise ValueError(f"controller.mppi.{key} must be a positive integer, got {getattr(self, key)}")
+        for key in ("dt", "temperature", "v_max", "w_max", "a_max", "alpha_max"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"controller.mppi.{key} must be > 0, got {getattr(self, key)}")
+        if len(self.noise_std) != 2 or min(self.noise_std) < 0:
+            raise ValueError(f"controller.mppi.noise_std must be two non-negative numbers, got {list(self.noise_std)}")
+        if self.v_min > self.v_max:
+            raise ValueError(f"controller.mppi.v_min ({self.v_min}) must be <= v_max ({self.v_max})")
+        if self.all_rejected not in ("least_risk", "brake"):
+            raise ValueError(f"controller.mppi.all_rejected must be least_risk or brake, got {self.all_rejected!r}")
+
+
+def clamp_sequences(u: torch.Tensor, u_prev: torch.Tensor, cfg: MppiConfig) -> torch.Tensor:
+    """Clamp control sequences to velocity and acceleration limits, step by step.
+
+    u: (B, T, 2); u_prev: (2,) the last applied command. Returns (B, T, 2).
+    """
+    lo = torch.tensor([cfg.v_min, -cfg.w_max], dtype=u.dtype, device=u.device)
+    hi = torch.tensor([cfg.v_max, cfg.w_max], dtype=u.dtype, device=u.device)
+    du = torch.tensor([cfg.a_max * cfg.dt, cfg.alpha_max * cfg.dt], dtype=u.dtype, device=u.device)
+    out = torch.empty_like(u)
+    prev = u_prev.to(u).expand(u.shape[0], 2)
+    for t in range(u.shape[1]):
+        prev = torch.clamp(torch.clamp(u[:, t], prev - du, prev + du), lo, hi)
+        out[:, t] = prev
+    return out
+
+
+def softmin_weights(cost: torch.Tensor, valid: torch.Tensor, temperature: float) -> torch.Tensor:
+    """eq:mppi_update: w_k = exp(-(S_k - rho)/beta) / eta over the valid rollouts.
+
+    cost: (K,); valid: (K,) bool with at least one True. Returns (K,) summing to 1.
+    """
+    masked = torch.where(valid, cost, torch.full_like(cost, float("inf")))
+    rho = masked.min()
+    return torch.softmax(-(masked - rho) / temperature, dim=0)
+
+
+def braking_sequence(u_prev: torch.Tensor, cfg: MppiConfig) -> torch.Tensor:
+    """Decelerate to standstill as fast as the limits allow. (T, 2)."""
+    du = torch.tensor([cfg.a_max * cfg.dt, cfg.alpha_max * cfg.dt], dtype=u_prev.dtype, device=u_prev.device)
+    steps = torch.arange(1, cfg.T + 1, dtype=u_prev.dtype, device=u_prev.device)[:, None]
+    mag = torch.clamp(u_prev.abs()[None, :] - steps * du, min=0.0)
+    return torch.sign(u_prev)[None, :] * mag
+
+
+class Mppi:
+    """Sampling, clamping and weighting; owns the warm start and the last command.
+
+    The caller supplies a ``score`` callback that turns rollouts into
+    (total cost (K,), reject (K,) bool, risk (K,T) or None).
+    """
+
+    def __init__(self, cfg: MppiConfig, device: str | torch.device, generator: torch.Generator):
+        self.cfg = cfg
+        self.device = torch.device(device)
+        self.gen = generator
+        self.noise_std = torch.tensor(cfg.noise_std, dtype=torch.float32, device=self.device)
+        self.reset()
+
+    def reset(self) -> None:
+        self.u_nominal = torch.zeros(self.cfg.T, 2, device=self.device)
+        self.u_prev = torch.zeros(2, device=self.device)
+
+    def sample(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Perturbed, clamped sequences (K, T, 2) and the raw perturbation (K, T, 2)."""
+        cfg = self.cfg
+        eps = torch.randn(cfg.K, cfg.T, 2, generator=self.gen, device=self.device) * self.noise_std
+        eps[0] = 0.0  # keep the warm start itself among the samples
+        u = clamp_sequences(self.u_nominal + eps, self.u_prev, cfg)
+        return u, eps
+
+    def control_cost(self, eps: torch.Tensor) -> torch.Tensor:
+        """Nav2's gamma * sum_t u_nom^T Sigma^-1 eps. (K,)."""
+        var = torch.clamp(self.noise_std**2, min=1e-9)
+        return self.cfg.gamma * (self.u_nominal[None] * eps / var).sum(dim=(1, 2))
+
+    def update(self, u: torch.Tensor, cost: torch.Tensor, reject: torch.Tensor,
+               risk: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]:
+        """Weight, average and shift. Returns (u*_0 (2,), U* (T,2), weights (K,), all_rejected)."""
+        cfg = self.cfg
+        valid = ~reject
+        all_rejected = not bool(valid.any())
+        if all_rejected and cfg.all_rejected == "brake":
+            u_star = braking_sequence(self.u_prev, cfg)
+            weights = torch.zeros_like(cost)
+        else:
+            if all_rejected:
+                # keep the least-risk rollouts (by their worst step) and weight those by cost
+                worst = risk.max(dim=1).values if risk is not None else cost
+                keep = min(cfg.fallback_keep, u.shape[0])
+                valid = torch.zeros_like(reject)
+                valid[torch.topk(worst, keep, largest=False).indices] = True
+            weights = softmin_weights(cost, valid, cfg.temperature)
+            u_star = (weights[:, None, None] * u).sum(dim=0)
+        u0 = u_star[0].clone()
+        self.u_prev = u0
+        self.u_nominal = torch.cat((u_star[1:], u_star[-1:]), dim=0)
+        return u0, u_star, weights, all_rejected
+
+    def rollout(self, x0: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """(K, T, 2) controls from pose x0 (3,) -> (K, T+1, 3)."""
+        return dynamics.rollout(x0, u, self.cfg.dt)

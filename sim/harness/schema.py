@@ -1,0 +1,105 @@
+"""The structured-config schema of ``ducct-run``: every config group is typed.
+
+Registered in Hydra's ConfigStore as ``base_config``; conf/config.yaml lists it first
+in its defaults, so a misspelt key or a wrong type fails at composition with the key's
+name, and value checks run in each dataclass's ``__post_init__`` when the composed
+config is turned into objects (:func:`to_config`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from ducct.estimation.calibration import LocalizationCalibration, PredictionCalibration
+from ducct.estimation.localization import AmclConfig
+from ducct.estimation.prediction import PredictorConfig
+from ducct.estimation.tracking import TrackerConfig
+from ducct.planning.controller import ControllerConfig
+from sim.world.scenario import ScenarioConfig
+from sim.world.world import WorldConfig
+
+
+@dataclass
+class LocalizationConfig:
+    """kind: ground_truth (true pose, zero covariance) or amcl (the particle filter)."""
+
+    kind: str = "amcl"
+    amcl: AmclConfig = field(default_factory=AmclConfig)
+
+    def __post_init__(self):
+        if self.kind not in ("ground_truth", "amcl"):
+            raise ValueError(f"localization.kind must be ground_truth or amcl, got {self.kind!r}")
+
+
+@dataclass
+class CalibrationConfig:
+    localization: LocalizationCalibration = field(default_factory=LocalizationCalibration)
+    prediction: PredictionCalibration = field(default_factory=PredictionCalibration)
+
+
+@dataclass
+class EpisodeConfig:
+    time_limit_s: float = 150.0
+    goal_radius: float = 2.0
+    sf_sample_hz: float = 1.0
+
+    def __post_init__(self):
+        for key in ("time_limit_s", "goal_radius", "sf_sample_hz"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"episode.{key} must be > 0, got {getattr(self, key)}")
+
+
+@dataclass
+class LogConfig:
+    """cycles: write record.npz for the viewer; every record_every-th cycle, n_rollouts of K."""
+
+    cycles: bool = True
+    record_every: int = 2
+    n_rollouts: int = 48
+
+    def __post_init__(self):
+        if self.record_every < 1 or self.n_rollouts < 1:
+            raise ValueError("log.record_every and log.n_rollouts must be >= 1")
+
+
+@dataclass
+class ViewerConfig:
+    live: bool = False
+    port: int = 8080
+
+
+@dataclass
+class Config:
+    seed: int = 0
+    device: str = "cpu"
+    torch_threads: int = 1
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    localization: LocalizationConfig = field(default_factory=LocalizationConfig)
+    calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+    tracking: TrackerConfig = field(default_factory=TrackerConfig)
+    prediction: PredictorConfig = field(default_factory=PredictorConfig)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    log: LogConfig = field(default_factory=LogConfig)
+    viewer: ViewerConfig = field(default_factory=ViewerConfig)
+
+    def __post_init__(self):
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        if self.torch_threads < 1:
+            raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
+        if not (self.device == "cpu" or self.device.startswith("cuda")):
+            raise ValueError(f"device must be cpu or cuda[:N], got {self.device!r}")
+
+
+def register_configs() -> None:
+    ConfigStore.instance().store(name="base_config", node=Config)
+
+
+def to_config(cfg: DictConfig) -> Config:
+    """Composed DictConfig -> validated Config objects (runs every __post_init__)."""
+    return OmegaConf.to_object(cfg)
