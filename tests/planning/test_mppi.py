@@ -1,0 +1,151 @@
+"""MPPI core: dynamics, clamps, weights, fallbacks; hand-computed critic values."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from ducct.messages import CorridorMap, PlannerInput, PoseBelief
+from ducct.planning import dynamics
+from ducct.planning.critics import CRITICS, RolloutBatch
+from ducct.planning.mppi import Mppi, MppiConfig, braking_sequence, clamp_sequences, softmin_weights
+
+
+def test_rollout_matches_stepwise_integration():
+    g = torch.Generator().manual_seed(0)
+    u = torch.randn(5, 7, 2, generator=g)
+    x0 = torch.tensor([1.0, 2.0, 0.3])
+    states = dynamics.rollout(x0, u, 0.05)
+    x = x0.expand(5, 3)
+    for t in range(7):
+        x = dynamics.step(x, u[:, t], 0.05)
+        torch.testing.assert_close(states[:, t + 1], x)
+
+
+def test_unicycle_step_hand_computed():
+    # v = 1, omega = 2 for 0.5 s from yaw = pi/2: moves +0.5 in y, yaw += 1
+    out = dynamics.step(torch.tensor([0.0, 0.0, math.pi / 2]), torch.tensor([1.0, 2.0]), 0.5)
+    torch.testing.assert_close(out, torch.tensor([0.0, 0.5, math.pi / 2 + 1.0]), atol=1e-6, rtol=0)
+
+
+def test_clamps_hold_for_velocity_and_acceleration():
+    cfg = MppiConfig(K=64, T=20)
+    g = torch.Generator().manual_seed(1)
+    raw = torch.randn(64, 20, 2, generator=g) * 3.0
+    u_prev = torch.tensor([0.5, -0.2])
+    u = clamp_sequences(raw, u_prev, cfg)
+    assert (u[..., 0] <= cfg.v_max + 1e-6).all() and (u[..., 0] >= cfg.v_min - 1e-6).all()
+    assert (u[..., 1].abs() <= cfg.w_max + 1e-6).all()
+    du = torch.diff(torch.cat((u_prev.expand(64, 1, 2), u), dim=1), dim=1)
+    assert (du[..., 0].abs() <= cfg.a_max * cfg.dt + 1e-5).all()
+    assert (du[..., 1].abs() <= cfg.alpha_max * cfg.dt + 1e-5).all()
+
+
+def test_softmin_weights_sum_to_one_and_ignore_rejected():
+    cost = torch.tensor([3.0, 1.0, 2.0, 0.5])
+    valid = torch.tensor([True, True, True, False])
+    w = softmin_weights(cost, valid, 0.25)
+    assert float(w.sum()) == pytest.approx(1.0, abs=1e-6)
+    assert float(w[3]) == 0.0
+    # hand-computed: exp(-(S - 1)/0.25) for S = 3, 1, 2
+    e = np.exp(-np.array([2.0, 0.0, 1.0]) / 0.25)
+    np.testing.assert_allclose(w[:3].numpy(), e / e.sum(), rtol=1e-5)
+
+
+def test_all_rejected_least_risk_fallback_is_finite_and_clamped():
+    cfg = MppiConfig(K=50, T=10, fallback_keep=5)
+    m = Mppi(cfg, "cpu", torch.Generator().manual_seed(2))
+    u, _ = m.sample()
+    risk = torch.rand(50, 10, generator=torch.Generator().manual_seed(3))
+    cost = torch.rand(50)
+    u0, u_star, w, flag = m.update(u, cost, torch.ones(50, dtype=torch.bool), risk)
+    assert flag and torch.isfinite(u0).all()
+    keep = torch.topk(risk.max(1).values, 5, largest=False).indices
+    assert set(torch.nonzero(w).flatten().tolist()) <= set(keep.tolist())
+    assert float(w.sum()) == pytest.approx(1.0, abs=1e-6)
+    assert cfg.v_min <= float(u0[0]) <= cfg.v_max and abs(float(u0[1])) <= cfg.w_max
+
+
+def test_braking_sequence_decelerates_within_limits():
+    cfg = MppiConfig(T=10)
+    seq = braking_sequence(torch.tensor([1.0, -1.0]), cfg)
+    torch.testing.assert_close(seq[0], torch.tensor([1.0 - cfg.a_max * cfg.dt, -1.0 + cfg.alpha_max * cfg.dt]))
+    assert float(seq[-1].abs().max()) == 0.0
+
+
+def test_sampling_is_reproducible_with_the_same_generator():
+    a = Mppi(MppiConfig(K=32, T=8), "cpu", torch.Generator().manual_seed(7)).sample()[0]
+    b = Mppi(MppiConfig(K=32, T=8), "cpu", torch.Generator().manual_seed(7)).sample()[0]
+    torch.testing.assert_close(a, b)
+
+
+def test_bad_mppi_values_are_one_line_errors():
+    with pytest.raises(ValueError, match="controller.mppi.K"):
+        MppiConfig(K=-5)
+    with pytest.raises(ValueError, match="temperature"):
+        MppiConfig(temperature=0.0)
+
+
+# --------------------------------------------------------------------------- critics
+
+def _batch(states, controls=None, obstacles=None, goal=(38.0, 3.0)):
+    K, T1, _ = states.shape
+    controls = torch.zeros(K, T1 - 1, 2) if controls is None else controls
+    inp = PlannerInput(PoseBelief(np.zeros(3), np.zeros((3, 3))),
+                       torch.zeros(0, 2) if obstacles is None else obstacles)
+    return RolloutBatch(states=states, controls=controls, noise=controls.clone(), nominal=torch.zeros(T1 - 1, 2),
+                        noise_std=torch.tensor([0.2, 0.4]), dt=0.1, inp=inp, goal=torch.tensor(goal),
+                        robot_cov=torch.zeros(T1, 2, 2), reject=torch.zeros(K, dtype=torch.bool))
+
+
+def _critic(name, **params):
+    c = CRITICS[name](**params)
+    c.path = torch.tensor([[2.0, 3.0], [38.0, 3.0]])
+    c.walls = torch.as_tensor(CorridorMap.rectangle(40, 6).walls, dtype=torch.float32)
+    return c
+
+
+def test_path_align_is_mean_lateral_offset():
+    # points at y = 3.5 and 4.0 -> mean distance 0.75; weight 2 -> 1.5
+    s = torch.tensor([[[5.0, 3.0, 0.0], [5.5, 3.5, 0.0], [6.0, 4.0, 0.0]]])
+    assert float(_critic("path_align", weight=2.0).score(_batch(s))[0]) == pytest.approx(1.5)
+
+
+def test_path_follow_targets_lookahead_point():
+    # robot at x = 5 on the centre line; target (7.5, 3); end point (7.5, 4) -> distance 1
+    s = torch.tensor([[[5.0, 3.0, 0.0], [6.0, 3.5, 0.0], [7.5, 4.0, 0.0]]])
+    assert float(_critic("path_follow", weight=5.0, lookahead=2.5).score(_batch(s))[0]) == pytest.approx(5.0)
+
+
+def test_goal_critic_active_only_near_goal():
+    far = torch.tensor([[[30.0, 3.0, 0.0], [31.0, 3.0, 0.0]]])
+    near = torch.tensor([[[37.0, 3.0, 0.0], [37.5, 3.0, 0.0]]])
+    c = _critic("goal", weight=5.0, threshold=1.4)
+    assert float(c.score(_batch(far))[0]) == 0.0
+    assert float(c.score(_batch(near))[0]) == pytest.approx(2.5)
+
+
+def test_prefer_forward_penalises_reverse():
+    s = torch.zeros(1, 3, 3)
+    u = torch.tensor([[[-0.2, 0.0], [0.5, 0.0]]])
+    assert float(_critic("prefer_forward", weight=5.0).score(_batch(s, u))[0]) == pytest.approx(5.0 * 0.2 * 0.1)
+
+
+def test_costmap_inflation_values_and_lethal_collision():
+    c = _critic("costmap", weight=3.81, include_pedestrians=True, inflation_radius=0.7, cost_scaling=3.0,
+                inscribed_radius=0.3, obstacle_radius=0.3, collision_cost=1e4)
+    # pedestrian at (10, 3): robot centre at distance 0.8 -> surface distance 0.5
+    s = torch.tensor([[[9.2, 3.0, 0.0], [9.2, 3.0, 0.0]]])
+    expected = 3.81 * 252.0 * math.exp(-3.0 * (0.5 - 0.3)) / 254.0
+    got = float(c.score(_batch(s, obstacles=torch.tensor([[10.0, 3.0]])))[0])
+    assert got == pytest.approx(expected, rel=1e-5)
+    # 0.5 m from the centre -> surface 0.2 < inscribed: lethal
+    s2 = torch.tensor([[[9.5, 3.0, 0.0], [9.5, 3.0, 0.0]]])
+    assert float(c.score(_batch(s2, obstacles=torch.tensor([[10.0, 3.0]])))[0]) == 1e4
+    # a wall: y = 0.5 -> distance 0.5 to the wall at y = 0
+    s3 = torch.tensor([[[5.0, 0.5, 0.0], [5.0, 0.5, 0.0]]])
+    assert float(c.score(_batch(s3))[0]) == pytest.approx(expected, rel=1e-5)
+    # beyond the inflation radius: free
+    s4 = torch.tensor([[[5.0, 3.0, 0.0], [5.0, 3.0, 0.0]]])
+    assert float(c.score(_batch(s4))[0]) == 0.0
