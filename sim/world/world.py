@@ -1,0 +1,292 @@
+"""The simulated corridor world: pymunk physics, social-force pedestrians, robot, sensors.
+
+One control step (``World.step``) = ``physics_substeps`` sub-steps of h = dt / substeps.
+Each sub-step:
+
+1. social force on every pedestrian from the state after the previous sub-step
+   (positions and post-contact velocities read from pymunk), the robot being an obstacle
+   point (impassive pedestrians); ``v <- cap(v + F h)`` is written into the bodies;
+   a pedestrian still waiting (t < phase_s) has desired speed 0 (it stands);
+2. the robot ramps its body velocity towards the command (``robot.DiffDriveRobot``);
+3. ``space.step(h)`` integrates and solves the contacts (walls, pedestrians, robot);
+4. a walking pedestrian within the goal radius of its waypoint switches to the next one
+   (cyclically).
+
+Then the sensors: odometry every step, lidar and detections at their rates
+(``sensors`` docstring). Walls are thick static pymunk segments whose inner faces are
+exactly the corridor rectangle ``[0, L] x [0, W]`` (so nothing can tunnel through and the
+lidar sees the map's geometry).
+
+Randomness: the generator given to ``World`` is split (``Generator.spawn``) into four
+independent streams — scenario jitter, odometry, lidar, detections — so a change of one
+sensor's rate leaves the others' noise unchanged. ``reset()`` rebuilds the same episode
+(same jittered starts, same sensor noise sequence): a World is one (config, seed) episode.
+pymunk is deterministic for identical call sequences, so same config + seed gives
+bitwise-identical trajectories.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import List
+
+import numpy as np
+import pymunk
+
+from ducct.messages import CorridorMap, PedestrianPrior, SensorFrame
+from sim.world.robot import DiffDriveRobot, RobotConfig
+from sim.world.scenario import ScenarioConfig, sample_pedestrians
+from sim.world.sensors import (
+    DetectionConfig,
+    Lidar,
+    LidarConfig,
+    OdometryConfig,
+    PedestrianDetector,
+    WheelOdometry,
+    rate_period_steps,
+)
+from sim.world.social_force import SocialForceConfig, cap_speed, total_force
+
+# pymunk collision categories
+CAT_WALL = 0b0001
+CAT_PED = 0b0010
+CAT_ROBOT = 0b0100
+CAT_LIDAR = 0b1000
+
+
+@dataclass
+class WorldConfig:
+    corridor_length: float = 40.0  # [m] along x
+    corridor_width: float = 6.0  # [m] along y
+    dt: float = 0.05  # control period [s] (20 Hz)
+    physics_substeps: int = 10
+    robot_start: List[float] = field(default_factory=lambda: [2.0, 3.0, 0.0])  # x, y, yaw
+    goal: List[float] = field(default_factory=lambda: [38.0, 3.0])
+    ped_radius: float = 0.25  # physical pedestrian radius [m] (planning uses l_person = 0.5)
+    ped_mass: float = 70.0  # [kg]
+    wall_thickness: float = 1.0  # [m], the static segments' diameter, outside the corridor
+    collision_slop: float = 0.002  # pymunk allowed overlap [m] (pymunk's default 0.1 is for pixels)
+    solver_iterations: int = 10
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    odometry: OdometryConfig = field(default_factory=OdometryConfig)
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    detection: DetectionConfig = field(default_factory=DetectionConfig)
+    social_force: SocialForceConfig = field(default_factory=SocialForceConfig)
+
+
+@dataclass
+class Truth:
+    """Ground truth after the latest step (never handed to ``ducct``)."""
+
+    t: float
+    robot_pose: np.ndarray  # (3,) x, y, yaw (map)
+    robot_twist: np.ndarray  # (2,) forward speed, yaw rate of the body
+    ped_ids: np.ndarray  # (N,) int
+    ped_pos: np.ndarray  # (N, 2)
+    ped_vel: np.ndarray  # (N, 2)
+    ped_goal_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) current waypoint
+
+
+class World:
+    """One episode of the corridor world for a (WorldConfig, ScenarioConfig, seed)."""
+
+    def __init__(self, cfg: WorldConfig, scenario: ScenarioConfig, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self.scenario = scenario
+        if cfg.physics_substeps < 1:
+            raise ValueError("physics_substeps must be >= 1")
+        r_scn, r_odo, r_lid, r_det = rng.spawn(4)
+        self._seeds = [np.random.SeedSequence(int(g.integers(0, 2**63))) for g in (r_odo, r_lid, r_det)]
+        self._map = CorridorMap.rectangle(cfg.corridor_length, cfg.corridor_width)
+        self._peds = sample_pedestrians(
+            scenario,
+            r_scn,
+            cfg.corridor_length,
+            cfg.corridor_width,
+            cfg.ped_radius,
+            cfg.social_force.max_speed,
+        )
+        self._lidar_period = rate_period_steps(cfg.lidar.rate_hz, cfg.dt)
+        self._det_period = rate_period_steps(cfg.detection.rate_hz, cfg.dt)
+        self._build()
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def dt(self) -> float:
+        return float(self.cfg.dt)
+
+    @property
+    def map(self) -> CorridorMap:
+        return self._map
+
+    @property
+    def goal(self) -> np.ndarray:
+        return np.asarray(self.cfg.goal, dtype=float)
+
+    @property
+    def priors(self) -> list[PedestrianPrior]:
+        """Each pedestrian's waypoint route (no current-waypoint index)."""
+        return [PedestrianPrior(id=p.id, waypoints=p.waypoints.copy(), cyclic=True) for p in self._peds]
+
+    @property
+    def n_pedestrians(self) -> int:
+        return len(self._peds)
+
+    @property
+    def t(self) -> float:
+        return self._step_idx * self.dt
+
+    @property
+    def truth(self) -> Truth:
+        pos, vel = self._ped_state()
+        return Truth(
+            t=self.t,
+            robot_pose=self.robot.pose,
+            robot_twist=self.robot.twist,
+            ped_ids=self._ids.copy(),
+            ped_pos=pos,
+            ped_vel=vel,
+            ped_goal_idx=self._goal_idx.copy(),
+        )
+
+    # ------------------------------------------------------------------ building
+    def _build(self) -> None:
+        cfg = self.cfg
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.damping = 1.0
+        space.collision_slop = cfg.collision_slop
+        space.iterations = cfg.solver_iterations
+        L, W, R = cfg.corridor_length, cfg.corridor_width, 0.5 * cfg.wall_thickness
+        wall_filter = pymunk.ShapeFilter(categories=CAT_WALL)
+        # thick segments offset outwards by R: inner faces at y=0, y=W, x=0, x=L exactly
+        for a, b in [
+            ((-R, -R), (L + R, -R)),
+            ((L + R, -R), (L + R, W + R)),
+            ((L + R, W + R), (-R, W + R)),
+            ((-R, W + R), (-R, -R)),
+        ]:
+            seg = pymunk.Segment(space.static_body, a, b, R)
+            seg.friction = 0.0
+            seg.elasticity = 0.0
+            seg.filter = wall_filter
+            space.add(seg)
+        self._shape_label: dict[pymunk.Shape, object] = {s: "wall" for s in space.shapes}
+
+        ped_filter = pymunk.ShapeFilter(categories=CAT_PED)
+        self._bodies: list[pymunk.Body] = []
+        for p in self._peds:
+            body = pymunk.Body(cfg.ped_mass, float("inf"))
+            body.position = (float(p.start[0]), float(p.start[1]))
+            shape = pymunk.Circle(body, cfg.ped_radius)
+            shape.friction = 0.0
+            shape.elasticity = 0.0
+            shape.filter = ped_filter
+            space.add(body, shape)
+            self._bodies.append(body)
+            self._shape_label[shape] = p.id
+        self._ids = np.array([p.id for p in self._peds], dtype=int)
+        self._speed = np.array([p.speed for p in self._peds], dtype=float)
+        self._phase = np.array([p.phase_s for p in self._peds], dtype=float)
+        self._goal_idx = np.zeros(len(self._peds), dtype=int)
+        self._n_wp = np.array([p.waypoints.shape[0] for p in self._peds], dtype=int)
+        M = int(self._n_wp.max()) if len(self._peds) else 1
+        self._wp = np.zeros((len(self._peds), M, 2))
+        for i, p in enumerate(self._peds):
+            self._wp[i, : p.waypoints.shape[0]] = p.waypoints
+
+        self.robot = DiffDriveRobot(
+            space, cfg.robot, np.asarray(cfg.robot_start, float), pymunk.ShapeFilter(categories=CAT_ROBOT)
+        )
+        self.space = space
+        s_odo, s_lid, s_det = (np.random.default_rng(s) for s in self._seeds)
+        self.odometry = WheelOdometry(cfg.odometry, np.asarray(cfg.robot_start, float), s_odo)
+        self.lidar = Lidar(
+            cfg.lidar, pymunk.ShapeFilter(categories=CAT_LIDAR, mask=CAT_WALL | CAT_PED), s_lid
+        )
+        self.detector = PedestrianDetector(cfg.detection, s_det)
+        self._step_idx = 0
+        self.robot_contacts: set = set()  # what the robot body touched during the last step
+        self.robot_contact_steps = 0  # control steps with any robot contact so far
+        self.last_true_twist = np.zeros(2)  # wheel-true (v, w) of the last step
+
+    def reset(self) -> SensorFrame:
+        """Rebuild the episode's initial state; returns the sensor frame at t = 0."""
+        self._build()
+        return self._sense()
+
+    # ------------------------------------------------------------------ stepping
+    def _ped_state(self) -> tuple[np.ndarray, np.ndarray]:
+        if not self._bodies:
+            return np.zeros((0, 2)), np.zeros((0, 2))
+        pos = np.array([b.position for b in self._bodies], dtype=float)
+        vel = np.array([b.velocity for b in self._bodies], dtype=float)
+        return pos, vel
+
+    def _collect_contact(self, arb: pymunk.Arbiter) -> None:
+        for s in arb.shapes:
+            if s is not self.robot.shape:
+                self.robot_contacts.add(self._shape_label.get(s, "other"))
+
+    def step(self, cmd: np.ndarray) -> SensorFrame:
+        """Apply the velocity command (v [m/s], omega [rad/s]) for one control period."""
+        cfg = self.cfg
+        sf = cfg.social_force
+        h = self.dt / cfg.physics_substeps
+        self.robot.set_command(cmd)
+        self.robot_contacts = set()
+        n = len(self._bodies)
+        rows = np.arange(n)
+        cap = self._speed if sf.speed_cap == "desired" else sf.max_speed
+        walls = self._map.walls
+        fwd = 0.0
+        a0 = self.robot.body.angle
+        t0 = self.t
+        rb = self.robot.body
+        pos, vel = self._ped_state()
+        for k in range(cfg.physics_substeps):
+            t_sub = t0 + k * h
+            if n:
+                walking = t_sub >= self._phase
+                goals = self._wp[rows, self._goal_idx]
+                v0 = np.where(walking, self._speed, 0.0)
+                F = total_force(pos, vel, goals, v0, walls, np.array(rb.position), cfg.ped_radius, sf).total
+                vnew = cap_speed(vel + F * h, cap).tolist()
+                for b, v in zip(self._bodies, vnew):
+                    b.velocity = v
+            self.robot.apply_drive(h)
+            p_before = rb.position
+            ang_before = rb.angle
+            self.space.step(h)
+            p_after = rb.position
+            mid = 0.5 * (ang_before + rb.angle)
+            fwd += (p_after[0] - p_before[0]) * math.cos(mid) + (p_after[1] - p_before[1]) * math.sin(mid)
+            rb.each_arbiter(self._collect_contact)
+            if n:
+                pos, vel = self._ped_state()
+                goals = self._wp[rows, self._goal_idx]
+                reached = (np.sum((pos - goals) ** 2, axis=1) <= sf.goal_radius**2) & (t_sub + h >= self._phase)
+                if reached.any():
+                    self._goal_idx = np.where(reached, (self._goal_idx + 1) % self._n_wp, self._goal_idx)
+        self._step_idx += 1
+        if self.robot_contacts:
+            self.robot_contact_steps += 1
+        v_true = fwd / self.dt
+        w_true = (self.robot.body.angle - a0) / self.dt
+        self.last_true_twist = np.array([v_true, w_true])
+        self.odometry.update(v_true, w_true, self.dt)
+        return self._sense()
+
+    def _sense(self) -> SensorFrame:
+        t = self.t
+        pose = self.robot.pose
+        scan = None
+        if self._step_idx % self._lidar_period == 0:
+            scan = self.lidar.scan(self.space, pose, t)
+        if self._step_idx % self._det_period == 0:
+            pos, _ = self._ped_state()
+            det = self.detector.detect(pose[:2], self._ids, pos, t)
+        else:
+            det = self.detector.empty(t)
+        return SensorFrame(odometry=self.odometry.message(t), scan=scan, detections=det)
