@@ -4,7 +4,8 @@ Drive model (applied before every physics sub-step of length h):
 
 * the command (v, omega) is clipped to ``[v_min, v_max]`` x ``[-w_max, w_max]``;
 * the current forward speed is read from the body *after* the previous sub-step's
-  contacts, ``v_cur = <body.velocity, heading>``, and moved towards the command by at
+  contacts, ``v_cur = <body.velocity, u>`` with u the heading at which that sub-step's
+  velocity was set (so free driving loses nothing to the in-step rotation), and moved towards the command by at
   most ``lin_accel * h``; the yaw rate likewise by at most ``ang_accel * h``;
 * the body velocity is then set to ``v_new * heading`` — the wheels allow no sideways
   slip, so any lateral velocity a contact left is removed by the wheels at the next
@@ -57,6 +58,9 @@ class DiffDriveRobot:
             self.shape.filter = shape_filter
         space.add(self.body, self.shape)
         self.cmd = np.zeros(2)
+        # the heading along which the body velocity was last set (the wheels' direction
+        # during the last sub-step; the body rotates by omega*h within the sub-step)
+        self._drive_dir = self.heading
 
     def set_command(self, cmd: np.ndarray) -> None:
         c = np.asarray(cmd, dtype=float).reshape(2)
@@ -72,7 +76,8 @@ class DiffDriveRobot:
         return math.cos(a), math.sin(a)
 
     def forward_speed(self) -> float:
-        c, s = self.heading
+        """Body velocity along the wheels' direction of the last sub-step [m/s]."""
+        c, s = self._drive_dir
         vx, vy = self.body.velocity
         return vx * c + vy * s
 
@@ -85,6 +90,7 @@ class DiffDriveRobot:
         v = v_cur + min(max(self.cmd[0] - v_cur, -dv), dv)
         w = w_cur + min(max(self.cmd[1] - w_cur, -dw), dw)
         c, s = self.heading
+        self._drive_dir = (c, s)
         self.body.velocity = (v * c, v * s)
         self.body.angular_velocity = w
 
