@@ -30,7 +30,7 @@ class PedestrianSpec:
     kind: str = "passing"  # passing | crossing (informational; routes define the motion)
     start: List[float] = field(default_factory=lambda: [0.0, 0.0])  # [x, y] map frame [m]
     waypoints: List[List[float]] = field(default_factory=list)  # [[x, y], ...] cyclic route
-    speed: float = 1.0  # desired speed v0 [m/s]
+    speed: float = 1.0  # desired speed v0 [m/s]; <= 0: SocialForceConfig.nominal_speed
     phase_s: float = 0.0  # seconds standing at the start before walking
 
 
@@ -62,11 +62,13 @@ def sample_pedestrians(
     radius: float = 0.25,
     max_speed: float = 1.5,
     min_speed: float = 0.2,
+    nominal_speed: float = 1.0,
 ) -> list[PedestrianInit]:
     """Jitter the scenario's starts and speeds reproducibly.
 
     Starts are clipped into the corridor (one radius + 5 cm from each wall); speeds into
-    ``[min_speed, max_speed]``. Ids are the list indices 0..N-1.
+    ``[min_speed, max_speed]``; a spec speed <= 0 means ``nominal_speed``. Ids are the list
+    indices 0..N-1.
     """
     out: list[PedestrianInit] = []
     margin = radius + 0.05
@@ -77,7 +79,8 @@ def sample_pedestrians(
         if wps.shape[0] == 0:
             raise ValueError(f"pedestrian {i}: needs at least one waypoint")
         start = np.asarray(p.start, dtype=float).reshape(2) + rng.normal(0.0, 1.0, 2) * scenario.start_jitter_std
-        speed = float(p.speed) + float(rng.normal(0.0, 1.0)) * scenario.speed_jitter_std
+        base = float(p.speed) if p.speed > 0 else float(nominal_speed)
+        speed = base + float(rng.normal(0.0, 1.0)) * scenario.speed_jitter_std
         start[0] = np.clip(start[0], margin, length - margin)
         start[1] = np.clip(start[1], margin, width - margin)
         speed = float(np.clip(speed, min_speed, max_speed))

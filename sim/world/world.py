@@ -105,7 +105,8 @@ class World:
             cfg.corridor_length,
             cfg.corridor_width,
             cfg.ped_radius,
-            cfg.social_force.max_speed,
+            max_speed=cfg.social_force.max_speed,
+            nominal_speed=cfg.social_force.nominal_speed,
         )
         self._lidar_period = rate_period_steps(cfg.lidar.rate_hz, cfg.dt)
         self._det_period = rate_period_steps(cfg.detection.rate_hz, cfg.dt)

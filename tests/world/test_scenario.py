@@ -90,3 +90,8 @@ def test_bad_kind_rejected():
     sc = ScenarioConfig(pedestrians=[PedestrianSpec(kind="loitering", waypoints=[[1.0, 1.0]])])
     with pytest.raises(ValueError):
         sample_pedestrians(sc, np.random.default_rng(0))
+
+
+def test_nominal_speed_fallback():
+    sc = ScenarioConfig(pedestrians=[PedestrianSpec(waypoints=[[1.0, 1.0]], speed=0.0)])
+    assert sample_pedestrians(sc, np.random.default_rng(0), nominal_speed=1.2)[0].speed == 1.2
