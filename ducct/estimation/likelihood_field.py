@@ -87,6 +87,7 @@ def likelihood_field_weights(
     z_hit: float,
     z_rand: float,
     sigma_hit: float,
+    combination: str = "cube_sum",
 ) -> np.ndarray:
     """Nav2 likelihood-field factor p (N,) for particles (N, 3) and beams (B,) already
     filtered to valid, non-max readings."""
@@ -97,4 +98,7 @@ def likelihood_field_weights(
     ey = particles[:, 1:2] + ranges[None, :] * np.sin(th)
     d = field.distance(ex, ey)
     pz = z_hit * np.exp(d * d * (-1.0 / (2.0 * sigma_hit * sigma_hit))) + z_rand / range_max
+    if combination == "product":  # proper likelihood, returned relative to its max
+        lp = np.sum(np.log(pz), axis=1)
+        return np.exp(lp - lp.max())
     return 1.0 + np.sum(pz * pz * pz, axis=1)

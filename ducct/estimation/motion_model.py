@@ -13,8 +13,8 @@ The alphas are *variance* coefficients, as in the book and in Nav2:
 
   where the rotations in the noise terms are folded into [0, pi/2] (Nav2 treats
   backward motion like forward motion). a5 is unused.
-* omni (Nav2 ``OmniMotionModel``): trans N(0, a3 t^2 + a1 r^2), rot N(0, a4 r^2 + a2 t^2),
-  strafe N(0, a1 r^2 + a5 t^2).
+* omni (Nav2 ``OmniMotionModel``): trans N(0, a3 t^2 + a4 r^2), rot N(0, a1 r^2 + a2 t^2),
+  strafe N(0, a4 r^2 + a5 t^2) -- the only model that uses a5.
 
 All functions are vectorised over particles (N, 3) = x, y, yaw.
 """
@@ -83,7 +83,7 @@ def sample_differential(
 def omni_variances(trans: float, rot: float, alpha) -> tuple[float, float, float]:
     """(var trans, var rot, var strafe) of Nav2's omni model."""
     a1, a2, a3, a4, a5 = (float(a) for a in alpha)
-    return (a3 * trans**2 + a1 * rot**2, a4 * rot**2 + a2 * trans**2, a1 * rot**2 + a5 * trans**2)
+    return (a3 * trans**2 + a4 * rot**2, a1 * rot**2 + a2 * trans**2, a4 * rot**2 + a5 * trans**2)
 
 
 def sample_omni(

@@ -1,0 +1,168 @@
+"""Consistency checks: NEES against chi^2 and the L2 divergence of Tsuei et al.
+
+NEES of a Gaussian estimate N(mu, Sigma) against the truth x: e^T Sigma^-1 e, e = mu - x,
+chi^2(d)-distributed when the estimate is consistent (mean d).
+
+L2 divergence (DESIGN.md Sec. 10, Tsuei et al.): on the grid x = 0, 0.01, ...,
+max(max NEES, chi2_dof.ppf(0.9999)), compare the chi^2_dof pdf with the histogram
+density p_hat of the NEES samples,
+
+    D = sqrt( trapezoid( (chi2.pdf(x) - p_hat(x))^2, x ) ),
+
+p_hat piecewise constant on histogram bins of width ``bin_width`` (default 0.25, a
+fixed width so D is comparable across runs; bins start at 0 and cover the grid).
+
+``ConsistencyAccumulator`` is fed once per control step by the episode:
+
+* localization: the belief's position block (x, y) against the true robot position
+  (skipped when the covariance is singular, e.g. a ground-truth localizer);
+* prediction: the tube made at time t is kept for T steps; at time t + h dt the
+  realised position of each pedestrian still in the truth is compared, by id, with the
+  tube's step h (h = 1..T); the samples are pooled over h and also kept per h.
+
+Per-sample file ``nees.parquet`` (``save``): one row per NEES sample with columns
+``kind`` ('loc' | 'pred'), ``t`` (time of the estimate: the belief's time for 'loc', the
+time the tube was made for 'pred'), ``h`` (horizon step, 0 for 'loc'), ``id`` (pedestrian
+id, -1 for 'loc'), ``value`` (the NEES, dof 2).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+
+def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """NEES (n,) of errors (n, d) under covariances (n, d, d)."""
+    err = np.asarray(err, dtype=float)
+    cov = np.asarray(cov, dtype=float)
+    if err.ndim == 1:
+        err, cov = err[None], cov[None]
+    sol = np.linalg.solve(cov, err[..., None])[..., 0]
+    return np.einsum("ni,ni->n", err, sol)
+
+
+def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step: float = 0.01) -> float:
+    """L2 distance between the NEES histogram density and the chi^2(dof) pdf."""
+    x = np.asarray(nees_samples, dtype=float).ravel()
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return float("nan")
+    xmax = max(float(x.max()), float(stats.chi2.ppf(0.9999, dof)))
+    grid = np.arange(0.0, xmax + grid_step, grid_step)
+    edges = np.arange(0.0, grid[-1] + bin_width + 1e-12, bin_width)
+    hist, edges = np.histogram(x, bins=edges, density=True)
+    idx = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, hist.size - 1)
+    p_hat = hist[idx]
+    diff = stats.chi2.pdf(grid, dof) - p_hat
+    return float(np.sqrt(np.trapezoid(diff * diff, grid)))
+
+
+def _stats(v: np.ndarray, dof: int) -> tuple[float, float]:
+    if v.size == 0:
+        return float("nan"), float("nan")
+    return float(np.mean(v)), l2_divergence(v, dof)
+
+
+class ConsistencyAccumulator:
+    """Collects localization and prediction NEES samples over one episode."""
+
+    def __init__(self, T: int = 40, dt: float = 0.05, dof: int = 2) -> None:
+        self.T, self.dt, self.dof = int(T), float(dt), int(dof)
+        self._tubes: deque = deque()  # (t0, ids, mean (N,T,2), cov (N,T,2,2))
+        self._loc: list[tuple[float, float]] = []  # (t, value)
+        self._pred: list[np.ndarray] = []  # rows (t0, h, id, value)
+
+    # -- feeding --------------------------------------------------------------------
+    def add(self, truth, belief=None, tube=None) -> None:
+        """One control step: ``truth`` has t, robot_pose, ped_ids, ped_pos (sim Truth);
+        belief and tube are what the stack produced from that step's sensor frame."""
+        t = float(truth.t)
+        if belief is not None:
+            self.add_localization(t, belief, truth.robot_pose)
+        self.add_truth(t, truth.ped_ids, truth.ped_pos)
+        if tube is not None:
+            self.add_tube(t, tube)
+
+    def add_localization(self, t: float, belief, true_pose) -> float:
+        P = np.asarray(belief.cov, dtype=float)[:2, :2]
+        e = np.asarray(belief.mean, dtype=float)[:2] - np.asarray(true_pose, dtype=float)[:2]
+        if not np.all(np.isfinite(P)) or np.linalg.det(P) <= 1e-18 * max(1.0, float(np.trace(P)) ** 2):
+            return float("nan")
+        val = float(nees(e, P)[0])
+        self._loc.append((t, val))
+        return val
+
+    def add_tube(self, t: float, tube) -> None:
+        if tube is None or tube.n == 0:
+            return
+        mean = tube.mean.detach().cpu().numpy().astype(float)
+        cov = tube.cov.detach().cpu().numpy().astype(float)
+        self._tubes.append((float(t), np.asarray(tube.ids, dtype=int).copy(), mean, cov))
+
+    def add_truth(self, t: float, ids, pos) -> None:
+        """Compare the realised positions at time t with every kept tube's matching step."""
+        ids = np.asarray(ids, dtype=int).reshape(-1)
+        pos = np.asarray(pos, dtype=float).reshape(-1, 2)
+        horizon = self.T * self.dt
+        while self._tubes and t - self._tubes[0][0] > horizon + 0.5 * self.dt:
+            self._tubes.popleft()
+        if ids.size == 0:
+            return
+        lookup = {int(i): k for k, i in enumerate(ids.tolist())}
+        for t0, tids, mean, cov in self._tubes:
+            hf = (t - t0) / self.dt
+            h = int(round(hf))
+            if h < 1 or h > mean.shape[1] or abs(hf - h) > 0.25:
+                continue
+            sel = [(j, lookup[int(i)]) for j, i in enumerate(tids.tolist()) if int(i) in lookup]
+            if not sel:
+                continue
+            jt = np.array([a for a, _ in sel])
+            jr = np.array([b for _, b in sel])
+            v = nees(mean[jt, h - 1] - pos[jr], cov[jt, h - 1])
+            rows = np.column_stack([np.full(v.size, t0), np.full(v.size, h), tids[jt], v])
+            self._pred.append(rows)
+
+    # -- results --------------------------------------------------------------------
+    def loc_values(self) -> np.ndarray:
+        return np.array([v for _, v in self._loc], dtype=float)
+
+    def pred_rows(self) -> np.ndarray:
+        """(n, 4) rows t0, h, id, value."""
+        return np.concatenate(self._pred) if self._pred else np.zeros((0, 4))
+
+    def summary(self) -> dict:
+        """The four episode.json numbers (nan where no samples)."""
+        m_loc, l2_loc = _stats(self.loc_values(), self.dof)
+        m_pred, l2_pred = _stats(self.pred_rows()[:, 3], self.dof)
+        return {"nees_loc_mean": m_loc, "l2_loc": l2_loc, "nees_pred_mean": m_pred, "l2_pred": l2_pred}
+
+    def details(self) -> dict:
+        """Sample counts and the prediction NEES mean per horizon step (index h - 1)."""
+        rows = self.pred_rows()
+        by_h = [float(np.mean(rows[rows[:, 1] == h, 3])) if np.any(rows[:, 1] == h) else float("nan")
+                for h in range(1, self.T + 1)]
+        return {"n_loc": int(len(self._loc)), "n_pred": int(rows.shape[0]), "nees_pred_mean_by_h": by_h}
+
+    def samples(self):
+        """All samples as a pandas DataFrame with columns kind, t, h, id, value."""
+        import pandas as pd
+
+        loc = np.array(self._loc, dtype=float).reshape(-1, 2)
+        rows = self.pred_rows()
+        df_loc = pd.DataFrame({"kind": "loc", "t": loc[:, 0], "h": 0, "id": -1, "value": loc[:, 1]})
+        df_pred = pd.DataFrame({"kind": "pred", "t": rows[:, 0], "h": rows[:, 1].astype(int),
+                                "id": rows[:, 2].astype(int), "value": rows[:, 3]})
+        df = pd.concat([df_loc, df_pred], ignore_index=True)
+        return df.astype({"kind": str, "t": float, "h": int, "id": int, "value": float})
+
+    def save(self, out_dir) -> Path:
+        """Write ``nees.parquet`` into out_dir; returns its path."""
+        path = Path(out_dir) / "nees.parquet"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.samples().to_parquet(path, index=False)
+        return path
