@@ -1,0 +1,67 @@
+"""The collision-risk critic of the risk-aware controllers (paper Sec. IV-D).
+
+Built from the controller config as ``CRITICS["risk"](weight=..., **params)`` where
+``params`` are ``RiskConfig`` fields (a flat dict, e.g. ``controller.critics.risk``
+minus ``weight``), optionally with ``config=`` a ``RiskConfig`` / mapping to start
+from, and ``seed`` (int, default 0) for the critic's own MC generator. The critic's
+``weight`` is lambda_risk of eq:risk_penalty and overrides ``RiskConfig.weight``.
+
+score(batch):
+  * P_hat = estimate_risk(cfg, batch.states[:, 1:, :2], batch.robot_cov[1:], batch.inp.tube)
+  * batch.risk = P_hat (K, T); batch.reject |= (P_hat > 1 - sigma).any(1)
+  * returns weight * sum_t P_hat_{k,t} (K,)
+  * batch.extras["risk_stderr"] (K, T) for estimator=mc, batch.extras["risk_info"].
+
+Random numbers (estimator=mc only): ``batch.extras["generator"]`` if the controller
+puts a torch.Generator there (on the rollouts' device), else the critic's own
+generator seeded with ``seed`` (created on first use on the batch's device), so a
+rerun with the same seed is bitwise identical.
+
+Without a tube (or with zero pedestrians) the risk is zero and nothing is rejected.
+The robot covariance is what the controller put in ``batch.robot_cov``: the one-tube
+``ducct.planning.tube.robot_position_cov(belief, u_prev, dt)`` for DUCCT, zeros for
+DRA (whose disk kernel ignores it anyway).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from ducct.planning.critics.base import Critic, RolloutBatch, register
+from ducct.planning.risk import RiskConfig, estimate_risk
+
+
+@register
+class RiskCritic(Critic):
+    name = "risk"
+
+    def __init__(self, weight: float = 1.0, config=None, seed: int = 0, **params):
+        super().__init__(weight=weight)
+        self.cfg = RiskConfig.from_any(config, **params, weight=float(weight))
+        self.params = dict(params)
+        self.seed = int(seed)
+        self._gen: torch.Generator | None = None
+
+    def generator(self, device: torch.device) -> torch.Generator:
+        if self._gen is None or self._gen.device != torch.device(device):
+            self._gen = torch.Generator(device=device)
+            self._gen.manual_seed(self.seed)
+        return self._gen
+
+    def score(self, batch: RolloutBatch) -> torch.Tensor:
+        states = batch.states
+        K, T = states.shape[0], states.shape[1] - 1
+        tube = batch.inp.tube if batch.inp is not None else None
+        pos = states[:, 1:, :2]
+        rc = batch.robot_cov[1:] if batch.robot_cov is not None else None
+        gen = batch.extras.get("generator") if self.cfg.estimator == "mc" and self.cfg.model == "paper" else None
+        if gen is None and self.cfg.estimator == "mc" and self.cfg.model == "paper":
+            gen = self.generator(states.device)
+        res = estimate_risk(self.cfg, pos, rc, tube, gen)
+        risk = res.p
+        batch.risk = risk
+        batch.reject = batch.reject | (risk > self.cfg.threshold).any(dim=1)
+        if res.stderr is not None:
+            batch.extras["risk_stderr"] = res.stderr
+        batch.extras["risk_info"] = res.info
+        return self.weight * risk.sum(dim=1)

@@ -1,0 +1,156 @@
+"""``RiskConfig``: one mechanism, parametrised for DUCCT-MPPI and DRA-MPPI.
+
+A plain dataclass with typed fields and defaults, so it works as an OmegaConf
+structured config (``OmegaConf.structured(RiskConfig)``) and from a Hydra dict
+(``RiskConfig(**cfg)``); string enums are ``str`` fields validated in
+``__post_init__`` (a one-line ``ValueError`` naming the key).
+
+Presets (see ``RiskConfig.ducct()`` / ``RiskConfig.dra()``):
+
+* DUCCT-MPPI (paper Sec. IV): ``kernel=erf`` (analytic occupancy of the robot's
+  position belief, eq:occ_closed_form), ``normalisation=paper`` (eq:collision_est),
+  robot covariance from the one-tube unscented transform.
+* DRA-MPPI (Trevisan et al. 2025): ``kernel=disk`` (deterministic disk of radius
+  l_robot + l_person), ``normalisation=self`` (pi r^2 * mean of P_joint over the
+  samples inside the disk), zero robot covariance. The disk kernel ignores robot_cov.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from ducct.planning.occupancy import FOOTPRINTS, footprint_side
+
+ESTIMATORS = ("grid", "mc")
+KERNELS = ("erf", "disk")
+NORMALISATIONS = ("paper", "area", "self")
+MODELS = ("paper", "exact")
+REGIONS = ("square", "disk")
+GRID_EVALS = ("interp", "direct")
+
+
+@dataclass
+class RiskConfig:
+    """Collision-risk estimator settings (DESIGN Sec. 4 and 7).
+
+    estimator: ``grid`` (deterministic quadrature, default) | ``mc`` (the paper's
+        Monte Carlo, N_MC uniform samples per step in the rollout box).
+    kernel: ``erf`` (DUCCT: closed-form occupancy of the robot belief over the square
+        footprint) | ``disk`` (DRA: indicator of the disk of radius l_robot + l_person).
+    model: ``paper`` (pedestrian occupancy = Gaussian density of its centre clipped to
+        [0, 1], integrated against the kernel; estimator and kernel apply) |
+        ``exact`` (issue 7: per pedestrian the probability that the relative position
+        lies in ``region``, both uncertainties, closed form / fixed quadrature; the
+        estimator, kernel and normalisation do not apply).
+    region: exact model's collision region: ``square`` (footprint side, in the
+        principal frame of Sigma_p as eq:occ_closed_form) | ``disk`` (radius
+        l_robot + l_person).
+    footprint: square side: ``paper`` l | ``circumscribed`` 2 l | ``equal_area``
+        sqrt(pi) l, l = l_robot + l_person.
+    normalisation: factor in front of the sample / cell sum: ``paper`` M / N_MC
+        (eq:collision_est; M = the kernel's integral, l^2 or pi r^2) | ``area``
+        A_box / N_MC (the unbiased integral) | ``self`` M * sum P_joint k / sum k
+        (DRA's mean over the footprint).
+    n_mc, mc_chunk: MC samples per step and samples per chunk (memory ~ 6 K T chunk
+        floats).
+    sigma: chance-constraint level; a rollout is rejected if any P_hat_{k,t} > 1 - sigma.
+    weight: lambda_risk of eq:risk_penalty (the critic's weight overrides it).
+    grid_cells_per_sigma: cells per smallest relevant pedestrian std at each step
+        (h_t = sigma_min,t / grid_cells_per_sigma), clamped to [grid_h_min, grid_h_max]
+        and coarsened so a step's grid has at most grid_max_cells cells.
+    grid_eval: ``interp`` (separable cell-integrated convolution onto the grid nodes,
+        bilinear interpolation at the rollouts: cost independent of K) | ``direct``
+        (the same quadrature evaluated exactly at each rollout position: cost ~ K x
+        cells, no interpolation error; erf kernel only, disk falls back to interp).
+    relevance_sigmas: a pedestrian counts at step t if its mean is within this many
+        (largest) stds of the step's box; others contribute < exp(-sigmas^2/2).
+    exact_nodes: Gauss-Legendre nodes per piece of the exact model's quadrature.
+    """
+
+    estimator: str = "grid"
+    kernel: str = "erf"
+    model: str = "paper"
+    region: str = "square"
+    footprint: str = "paper"
+    normalisation: str = "paper"
+    l_robot: float = 0.3
+    l_person: float = 0.5
+    sigma: float = 0.95
+    weight: float = 1.0
+    n_mc: int = 20000
+    mc_chunk: int = 512
+    grid_cells_per_sigma: float = 4.0
+    grid_h_min: float = 0.005
+    grid_h_max: float = 0.1
+    grid_max_cells: int = 16384
+    grid_eval: str = "interp"
+    relevance_sigmas: float = 6.0
+    exact_nodes: int = 20
+
+    def __post_init__(self) -> None:
+        for key, allowed in (
+            ("estimator", ESTIMATORS),
+            ("kernel", KERNELS),
+            ("model", MODELS),
+            ("region", REGIONS),
+            ("footprint", FOOTPRINTS),
+            ("normalisation", NORMALISATIONS),
+            ("grid_eval", GRID_EVALS),
+        ):
+            v = getattr(self, key)
+            if v not in allowed:
+                raise ValueError(f"risk.{key} must be one of {'|'.join(allowed)}, got {v!r}")
+        if not 0.0 < self.sigma < 1.0:
+            raise ValueError(f"risk.sigma must be in (0, 1), got {self.sigma}")
+        for key in ("l_robot", "l_person", "grid_cells_per_sigma", "grid_h_min", "grid_h_max", "relevance_sigmas"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"risk.{key} must be > 0, got {getattr(self, key)}")
+        for key in ("n_mc", "mc_chunk", "grid_max_cells", "exact_nodes"):
+            if int(getattr(self, key)) < 1:
+                raise ValueError(f"risk.{key} must be >= 1, got {getattr(self, key)}")
+        if self.weight < 0:
+            raise ValueError(f"risk.weight must be >= 0, got {self.weight}")
+        if self.grid_h_min > self.grid_h_max:
+            raise ValueError(f"risk.grid_h_min must be <= grid_h_max, got {self.grid_h_min} > {self.grid_h_max}")
+
+    # -- derived geometry ---------------------------------------------------------
+    @property
+    def l_combined(self) -> float:
+        """l_robot + l_person: the collision distance (disk radius)."""
+        return float(self.l_robot) + float(self.l_person)
+
+    @property
+    def side(self) -> float:
+        """Square footprint side for ``footprint``."""
+        return footprint_side(self.footprint, self.l_robot, self.l_person)
+
+    @property
+    def threshold(self) -> float:
+        """Rejection threshold 1 - sigma on P_hat_{k,t}."""
+        return 1.0 - float(self.sigma)
+
+    @classmethod
+    def from_any(cls, cfg=None, **overrides) -> "RiskConfig":
+        """Build from None / a RiskConfig / a mapping (e.g. an OmegaConf DictConfig),
+        then apply keyword overrides. Unknown keys raise a ValueError naming them."""
+        base: dict = {}
+        if isinstance(cfg, RiskConfig):
+            base = {f.name: getattr(cfg, f.name) for f in fields(cls)}
+        elif cfg is not None:
+            base = dict(cfg.items()) if hasattr(cfg, "items") else dict(cfg)
+        base.update(overrides)
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(base) - known)
+        if unknown:
+            raise ValueError(f"risk: unknown config key(s) {unknown}; known: {sorted(known)}")
+        return cls(**base)
+
+    @classmethod
+    def ducct(cls, **overrides) -> "RiskConfig":
+        """DUCCT-MPPI as in the paper: erf kernel, paper normalisation."""
+        return cls.from_any(dict(kernel="erf", normalisation="paper"), **overrides)
+
+    @classmethod
+    def dra(cls, **overrides) -> "RiskConfig":
+        """DRA-MPPI: deterministic disk kernel, mean-in-disk (self) normalisation."""
+        return cls.from_any(dict(kernel="disk", normalisation="self"), **overrides)

@@ -1,0 +1,99 @@
+"""The paper's Monte Carlo estimator (Sec. IV-C, eq:collision_est), chunked.
+
+Per step t, N_MC points uniform in the rollout box B_t (spanned by all K rollout
+positions, inflated by L = side/2, or by r for the disk kernel), shared by all rollouts.
+With y_j = P_joint(x_j) k(x_j - p_k,t) and k the robot kernel:
+
+* paper: P_hat = M / N sum_j y_j, M = int k (l^2 for the erf kernel, pi r^2 for the disk)
+* area:  P_hat = A_t / N sum_j y_j (A_t the box area: the unbiased integral int_B P_joint k)
+* self:  P_hat = M sum_j y_j / sum_j k_j (DRA: pi r^2 * mean of P_joint inside the disk)
+
+Standard errors: the sample std of y (paper, area) and the delta-method std of the
+ratio (self). The uniform draws for all steps are made at once from ``generator``
+(so the result does not depend on ``mc_chunk``); the K x chunk kernel evaluations
+are chunked over samples, sums accumulated in float64.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from ducct.planning.occupancy import box_occupancy_1d, principal_frame
+from ducct.planning.risk.common import PedGaussians, joint_occupancy_points, rollout_boxes
+
+
+def mc_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaussians, generator: torch.Generator):
+    """positions (K, T, 2), robot_cov (T, 2, 2) -> (p (K, T), stderr (K, T))."""
+    K, T, _ = positions.shape
+    dev, dt = positions.device, positions.dtype
+    disk = cfg.kernel == "disk"
+    if disk:
+        r = cfg.l_combined
+        inflate, M = r, math.pi * r * r
+    else:
+        L = 0.5 * cfg.side
+        inflate, M = L, cfg.side**2
+    lo, hi = rollout_boxes(positions, inflate)  # (T, 2)
+    ext = hi - lo
+    area = (ext[:, 0] * ext[:, 1]).to(torch.float64)  # (T,)
+    N = int(cfg.n_mc)
+    u = torch.rand((T, N, 2), generator=generator, device=dev, dtype=dt)
+    samples = lo.unsqueeze(1) + ext.unsqueeze(1) * u  # (T, N, 2)
+
+    if not disk:
+        lam, cs, sn = principal_frame(robot_cov)  # (T, 2), (T,)
+        rot = lambda z: torch.stack((cs.view(T, 1) * z[..., 0] + sn.view(T, 1) * z[..., 1],
+                                     -sn.view(T, 1) * z[..., 0] + cs.view(T, 1) * z[..., 1]), dim=-1)
+        s_rot = rot(samples)  # (T, N, 2) principal frame of Sigma_p,t
+        p_rot = rot(positions.transpose(0, 1))  # (T, K, 2)
+        lam1 = lam[:, 0].view(T, 1, 1)
+        lam2 = lam[:, 1].view(T, 1, 1)
+    else:
+        p_map = positions.transpose(0, 1)  # (T, K, 2)
+
+    f64 = torch.float64
+    Sy = torch.zeros(T, K, dtype=f64, device=dev)
+    Sy2 = torch.zeros_like(Sy)
+    Sk = torch.zeros_like(Sy)
+    Sk2 = torch.zeros_like(Sy)
+    Syk = torch.zeros_like(Sy)
+    want_self = cfg.normalisation == "self"
+    chunk = int(cfg.mc_chunk)
+    for j0 in range(0, N, chunk):
+        j1 = min(N, j0 + chunk)
+        pj = joint_occupancy_points(samples[:, j0:j1], peds)  # (T, c)
+        if disk:
+            d = samples[:, None, j0:j1, :] - p_map[:, :, None, :]  # (T, K, c, 2)
+            k = ((d * d).sum(-1) <= r * r).to(dt)
+        else:
+            xi = s_rot[:, None, j0:j1, :] - p_rot[:, :, None, :]  # (T, K, c, 2)
+            k = box_occupancy_1d(xi[..., 0], L, lam1) * box_occupancy_1d(xi[..., 1], L, lam2)
+        y = k * pj.unsqueeze(1)
+        Sy += y.sum(-1, dtype=f64)
+        Sy2 += (y * y).sum(-1, dtype=f64)
+        if want_self:
+            Sk += k.sum(-1, dtype=f64)
+            Sk2 += (k * k).sum(-1, dtype=f64)
+            Syk += (y * k).sum(-1, dtype=f64)
+
+    ybar = Sy / N
+    var_y = ((Sy2 - Sy * ybar) / max(N - 1, 1)).clamp(min=0.0)
+    if cfg.normalisation == "paper":
+        p = M * ybar
+        se = M * torch.sqrt(var_y / N)
+    elif cfg.normalisation == "area":
+        p = area.view(T, 1) * ybar
+        se = area.view(T, 1) * torch.sqrt(var_y / N)
+    else:  # self: ratio estimator M * sum y / sum k
+        kbar = Sk / N
+        ok = kbar > 0
+        kb = torch.where(ok, kbar, torch.ones_like(kbar))
+        ratio = ybar / kb
+        var_k = ((Sk2 - Sk * kbar) / max(N - 1, 1)).clamp(min=0.0)
+        cov_yk = (Syk - Sy * kbar) / max(N - 1, 1)
+        var_d = (var_y - 2.0 * ratio * cov_yk + ratio * ratio * var_k).clamp(min=0.0)
+        p = torch.where(ok, M * ratio, torch.zeros_like(ratio))
+        se = torch.where(ok, M / kb * torch.sqrt(var_d / N), torch.zeros_like(ratio))
+    return p.clamp(min=0.0).to(dt).transpose(0, 1).contiguous(), se.to(dt).transpose(0, 1).contiguous()
