@@ -1,0 +1,33 @@
+"""``ducct-report``: the paper's tables and figures from ducct-run sweeps.
+
+Modules (each usable on its own):
+
+- :mod:`.collect` — find run folders, read ``.hydra/*`` and ``episode.json`` into the
+  summary frame (``collect_runs``), statuses success / timeout / failed / incomplete / corrupt;
+- :mod:`.aggregate` — the pure aggregation (``aggregate``: means/stds over successful
+  runs with ddof = 1, SR over success + timeout) and the metric specs (``METRICS``);
+- :mod:`.tables` — ``baseline_table``, ``ablation_table`` → ``TableData`` (Markdown,
+  LaTeX booktabs, rich), best per scenario in bold, the paper's values beside;
+- :mod:`.calibration` — binning, reliability table, Brier score with Murphy decomposition;
+- :mod:`.nees` — tolerant NEES reader, pooled sparse histograms, L2 divergence;
+- :mod:`.compare` — pooled calibration per group and the issue-7 risk-variant comparison;
+- :mod:`.figures` — the PNGs; :mod:`.build` — ``build_report`` writes it all;
+  :mod:`.cli` — ``main`` (the console script).
+"""
+
+from sim.harness.report.aggregate import METRICS, aggregate
+from sim.harness.report.build import Report, build_report
+from sim.harness.report.calibration import brier_decomposition, make_edges, reliability_table
+from sim.harness.report.collect import Collection, collect_runs, find_run_dirs, read_run
+from sim.harness.report.tables import TableData, ablation_table, baseline_table
+
+__all__ = ["METRICS", "Collection", "Report", "TableData", "ablation_table", "aggregate", "baseline_table",
+           "brier_decomposition", "build_report", "collect_runs", "find_run_dirs", "main", "make_edges",
+           "read_run", "reliability_table"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The console script (see :mod:`.cli`)."""
+    from sim.harness.report.cli import main as _main
+
+    return _main(argv)

@@ -1,0 +1,211 @@
+"""``build_report``: collect the runs, write every table, figure and CSV into the report
+folder, and return what was written (the CLI prints it).
+
+Files (each only when its data is there; ``report.md`` says why one is missing):
+
+=============================  ==============================================================
+``summary.csv``                one row per run folder: status, config columns, metrics, run_dir
+``baseline.{md,tex,csv}``      scenario × controller (paper tab:experiment_metrics)
+``ablation.{md,tex,csv}``      scenario × C_pred × C_loc (paper's confidence ablation)
+``baseline_boxplots.png``      TD, AV, CR, SF per controller and scenario (fig:baseline_boxplots)
+``nees_verification.png``      NEES densities vs χ²(2) per setup (fig:L2_verification)
+``nees_summary.csv``           pooled NEES mean and L2 divergence per kind and setup
+``nees_horizon.csv``           mean prediction NEES per setup and horizon step
+``reliability.png``            reliability diagram of P̂_t per controller / setup
+``calibration.csv``            pooled APR, Brier (+ Murphy decomposition), log loss per group
+``reliability_bins.csv``       the bins behind reliability.png
+``comparison.{md,tex,csv}``    issue-7 risk-variant comparison (when the risk settings vary)
+``comparison_reliability.png`` reliability diagram per variant
+``comparison_apr_cr.png``      APR against CR per run and variant
+``comparison_horizon.{csv,png}`` per-horizon Brier / APR (when steps.parquet has p_hat_h*)
+``corrupt.txt``                the unparsable files, one per line (when there are any)
+``report.md``                  counts, notes and every table in one page
+=============================  ==============================================================
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from sim.harness import reference
+from sim.harness.report import compare as cmp
+from sim.harness.report import figures
+from sim.harness.report.aggregate import DDOF
+from sim.harness.report.calibration import BIN_SCHEMES
+from sim.harness.report.collect import Collection, collect_runs
+from sim.harness.report.nees import NeesPool, read_nees
+from sim.harness.report.tables import (TableData, ablation_table, baseline_population, baseline_table, variant_columns,
+                                       variant_label)
+
+
+@dataclass
+class Report:
+    out: Path
+    collection: Collection
+    tables: dict[str, TableData] = field(default_factory=dict)
+    files: list[Path] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)  # output -> why not written
+    notes: list[str] = field(default_factory=list)
+
+
+def default_out(dirs: list[Path]) -> Path:
+    return Path(dirs[0]) / "report"
+
+
+def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", n_bins: int = 12,
+                 paper: bool = True, make_figures: bool = True, compare: str = "auto",
+                 nees_scenario: str | None = None) -> Report:
+    """Collect the runs below ``dirs`` and write the report into ``out``
+    (default ``dirs[0]/report``). ``compare``: auto (when the risk settings vary), yes, no."""
+    if bins not in BIN_SCHEMES:
+        raise ValueError(f"unknown binning {bins!r}")
+    dirs = [Path(d) for d in dirs]
+    out = Path(out) if out is not None else default_out(dirs)
+    out.mkdir(parents=True, exist_ok=True)
+    col = collect_runs(dirs)
+    rep = Report(out, col)
+    summary = col.summary
+
+    def wrote(p):
+        if p is not None:
+            rep.files.append(Path(p))
+        return p
+
+    summary.to_csv(out / "summary.csv", index=False)
+    wrote(out / "summary.csv")
+    if col.corrupt:
+        (out / "corrupt.txt").write_text("".join(f"{f}\t{why}\n" for f, why in col.corrupt))
+        wrote(out / "corrupt.txt")
+
+    # ---- tables
+    for name, fn, ref in (("baseline", baseline_table, reference.baseline()),
+                          ("ablation", ablation_table, reference.ablation())):
+        t = fn(summary, ref, paper=paper) if len(summary) else None
+        if t is None:
+            rep.skipped[f"{name}.md"] = ("no runs with a non-standard calibration setup" if name == "ablation"
+                                         else "no complete runs with scenario and controller")
+            continue
+        rep.tables[name] = t
+        (out / f"{name}.md").write_text(t.to_markdown())
+        (out / f"{name}.tex").write_text(t.to_latex())
+        t.frame.to_csv(out / f"{name}.csv", index=False)
+        for ext in ("md", "tex", "csv"):
+            wrote(out / f"{name}.{ext}")
+
+    # ---- boxplots
+    if make_figures:
+        runs = summary[summary["status"] == "success"] if len(summary) else summary
+        runs, _ = baseline_population(runs) if len(runs) else (runs, None)
+        hue = "controller"
+        if len(runs) and "controller" in runs:
+            runs = runs.copy()
+            vcols = variant_columns(runs, ["scenario", "controller"], ("loc_setup", "pred_setup"))
+            if vcols:
+                runs["box_group"] = runs["controller"].astype(str) + " [" + variant_label(runs, vcols) + "]"
+                hue = "box_group"
+        p = figures.baseline_boxplots(runs, out / "baseline_boxplots.png", hue=hue) if len(runs) else None
+        if wrote(p) is None:
+            rep.skipped["baseline_boxplots.png"] = "no successful runs with scenario and controller"
+
+    # ---- NEES
+    complete = col.complete
+    pool = NeesPool()
+    nees_runs = complete
+    if nees_scenario is not None and "scenario" in complete:
+        nees_runs = complete[complete["scenario"] == nees_scenario]
+    for _, r in nees_runs.iterrows():
+        pool.add(read_nees(Path(r["run_dir"])), str(r.get("loc_setup") or "unknown"),
+                 str(r.get("pred_setup") or "unknown"))
+    if pool.hists:
+        pool.summary().to_csv(out / "nees_summary.csv", index=False)
+        wrote(out / "nees_summary.csv")
+        hz = pool.horizon_frame()
+        if len(hz):
+            hz.to_csv(out / "nees_horizon.csv", index=False)
+            wrote(out / "nees_horizon.csv")
+        if make_figures:
+            wrote(figures.nees_figure(pool, out / "nees_verification.png"))
+        rep.notes.append(f"NEES: {pool.runs_with} runs with samples, {pool.runs_without} without"
+                         + (f" (scenario {nees_scenario} only)" if nees_scenario else " (all scenarios pooled)"))
+    else:
+        rep.skipped["nees_verification.png"] = (f"no NEES samples (nees.parquet) in {len(nees_runs)} complete runs"
+                                                + (f" of scenario {nees_scenario}" if nees_scenario else ""))
+
+    # ---- reliability / calibration
+    cache = cmp.StepCache()
+    groups = cmp.calibration_groups(summary) if len(summary) else []
+    cal = cmp.pooled_calibration(summary, groups, cache, bins, n_bins) if len(summary) else None
+    if cal is not None:
+        cal.scores.to_csv(out / "calibration.csv", index=False)
+        cal.bins.to_csv(out / "reliability_bins.csv", index=False)
+        wrote(out / "calibration.csv")
+        wrote(out / "reliability_bins.csv")
+        if make_figures:
+            wrote(figures.reliability_figure(cal.panels, out / "reliability.png",
+                                             f"Reliability of P̂_t per {' / '.join(groups) or 'run set'}; "
+                                             f"bins {cal.binning}"))
+        rep.notes.append(f"calibration: {cal.binning}; pooled over the steps of complete runs (success + timeout)")
+    else:
+        rep.skipped["reliability.png"] = "no complete run of a risk-aware controller with p_hat in steps.parquet"
+
+    # ---- issue-7 comparison
+    if compare != "no" and len(summary):
+        c = cmp.comparison(summary, cache, bins, n_bins, force=compare == "yes")
+        if c is None:
+            rep.skipped["comparison.md"] = ("the risk settings (controller.risk.*) do not vary among the risk runs"
+                                            if compare == "auto" else "no risk runs with p_hat")
+        else:
+            rep.tables["comparison"] = c.table
+            (out / "comparison.md").write_text(c.table.to_markdown())
+            (out / "comparison.tex").write_text(c.table.to_latex())
+            c.calibration.scores.to_csv(out / "comparison.csv", index=False)
+            for ext in ("md", "tex", "csv"):
+                wrote(out / f"comparison.{ext}")
+            if make_figures:
+                wrote(figures.reliability_figure(c.calibration.panels, out / "comparison_reliability.png",
+                                                 f"Reliability per variant; bins {c.calibration.binning}"))
+                wrote(figures.apr_vs_cr_figure(c.runs, "variant", out / "comparison_apr_cr.png",
+                                               facet_cols=c.facet_cols))
+            if len(c.calibration.horizon):
+                c.calibration.horizon.to_csv(out / "comparison_horizon.csv", index=False)
+                wrote(out / "comparison_horizon.csv")
+                if make_figures:
+                    wrote(figures.horizon_figure(c.calibration.horizon, out / "comparison_horizon.png"))
+            else:
+                rep.skipped["comparison_horizon.csv"] = "steps.parquet has no per-horizon p_hat_h*/c_t_h* columns"
+    if cache.notes:
+        rep.notes.append(f"steps.parquet unusable in {len(cache.notes)} runs (e.g. "
+                         f"{next(iter(cache.notes.values()))})")
+    rep.notes.append(f"means and stds over successful runs, std with ddof={DDOF}; SR over success + timeout")
+    write_index(rep)
+    return rep
+
+
+def write_index(rep: Report) -> None:
+    c = rep.collection.counts()
+    lines = ["# ducct-report", "", "Sources: " + ", ".join(str(r) for r in rep.collection.roots), "",
+             f"- run folders found: {c['found']}",
+             f"- used: {c['used']} (success {c['success']}, timeout {c['timeout']})",
+             f"- incomplete/skipped (no episode.json): {c['incomplete']}",
+             f"- failed (crashed; excluded from SR and means): {c['failed']}",
+             f"- corrupt (skipped): {c['corrupt']}"]
+    lines += [f"  - `{f}`: {why}" for f, why in rep.collection.corrupt]
+    lines += [""] + [f"- {n}" for n in rep.notes] + [""]
+    for t in rep.tables.values():
+        lines += [t.to_markdown(), ""]
+    figs = [f for f in rep.files if f.suffix == ".png"]
+    if figs:
+        lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figs] + [""]
+    if rep.skipped:
+        lines += ["## Not produced", ""] + [f"- {k}: {v}" for k, v in rep.skipped.items()] + [""]
+    path = rep.out / "report.md"
+    path.write_text("\n".join(lines))
+    rep.files.append(path)
+
+
+def counts_frame(rep: Report) -> pd.DataFrame:
+    return pd.DataFrame([rep.collection.counts()])

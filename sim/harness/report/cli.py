@@ -1,0 +1,82 @@
+"""``ducct-report DIR... [--out OUT]``: tables and figures of one or more Hydra
+multirun folders (DESIGN.md §8). See :mod:`sim.harness.report` for what is written.
+
+Exit status: 0 when a report was written (corrupt files are reported, not fatal),
+1 when no run folder was found below any DIR, 2 for bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from sim.harness.report.calibration import BIN_SCHEMES
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="ducct-report",
+        description="Tables (Markdown + LaTeX) and figures (PNG) of ducct-run sweeps: the paper's baseline and "
+                    "confidence-ablation tables with the paper's values beside the measured ones, boxplots, "
+                    "NEES vs chi2(2), reliability diagrams of the executed-step risk, and the risk-variant "
+                    "comparison.")
+    p.add_argument("dirs", nargs="+", metavar="DIR", help="Hydra multirun folder(s) (searched recursively for "
+                                                          "run folders holding .hydra/config.yaml)")
+    p.add_argument("--out", help="output folder (default: the first DIR's report/)")
+    p.add_argument("--bins", choices=BIN_SCHEMES, default="log",
+                   help="reliability / Brier-decomposition binning (default: log)")
+    p.add_argument("--n-bins", type=int, default=12, help="number of bins (log: between 1e-6 and 1; default 12)")
+    p.add_argument("--compare", choices=("auto", "yes", "no"), default="auto",
+                   help="risk-variant comparison: auto = when controller.risk.* varies (default)")
+    p.add_argument("--nees-scenario", help="pool NEES only over this scenario (the paper used c9p9)")
+    p.add_argument("--no-paper", action="store_true", help="leave out the paper's values")
+    p.add_argument("--no-figures", action="store_true", help="tables and CSVs only")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only the counts and the output folder")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if args.n_bins < 1:
+        parser().error("--n-bins must be >= 1")
+    missing = [d for d in args.dirs if not Path(d).is_dir()]
+    if missing:
+        print(f"ducct-report: error: not a folder: {missing[0]}", file=sys.stderr)
+        return 2
+    from rich.console import Console
+
+    from sim.harness.report.build import build_report
+
+    rep = build_report(args.dirs, args.out, bins=args.bins, n_bins=args.n_bins, paper=not args.no_paper,
+                       make_figures=not args.no_figures, compare=args.compare, nees_scenario=args.nees_scenario)
+    con = Console(highlight=False)
+    # wide tables are printed whole (wider than the terminal if need be), never truncated
+    need = max([len(line) for t in rep.tables.values() for line in t.to_markdown().splitlines()] or [0])
+    if need > con.width:
+        con = Console(highlight=False, width=min(need, 400))
+    c = rep.collection.counts()
+    if c["found"] == 0:
+        print(f"ducct-report: error: no run folders (with .hydra/config.yaml) below {', '.join(args.dirs)}",
+              file=sys.stderr)
+        return 1
+    if not args.quiet:
+        for t in rep.tables.values():
+            con.print(t.to_rich())
+            for n in t.notes:
+                con.print(f"  [dim]{n}[/dim]")
+            con.print()
+        for n in rep.notes:
+            con.print(f"[dim]{n}[/dim]")
+        for k, why in rep.skipped.items():
+            con.print(f"[dim]not produced: {k} ({why})[/dim]")
+    con.print(f"runs: {c['found']} found, {c['used']} used (success {c['success']}, timeout {c['timeout']}), "
+              f"{c['incomplete']} incomplete/skipped, {c['failed']} failed, {c['corrupt']} corrupt")
+    for f, why in rep.collection.corrupt:
+        con.print(f"corrupt: {f} ({why})", markup=False)
+    con.print(f"report: {rep.out} ({len(rep.files)} files)", markup=False)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,288 @@
+"""Find the run folders of one or more Hydra multirun folders and collect them into one
+pandas frame (``summary.csv``).
+
+A run folder is any folder below DIR (DIR itself included) that holds
+``.hydra/config.yaml``. Its ``status``:
+
+- ``success`` / ``timeout``: a complete run (``episode.json`` parsed, outcome one of these);
+- ``failed``: ``episode.json`` says ``outcome: failed`` (the run crashed; an ``error``
+  string, no metrics). Not a navigation failure: excluded from SR and from every mean;
+- ``incomplete``: no ``episode.json`` (still running, killed, never started);
+- ``corrupt``: ``episode.json`` (or ``.hydra/config.yaml``) exists but cannot be parsed,
+  is not a mapping, or has no valid ``outcome``. Reported by file name and skipped.
+
+Column names of the frame: the config columns of :data:`CONFIG_COLUMNS` (setup labels
+from ``hydra.runtime.choices``, falling back to the overrides, then to the numbers of
+paper tab:calib_setups), ``overrides`` (the run's overrides joined by a space), one
+``ov:<key>`` column per override key (so any swept key is visible), every scalar key of
+``episode.json`` under its own name, and ``run_dir``, ``sweep_dir``, ``job_num``,
+``status``, ``error``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import pandas as pd
+import yaml
+
+OUTCOMES = ("success", "timeout", "failed")
+COMPLETE = ("success", "timeout")  # statuses that count for SR and the metric means
+
+# summary column -> dotted key in .hydra/config.yaml
+CONFIG_KEYS = {
+    "seed": "seed",
+    "device": "device",
+    "torch_threads": "torch_threads",
+    "alpha": "calibration.localization.alpha",
+    "sigma_init": "calibration.prediction.sigma_init",
+    "kappa_pred": "calibration.prediction.kappa_pred",
+    "localization_kind": "localization.kind",
+    "risk.estimator": "controller.risk.estimator",
+    "risk.model": "controller.risk.model",
+    "risk.region": "controller.risk.region",
+    "risk.footprint": "controller.risk.footprint",
+    "risk.normalisation": "controller.risk.normalisation",
+    "risk.kernel": "controller.risk.kernel",
+    "use_risk": "controller.use_risk",
+}
+RISK_COLUMNS = ("risk.estimator", "risk.model", "risk.region", "risk.footprint", "risk.normalisation")
+# label columns from Hydra's group choices: column -> (choice group, config fallback key)
+CHOICE_COLUMNS = {
+    "controller": ("controller", "controller.name"),
+    "scenario": ("scenario", "scenario.name"),
+    "loc_setup": ("calibration/localization", None),
+    "pred_setup": ("calibration/prediction", None),
+    "experiment": ("experiment", None),
+}
+CONFIG_COLUMNS = tuple(CHOICE_COLUMNS) + tuple(CONFIG_KEYS)
+
+# paper tab:calib_setups, to label runs whose Hydra choices are not recorded
+_LOC_SETUPS = {0.2: "standard", 0.4: "under", 1e-3: "over"}
+_PRED_SETUPS = {(0.01, 1.0): "standard", (0.05, 1.2): "under", (1e-4, 1.0): "over"}
+
+
+@dataclass
+class Collection:
+    """What :func:`collect_runs` found. ``summary`` has one row per run folder (every
+    status); ``corrupt`` lists (file, reason) of the unparsable files."""
+
+    summary: pd.DataFrame
+    corrupt: list[tuple[str, str]] = field(default_factory=list)
+    roots: list[Path] = field(default_factory=list)
+
+    def counts(self) -> dict[str, int]:
+        s = self.summary["status"] if len(self.summary) else pd.Series([], dtype=str)
+        return {
+            "found": int(len(s)),
+            "used": int(s.isin(COMPLETE).sum()),
+            "success": int((s == "success").sum()),
+            "timeout": int((s == "timeout").sum()),
+            "failed": int((s == "failed").sum()),
+            "incomplete": int((s == "incomplete").sum()),
+            "corrupt": int((s == "corrupt").sum()),
+        }
+
+    @property
+    def complete(self) -> pd.DataFrame:
+        """Runs that count (outcome success or timeout)."""
+        return self.summary[self.summary["status"].isin(COMPLETE)].copy()
+
+
+def find_run_dirs(roots: Iterable[str | os.PathLike]) -> list[Path]:
+    """Every folder at or below each root holding ``.hydra/config.yaml``, sorted
+    naturally (``2`` before ``10``), without duplicates; ``report/`` folders skipped."""
+    found: dict[Path, None] = {}
+    for root in roots:
+        root = Path(root)
+        if (root / ".hydra" / "config.yaml").is_file():
+            found[root.resolve()] = None
+        for dirpath, dirnames, filenames in os.walk(root):
+            dirnames[:] = sorted(d for d in dirnames if d not in ("report", "__pycache__") and not d.startswith(".")
+                                 or d == ".hydra")
+            if ".hydra" in dirnames:
+                dirnames.remove(".hydra")
+                if (Path(dirpath) / ".hydra" / "config.yaml").is_file():
+                    found[Path(dirpath).resolve()] = None
+    return sorted(found, key=_natural_key)
+
+
+def _natural_key(p: Path):
+    return [(0, int(part), "") if part.isdigit() else (1, 0, part) for part in p.parts]
+
+
+def get_dotted(cfg: Any, key: str, default=None):
+    cur = cfg
+    for part in key.split("."):
+        if not isinstance(cur, dict) or part not in cur:
+            return default
+        cur = cur[part]
+    return cur
+
+
+def _scalar(v):
+    """Config value -> a frame cell: scalars as they are, equal-valued lists as their
+    value (alpha = [0.2]*5 -> 0.2), other lists/dicts as compact JSON."""
+    if isinstance(v, (list, tuple)):
+        flat = list(v)
+        if flat and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in flat) \
+                and len(set(flat)) == 1:
+            return flat[0]
+        return json.dumps(v, separators=(",", ":"))
+    if isinstance(v, dict):
+        return json.dumps(v, separators=(",", ":"), sort_keys=True)
+    return v
+
+
+def _close(a, b) -> bool:
+    try:
+        return math.isclose(float(a), float(b), rel_tol=1e-6, abs_tol=1e-12)
+    except (TypeError, ValueError):
+        return False
+
+
+def infer_loc_setup(alpha) -> str | None:
+    for val, name in _LOC_SETUPS.items():
+        if _close(alpha, val):
+            return name
+    return None
+
+
+def infer_pred_setup(sigma_init, kappa) -> str | None:
+    for (s, k), name in _PRED_SETUPS.items():
+        if _close(sigma_init, s) and _close(kappa, k):
+            return name
+    return None
+
+
+def _load_yaml(path: Path):
+    with open(path, encoding="utf-8") as fh:
+        return yaml.safe_load(fh)
+
+
+def parse_overrides(overrides) -> dict[str, str]:
+    """["controller=dra", "+a.b=1"] -> {"controller": "dra", "a.b": "1"} (prefix +/~/++ dropped)."""
+    out = {}
+    for ov in overrides or []:
+        key, sep, value = str(ov).partition("=")
+        if sep:
+            out[key.lstrip("+~")] = value
+    return out
+
+
+def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[str, str]]]:
+    """One run folder -> (row of the summary, [(corrupt file, reason)])."""
+    run_dir = Path(run_dir)
+    corrupt: list[tuple[str, str]] = []
+    row: dict[str, Any] = {"run_dir": str(run_dir), "sweep_dir": str(root) if root is not None else "",
+                           "status": "incomplete", "error": ""}
+    hyd = run_dir / ".hydra"
+    try:
+        cfg = _load_yaml(hyd / "config.yaml")
+        if not isinstance(cfg, dict):
+            raise ValueError("not a mapping")
+    except Exception as exc:  # yaml.YAMLError, OSError, ValueError
+        corrupt.append((str(hyd / "config.yaml"), _reason(exc)))
+        row["status"] = "corrupt"
+        return row, corrupt
+    choices: dict = {}
+    job_num = None
+    if (hyd / "hydra.yaml").is_file():
+        try:
+            hcfg = _load_yaml(hyd / "hydra.yaml") or {}
+            choices = get_dotted(hcfg, "hydra.runtime.choices", {}) or {}
+            job_num = get_dotted(hcfg, "hydra.job.num")
+        except Exception:  # a broken hydra.yaml only costs the labels; fall back below
+            choices = {}
+    overrides: dict[str, str] = {}
+    if (hyd / "overrides.yaml").is_file():
+        try:
+            ov_list = _load_yaml(hyd / "overrides.yaml") or []
+            overrides = parse_overrides(ov_list if isinstance(ov_list, list) else [])
+        except Exception:
+            overrides = {}
+    for col, key in CONFIG_KEYS.items():
+        row[col] = _scalar(get_dotted(cfg, key))
+    for col, (group, fallback) in CHOICE_COLUMNS.items():
+        val = choices.get(group) if isinstance(choices, dict) else None
+        if val is None:
+            val = overrides.get(group)
+        if val is None and fallback is not None:
+            val = get_dotted(cfg, fallback)
+        row[col] = None if val is None else str(val)
+    if row["loc_setup"] is None:
+        row["loc_setup"] = infer_loc_setup(row["alpha"]) or ("custom" if row["alpha"] is not None else None)
+    if row["pred_setup"] is None:
+        row["pred_setup"] = (infer_pred_setup(row["sigma_init"], row["kappa_pred"])
+                             or ("custom" if row["sigma_init"] is not None else None))
+    row["job_num"] = job_num if job_num is not None else _job_num_from_name(run_dir)
+    row["overrides"] = " ".join(f"{k}={v}" for k, v in overrides.items())
+    for k, v in overrides.items():
+        row[f"ov:{k}"] = v
+
+    ep_path = run_dir / "episode.json"
+    if not ep_path.exists():
+        return row, corrupt
+    try:
+        with open(ep_path, encoding="utf-8") as fh:
+            ep = json.load(fh)
+        if not isinstance(ep, dict):
+            raise ValueError(f"top level is {type(ep).__name__}, not an object")
+        outcome = ep.get("outcome")
+        if outcome not in OUTCOMES:
+            raise ValueError(f"outcome {outcome!r} not one of {', '.join(OUTCOMES)}")
+    except Exception as exc:  # JSONDecodeError, UnicodeDecodeError, OSError, ValueError
+        corrupt.append((str(ep_path), _reason(exc)))
+        row["status"] = "corrupt"
+        return row, corrupt
+    for k, v in ep.items():
+        if k in row and k not in ("error",):
+            k = f"episode.{k}"
+        if isinstance(v, (list, dict)):
+            continue
+        row[k] = v
+    row["status"] = outcome
+    row["error"] = str(ep.get("error", "") or "")
+    return row, corrupt
+
+
+def _job_num_from_name(run_dir: Path):
+    return int(run_dir.name) if run_dir.name.isdigit() else None
+
+
+def _reason(exc: Exception) -> str:
+    msg = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {msg}"[:200]
+
+
+def collect_runs(roots: Iterable[str | os.PathLike]) -> Collection:
+    """Read every run folder below ``roots`` into one frame (see the module docstring)."""
+    roots = [Path(r) for r in roots]
+    rows, corrupt = [], []
+    for run_dir in find_run_dirs(roots):
+        root = next((r for r in roots if _is_below(run_dir, r)), None)
+        row, bad = read_run(run_dir, root)
+        rows.append(row)
+        corrupt.extend(bad)
+    frame = pd.DataFrame(rows)
+    if len(frame):
+        lead = [c for c in ("status", *CONFIG_COLUMNS, "outcome", "success") if c in frame.columns]
+        tail = [c for c in ("overrides", "run_dir", "sweep_dir", "job_num", "error") if c in frame.columns]
+        mid = [c for c in frame.columns if c not in lead and c not in tail]
+        frame = frame[lead + mid + tail]
+    else:
+        frame = pd.DataFrame(columns=["status", *CONFIG_COLUMNS, "run_dir", "sweep_dir", "job_num", "error"])
+    return Collection(frame, corrupt, roots)
+
+
+def _is_below(path: Path, root: Path) -> bool:
+    try:
+        path.resolve().relative_to(root.resolve())
+        return True
+    except ValueError:
+        return False

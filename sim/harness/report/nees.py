@@ -1,0 +1,196 @@
+"""NEES samples of the run folders, pooled per calibration setup, against χ²(2)
+(paper fig:L2_verification; DESIGN.md §6 and §10).
+
+The reader is tolerant of the file's layout, because it is written by
+``ducct.estimation.consistency``: ``nees.parquet`` in long format (a ``kind`` column —
+``loc``/``localization`` or ``pred``/``prediction`` — a ``value`` or ``nees`` column and,
+for prediction, the horizon step ``h``), or wide (columns ``nees_loc`` / ``nees_pred``
+or ``loc`` / ``pred``), or two files ``nees_loc.parquet`` / ``nees_pred.parquet``. A run
+without any of these is skipped (the figure notes how many).
+
+Samples are pooled as sparse histograms of width ``BIN_W`` = 0.25 (counts per bin
+index), so thousands of runs with millions of samples each stay cheap. The L2
+divergence of Tsuei et al. is the one of ``ducct.estimation.consistency``: histogram
+density on bins of 0.25 from 0, evaluated on the grid x = 0, 0.01, … up to
+max(NEES_max, χ²₂.ppf(0.9999)), D = sqrt(trapezoid((χ²₂.pdf − p̂)²)) — computed from the
+pooled counts (exact, see :func:`l2_divergence`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+BIN_W = 0.25  # histogram bin width, as ducct.estimation.consistency.l2_divergence
+GRID_STEP = 0.01
+KIND_ALIASES = {"loc": "loc", "localization": "loc", "localisation": "loc",
+                "pred": "pred", "prediction": "pred"}
+
+
+def _norm_kind(v) -> str | None:
+    return KIND_ALIASES.get(str(v).strip().lower())
+
+
+def read_nees(run_dir: Path) -> pd.DataFrame | None:
+    """The run's NEES samples as a long frame [kind ∈ {loc, pred}, h (NaN for loc), value],
+    or None if the run has none (or they are unreadable)."""
+    run_dir = Path(run_dir)
+    try:
+        if (run_dir / "nees.parquet").is_file():
+            return _normalise(pd.read_parquet(run_dir / "nees.parquet"), None)
+        parts = [_normalise(pd.read_parquet(run_dir / f"nees_{k}.parquet"), k)
+                 for k in ("loc", "pred") if (run_dir / f"nees_{k}.parquet").is_file()]
+        parts = [p for p in parts if p is not None]
+        return pd.concat(parts, ignore_index=True) if parts else None
+    except Exception:  # unreadable parquet: treat as absent
+        return None
+
+
+def _normalise(df: pd.DataFrame, kind: str | None) -> pd.DataFrame | None:
+    cols = {c.lower(): c for c in df.columns}
+    hcol = next((cols[c] for c in ("h", "horizon", "step_h", "k") if c in cols), None)
+    vcol = next((cols[c] for c in ("value", "nees") if c in cols), None)
+    kcol = next((cols[c] for c in ("kind", "source", "module", "type") if c in cols), None)
+    if vcol is not None and (kcol is not None or kind is not None):
+        out = pd.DataFrame({
+            "kind": df[kcol].map(_norm_kind) if kcol is not None else kind,
+            "h": pd.to_numeric(df[hcol], errors="coerce") if hcol is not None else np.nan,
+            "value": pd.to_numeric(df[vcol], errors="coerce"),
+        })
+    else:  # wide: one column per kind
+        parts = []
+        for name, col in cols.items():
+            k = _norm_kind(name.removeprefix("nees_"))
+            if k is not None:
+                parts.append(pd.DataFrame({"kind": k,
+                                           "h": pd.to_numeric(df[hcol], errors="coerce") if hcol else np.nan,
+                                           "value": pd.to_numeric(df[col], errors="coerce")}))
+        if not parts:
+            return None
+        out = pd.concat(parts, ignore_index=True)
+    out = out[out["kind"].notna() & np.isfinite(out["value"].to_numpy(dtype=float))]
+    out.loc[out["kind"] == "loc", "h"] = np.nan
+    return out.reset_index(drop=True) if len(out) else None
+
+
+@dataclass
+class SparseHistogram:
+    """Counts of samples per bin index ⌊x / width⌋ (x ≥ 0), plus exact sum and max."""
+
+    width: float = BIN_W
+    counts: pd.Series = field(default_factory=lambda: pd.Series(dtype="int64"))
+    n: int = 0
+    total: float = 0.0
+    vmax: float = 0.0
+
+    def add(self, values) -> None:
+        v = np.asarray(values, float)
+        v = v[np.isfinite(v) & (v >= 0)]
+        if not len(v):
+            return
+        idx = np.floor(v / self.width).astype(np.int64)
+        vc = pd.Series(idx).value_counts()
+        self.counts = vc if self.counts.empty else self.counts.add(vc, fill_value=0).astype("int64")
+        self.n += len(v)
+        self.total += float(v.sum())
+        self.vmax = max(self.vmax, float(v.max()))
+
+    @property
+    def mean(self) -> float:
+        return self.total / self.n if self.n else float("nan")
+
+    def density(self, edges: np.ndarray) -> np.ndarray:
+        """Histogram density on coarser ``edges`` (multiples of the width); the mass
+        beyond the last edge is left out (but counted in the normalisation)."""
+        if not self.n:
+            return np.zeros(len(edges) - 1)
+        x = self.counts.index.to_numpy() * self.width + self.width / 2
+        c = self.counts.to_numpy(float)
+        h, _ = np.histogram(x, bins=edges, weights=c)
+        return h / (self.n * np.diff(edges))
+
+    def share_above(self, x: float) -> float:
+        if not self.n:
+            return float("nan")
+        return float(self.counts[self.counts.index.to_numpy() * self.width >= x].sum() / self.n)
+
+
+def l2_divergence(hist: SparseHistogram, dof: int = 2, grid_step: float = GRID_STEP) -> float:
+    """Tsuei et al.'s L2 divergence between the χ²(dof) pdf and the histogram density,
+    with the definition of ``ducct.estimation.consistency.l2_divergence`` (histogram bins
+    of ``hist.width`` from 0, evaluated on the grid 0, 0.01, … ≥ max(NEES_max,
+    χ².ppf(0.9999)), trapezoid rule), computed from the sparse counts: the grid is
+    evaluated densely where the pdf is non-zero in float64 and bin by bin beyond, so
+    outliers of 10⁶ cost nothing."""
+    if not hist.n:
+        return float("nan")
+    bw = hist.width
+    xmax = max(hist.vmax, float(stats.chi2.ppf(0.9999, dof)))
+    n_grid = int(np.ceil((xmax + grid_step) / grid_step))  # len(np.arange(0, xmax + step, step))
+    idx = hist.counts.index.to_numpy(np.int64)
+    order = np.argsort(idx)
+    idx = idx[order]
+    dens = hist.counts.to_numpy(float)[order] / (hist.n * bw)
+
+    def p_hat(bins: np.ndarray) -> np.ndarray:
+        pos = np.searchsorted(idx, bins)
+        pos_c = np.clip(pos, 0, len(idx) - 1)
+        return np.where(idx[pos_c] == bins, dens[pos_c], 0.0)
+
+    nd = min(n_grid, int(np.ceil(1500.0 / grid_step)) + 1)
+    grid = np.arange(nd) * grid_step
+    edges = np.arange(int(np.ceil(grid[-1] / bw)) + 2) * bw
+    f = (stats.chi2.pdf(grid, dof) - p_hat(np.searchsorted(edges, grid, side="right") - 1)) ** 2
+    total = float(f.sum())
+    f_last = float(f[-1])
+    if n_grid > nd:  # beyond: pdf = 0, f = p_hat^2 on the grid points of each non-empty bin
+        ratio = bw / grid_step
+        j_lo = np.maximum(np.ceil(idx * ratio - 1e-9), nd)
+        j_hi = np.minimum(np.ceil((idx + 1) * ratio - 1e-9) - 1, n_grid - 1)
+        cnt = np.clip(j_hi - j_lo + 1, 0, None)
+        total += float(np.sum(dens ** 2 * cnt))
+        last_bin = np.int64(np.floor((n_grid - 1) * grid_step / bw + 1e-9))
+        f_last = float(p_hat(np.array([last_bin]))[0] ** 2)
+    return float(np.sqrt(max(grid_step * (total - 0.5 * (f[0] + f_last)), 0.0)))
+
+
+@dataclass
+class NeesPool:
+    """Pooled NEES per (kind, setup): histograms, and prediction means per horizon step."""
+
+    hists: dict[tuple[str, str], SparseHistogram] = field(default_factory=dict)
+    horizon: dict[tuple[str, int], list[float]] = field(default_factory=dict)  # (setup, h) -> [sum, n]
+    runs_with: int = 0
+    runs_without: int = 0
+
+    def add(self, nees: pd.DataFrame | None, loc_setup: str, pred_setup: str) -> None:
+        if nees is None or nees.empty:
+            self.runs_without += 1
+            return
+        self.runs_with += 1
+        for kind, setup in (("loc", loc_setup), ("pred", pred_setup)):
+            vals = nees.loc[nees["kind"] == kind]
+            if vals.empty:
+                continue
+            self.hists.setdefault((kind, str(setup)), SparseHistogram()).add(vals["value"].to_numpy())
+            if kind == "pred" and vals["h"].notna().any():
+                g = vals.dropna(subset=["h"]).groupby("h")["value"].agg(["sum", "count"])
+                for h, (s, c) in g.iterrows():
+                    acc = self.horizon.setdefault((str(setup), int(h)), [0.0, 0])
+                    acc[0] += float(s)
+                    acc[1] += int(c)
+
+    def summary(self) -> pd.DataFrame:
+        rows = [{"kind": k, "setup": s, "n": h.n, "nees_mean": h.mean, "l2": l2_divergence(h),
+                 "share_above_chi2_p99": h.share_above(float(stats.chi2.ppf(0.99, 2)))}
+                for (k, s), h in sorted(self.hists.items())]
+        return pd.DataFrame(rows, columns=["kind", "setup", "n", "nees_mean", "l2", "share_above_chi2_p99"])
+
+    def horizon_frame(self) -> pd.DataFrame:
+        rows = [{"setup": s, "h": h, "n": n, "nees_mean": tot / n if n else np.nan}
+                for (s, h), (tot, n) in sorted(self.horizon.items())]
+        return pd.DataFrame(rows, columns=["setup", "h", "n", "nees_mean"])

@@ -1,0 +1,390 @@
+"""The paper's tables from the summary frame, as Markdown, LaTeX (booktabs) and rich.
+
+- :func:`baseline_table` — paper tab:experiment_metrics (baseline): scenario × controller,
+  TD, AV, CR, SF mean (std) over successful runs, SR over all non-failed runs.
+- :func:`ablation_table` — the confidence-ablation table: scenario × C_pred × C_loc
+  (× controller when several), the same plus APR, Brier score, log loss.
+
+Best value per scenario (block) in bold, direction as the paper's arrows (TD↓ AV↑ CR↓
+SF↓ SR↑ BS↓ LL↓; APR not ranked), ranked on the unrounded means, ties all bold. Next to
+each measured cell a ``paper`` cell with the paper's number (shipped in
+:mod:`sim.harness.reference`), "—" where the paper has none. Factors that vary inside a
+table's groups (a swept override such as ``controller.risk.model``, a calibration setup
+in the baseline table) become a ``variant`` key column instead of being averaged over.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from sim.harness.report.aggregate import ABLATION_METRICS, BASELINE_METRICS, METRICS, aggregate, best_rows
+from sim.harness.report.collect import RISK_COLUMNS
+
+DASH = "—"
+CONTROLLER_NAMES = {"vanilla": "Vanilla-MPPI", "dra": "DRA-MPPI", "ducct": "DUCCT-MPPI"}
+ORDER = {
+    "controller": ["vanilla", "dra", "ducct"],
+    "pred_setup": ["over", "under", "standard"],
+    "loc_setup": ["over", "under", "standard"],
+}
+KEY_LABELS = {
+    "scenario": ("Scenario", "Scenario"),
+    "controller": ("Controller", "Controller"),
+    "pred_setup": ("C_pred", r"$C_{\text{pred}}$"),
+    "loc_setup": ("C_loc", r"$C_{\text{loc}}$"),
+    "variant": ("Variant", "Variant"),
+}
+# override keys that are table keys or bookkeeping, never a variant
+_NOT_VARIANT = {"seed", "controller", "scenario", "calibration/localization", "calibration/prediction", "experiment"}
+
+
+@dataclass
+class Cell:
+    text: str
+    bold: bool = False
+
+
+@dataclass
+class TableData:
+    """A rendered-agnostic table: ``n_keys`` leading key columns (grouped like
+    \\multirow), then value columns. ``block`` rows share the first key (a scenario)."""
+
+    name: str
+    title: str
+    columns: list[tuple[str, str]]  # (markdown/rich label, LaTeX label)
+    rows: list[list[Cell]]
+    n_keys: int
+    frame: pd.DataFrame  # the aggregated numbers (+ paper_* columns) behind the cells
+    notes: list[str] = field(default_factory=list)
+
+    def to_markdown(self) -> str:
+        head = "| " + " | ".join(c[0] for c in self.columns) + " |"
+        align = "|" + "|".join(":--" if i < self.n_keys else "--:" for i in range(len(self.columns))) + "|"
+        lines = [f"**{self.title}**", "", head, align]
+        prev = [None] * self.n_keys
+        for row in self.rows:
+            cells = []
+            for i, c in enumerate(row):
+                text = c.text
+                if i < self.n_keys:
+                    same = all(prev[j] == row[j].text for j in range(i + 1))
+                    text = "" if same else text
+                cells.append(f"**{text}**" if c.bold and text else text.replace("|", "\\|"))
+            prev = [row[j].text for j in range(self.n_keys)]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines += [""] + [f"- {n}" for n in self.notes]
+        return "\n".join(lines).rstrip() + "\n"
+
+    def to_latex(self) -> str:
+        ncol = len(self.columns)
+        spec = "l" * self.n_keys + " " + "r" * (ncol - self.n_keys)
+        out = [f"% {self.title}", "% needs \\usepackage{booktabs,multirow}",
+               "\\begin{tabular}{" + spec + "}", "\\toprule",
+               " & ".join(c[1] for c in self.columns) + " \\\\", "\\midrule"]
+        spans = _spans(self.rows, self.n_keys)
+        for r, row in enumerate(self.rows):
+            if r > 0 and row[0].text != self.rows[r - 1][0].text:
+                out.append("\\midrule")
+            elif r > 0 and self.n_keys > 2 and row[1].text != self.rows[r - 1][1].text:
+                out.append(f"\\cmidrule(lr){{2-{ncol}}}")
+            cells = []
+            for i, c in enumerate(row):
+                if i < self.n_keys:
+                    span = spans[r][i]
+                    if span == 0:
+                        cells.append("")
+                        continue
+                    text = latex_escape(c.text)
+                    cells.append(f"\\multirow{{{span}}}{{*}}{{{text}}}" if span > 1 else text)
+                else:
+                    text = latex_escape(c.text)
+                    cells.append(f"\\textbf{{{text}}}" if c.bold else text)
+            out.append(" & ".join(cells) + " \\\\")
+        out += ["\\bottomrule", "\\end{tabular}"]
+        out += [f"% {n}" for n in self.notes]
+        return "\n".join(out) + "\n"
+
+    def to_rich(self):
+        from rich.table import Table
+
+        t = Table(title=self.title, show_lines=False)
+        for i, c in enumerate(self.columns):
+            t.add_column(c[0], justify="left" if i < self.n_keys else "right",
+                         style="dim" if c[0] == "paper" else None)
+        prev = [None] * self.n_keys
+        for row in self.rows:
+            if prev[0] is not None and row[0].text != prev[0]:
+                t.add_section()
+            cells = []
+            for i, c in enumerate(row):
+                text = c.text
+                if i < self.n_keys and all(prev[j] == row[j].text for j in range(i + 1)):
+                    text = ""
+                cells.append(f"[bold]{_rich_escape(text)}[/bold]" if c.bold else _rich_escape(text))
+            prev = [row[j].text for j in range(self.n_keys)]
+            t.add_row(*cells)
+        return t
+
+
+def _rich_escape(s: str) -> str:
+    return s.replace("[", "\\[")
+
+
+def _spans(rows: list[list[Cell]], n_keys: int) -> list[list[int]]:
+    """Row span of each key cell: >0 at the first row of a run of equal keys (with equal
+    parents), 0 on the rows it covers."""
+    spans = [[1] * n_keys for _ in rows]
+    for i in range(n_keys):
+        r = 0
+        while r < len(rows):
+            e = r + 1
+            while e < len(rows) and all(rows[e][j].text == rows[r][j].text for j in range(i + 1)):
+                e += 1
+            spans[r][i] = e - r
+            for k in range(r + 1, e):
+                spans[k][i] = 0
+            r = e
+    return spans
+
+
+_LATEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+                  "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+                  "—": "---", "²": "$^2$", "↓": r"$\downarrow$", "↑": r"$\uparrow$"}
+
+
+def latex_escape(s: str) -> str:
+    return "".join(_LATEX_SPECIAL.get(ch, ch) for ch in str(s))
+
+
+# ----------------------------------------------------------------------------- helpers
+
+def _order_key(col: str):
+    order = ORDER.get(col, [])
+
+    def key(v):
+        s = "" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
+        rank = order.index(s) if s in order else len(order)
+        return (rank, [(0, int(p), "") if p.isdigit() else (1, 0, p) for p in re.split(r"(\d+)", s) if p])
+    return key
+
+
+def sort_groups(frame: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    if frame.empty:
+        return frame
+    idx = sorted(frame.index, key=lambda i: tuple(_order_key(k)(frame.at[i, k]) for k in keys))
+    return frame.loc[idx].reset_index(drop=True)
+
+
+def _has(frame: pd.DataFrame, col: str) -> bool:
+    return col in frame.columns and frame[col].notna().any()
+
+
+def variant_columns(runs: pd.DataFrame, keys: list[str], extra: tuple[str, ...] = ()) -> list[str]:
+    """Columns (risk settings, swept overrides, ``extra``) that take more than one value
+    inside some group of ``keys`` — factors a table must not average over."""
+    cands = [c for c in (*extra, *RISK_COLUMNS) if c in runs.columns and c not in keys]
+    covered = {f"controller.{c}" for c in cands if c.startswith("risk.")}
+    for c in runs.columns:
+        if not c.startswith("ov:"):
+            continue
+        k = c[3:]
+        if k in _NOT_VARIANT or k.startswith("hydra") or k in covered or k in keys:
+            continue
+        cands.append(c)
+    if runs.empty or not cands:
+        return []
+    grp = runs.groupby(keys, dropna=False) if keys else None
+    out = []
+    for c in cands:
+        vals = runs[c].astype(object).where(runs[c].notna(), None).astype(str)
+        n = vals.groupby([runs[k] for k in keys], dropna=False).nunique() if grp is not None else vals.nunique()
+        if int(np.max(n)) > 1:
+            out.append(c)
+    return out
+
+
+def variant_label(runs: pd.DataFrame, cols: list[str]) -> pd.Series:
+    """"risk.model=exact, K=800"-style label per run from the varying ``cols``."""
+    if not cols:
+        return pd.Series("", index=runs.index, dtype=object)
+
+    def short(c):
+        c = c.removeprefix("ov:").removeprefix("controller.")
+        return {"loc_setup": "C_loc", "pred_setup": "C_pred"}.get(c, c)
+
+    def fmt(v):
+        return "default" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
+
+    parts = [runs[c].astype(object).map(lambda v, c=c: f"{short(c)}={fmt(v)}") for c in cols]
+    lab = parts[0]
+    for p in parts[1:]:
+        lab = lab + ", " + p
+    return lab.astype(object)
+
+
+def _fmt(x, fmt: str) -> str:
+    return DASH if x is None or not np.isfinite(x) else fmt.format(x)
+
+
+def _cell(mean, std, m) -> str:
+    if mean is None or not np.isfinite(mean):
+        return DASH
+    if not m.std:
+        return m.fmt.format(mean)
+    return f"{m.fmt.format(mean)} ({_fmt(std, m.fmt)})"
+
+
+def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metrics: tuple[str, ...],
+                reference: pd.DataFrame | None, ref_keys: dict[str, str] | None, ref_filter=None,
+                paper: bool = True, notes: list[str] | None = None, variant_extra: tuple[str, ...] = ()) -> TableData:
+    """Aggregate ``runs`` by ``keys`` (+ a variant column if needed) and lay out the cells.
+
+    ``reference``: the paper's frame; ``ref_keys`` maps our key column -> its column;
+    ``ref_filter(row) -> bool`` says whether a row may carry the paper's value."""
+    notes = list(notes or [])
+    runs = runs.copy()
+    vcols = variant_columns(runs, keys, variant_extra)
+    keys = list(keys)
+    if vcols:
+        runs["variant"] = variant_label(runs, vcols)
+        keys = keys + ["variant"]
+        notes.append("variant: factors that vary inside a group (" + ", ".join(
+            c.removeprefix("ov:") for c in vcols) + ")")
+    metrics = tuple(m for m in metrics if m == "sr" or METRICS[m].column in runs.columns)
+    agg = sort_groups(aggregate(runs, keys, metrics), keys)
+    # the paper's numbers
+    if reference is not None and ref_keys and paper:
+        ref = reference.rename(columns={v: k for k, v in ref_keys.items()})
+        ref = ref.rename(columns={c: f"paper_{c}" for c in ref.columns if c not in ref_keys})
+        for k in ref_keys:
+            ref[k] = ref[k].astype(str)
+            agg[k] = agg[k].astype(object)
+        agg = agg.merge(ref, how="left", on=list(ref_keys), sort=False)
+        if ref_filter is not None:
+            ok = agg.apply(ref_filter, axis=1) if len(agg) else pd.Series([], dtype=bool)
+            for c in [c for c in agg.columns if c.startswith("paper_")]:
+                agg[c] = agg[c].where(ok, np.nan)
+    show_paper = paper and reference is not None and ref_keys is not None
+    columns = [KEY_LABELS.get(k, (k, latex_escape(k))) for k in keys]
+    for m in metrics:
+        md = METRICS[m]
+        columns.append((md.label, md.latex))
+        if show_paper:
+            columns.append(("paper", r"\textit{paper}"))
+    columns.append(("n", "$n$"))
+    # bold: best per block (first key)
+    bold = pd.DataFrame(False, index=agg.index, columns=list(metrics))
+    if len(agg):
+        for _, blk in agg.groupby(keys[0], dropna=False, sort=False):
+            for m in metrics:
+                md = METRICS[m]
+                col = "sr" if m == "sr" else f"{md.column}_mean"
+                bold.loc[blk.index, m] = best_rows(blk[col], md.direction).to_numpy()
+    rows = []
+    for i, r in agg.iterrows():
+        row = []
+        for k in keys:
+            v = r[k]
+            text = DASH if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
+            if k == "controller":
+                text = CONTROLLER_NAMES.get(text, text)
+            row.append(Cell(text))
+        for m in metrics:
+            md = METRICS[m]
+            if m == "sr":
+                row.append(Cell(_cell(r["sr"], None, md), bool(bold.at[i, m])))
+            else:
+                row.append(Cell(_cell(r[f"{md.column}_mean"], r[f"{md.column}_std"], md), bool(bold.at[i, m])))
+            if show_paper:
+                pm = r.get(f"paper_{md.paper}" if m == "sr" else f"paper_{md.paper}_mean", np.nan)
+                ps = np.nan if m == "sr" else r.get(f"paper_{md.paper}_std", np.nan)
+                row.append(Cell(_cell(_num(pm), _num(ps), md)))
+        n = f"{int(r['n_success'])}/{int(r['n_runs'])}"
+        if r["n_failed"]:
+            n += f" (+{int(r['n_failed'])} failed)"
+        row.append(Cell(n))
+        rows.append(row)
+    notes.append("mean (std) over successful runs, std with ddof=1; SR over all non-failed runs "
+                 "(success + timeout); n = successful/non-failed runs; crashed runs excluded.")
+    notes.append("bold: best per " + KEY_LABELS.get(keys[0], (keys[0],))[0].lower()
+                 + " on the unrounded means (TD↓ AV↑ CR↓ SF↓ SR↑ BS↓ LL↓; APR not ranked).")
+    return TableData(name, title, columns, rows, len(keys), agg, notes)
+
+
+def _num(x) -> float:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+# ----------------------------------------------------------------------------- the two tables
+
+def _counted(runs: pd.DataFrame) -> pd.DataFrame:
+    return runs[runs["status"].isin(("success", "timeout", "failed"))]
+
+
+def baseline_population(runs: pd.DataFrame) -> tuple[pd.DataFrame, str | None]:
+    """The runs of the baseline table and boxplots: when the runs hold several
+    calibration setups and some standard/standard ones, only those (the paper's baseline
+    used the standard setup); else all. Returns (runs, note or None)."""
+    if _has(runs, "loc_setup") and _has(runs, "pred_setup"):
+        std = (runs["loc_setup"] == "standard") & (runs["pred_setup"] == "standard")
+        if std.any() and not std.all():
+            return runs[std], (f"only the {int(std.sum())} runs with standard localization and prediction "
+                               f"calibration ({int((~std).sum())} others left to the ablation table)")
+    return runs, None
+
+
+def baseline_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True) -> TableData | None:
+    """Scenario × controller table of :func:`baseline_population`, or None without
+    scenario/controller columns."""
+    runs = _counted(runs)
+    if not (_has(runs, "scenario") and _has(runs, "controller")) or runs.empty:
+        return None
+    runs, note = baseline_population(runs)
+    return build_table("baseline", "Baseline comparison (paper tab:experiment_metrics)", runs,
+                       ["scenario", "controller"], BASELINE_METRICS, reference,
+                       {"scenario": "scenario", "controller": "controller"}, paper=paper,
+                       notes=[note] if note else [], variant_extra=("loc_setup", "pred_setup"))
+
+
+def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True) -> TableData | None:
+    """Scenario × C_pred × C_loc (× controller when several) table of the runs whose
+    calibration is not standard/standard, plus standard/standard runs of the same
+    controllers and scenarios as reference rows; None when no run has a non-standard setup or the
+    grouping columns are missing. The paper's values are DUCCT-MPPI's."""
+    runs = _counted(runs)
+    if not all(_has(runs, c) for c in ("scenario", "pred_setup", "loc_setup")) or runs.empty:
+        return None
+    std = (runs["loc_setup"] == "standard") & (runs["pred_setup"] == "standard")
+    if std.all():
+        return None
+    # standard/standard runs enter as reference rows: same controllers, same scenarios
+    keep = ~std
+    if _has(runs, "controller"):
+        keep |= std & runs["controller"].isin(set(runs.loc[~std, "controller"].dropna()))
+    else:
+        keep |= std
+    keep &= runs["scenario"].isin(set(runs.loc[~std, "scenario"]))
+    runs = runs[keep]
+    keys = ["scenario"]
+    if _has(runs, "controller") and runs["controller"].nunique() > 1:
+        keys.append("controller")
+    keys += ["pred_setup", "loc_setup"]
+
+    only = set(runs["controller"].dropna()) if _has(runs, "controller") else set()
+
+    def is_ducct(row) -> bool:  # the paper's ablation is DUCCT-MPPI's
+        if "controller" in row.index:
+            return row["controller"] == "ducct"
+        return only <= {"ducct"}
+
+    return build_table("ablation", "Confidence ablation (paper §V-C-3)", runs, keys, ABLATION_METRICS,
+                       reference, {"scenario": "scenario", "pred_setup": "pred", "loc_setup": "loc"},
+                       ref_filter=is_ducct, paper=paper)
