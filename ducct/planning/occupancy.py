@@ -71,7 +71,9 @@ def principal_frame(cov: torch.Tensor, iso_tol: float = ISO_TOL) -> tuple[torch.
 
     cov (..., 2, 2) -> (lam (..., 2) with lam[...,0] >= lam[...,1] >= 0, cos, sin (...,)):
     R = [[cos, -sin], [sin, cos]], first column the eigenvector of lam[..., 0].
-    Isotropic matrices (gap <= iso_tol * trace) get theta = 0 (the map frame).
+    Isotropic matrices (gap <= iso_tol * trace) and negligible ones (largest eigenvalue
+    below LAM_FLOOR, i.e. a deterministic position) get theta = 0 (the map frame), so a
+    vanishing covariance gives the same footprint as an exactly zero one.
     Negative eigenvalues (round-off) are clamped to 0.
     """
     a = cov[..., 0, 0]
@@ -82,7 +84,7 @@ def principal_frame(cov: torch.Tensor, iso_tol: float = ISO_TOL) -> tuple[torch.
     rad = torch.sqrt(half_diff * half_diff + b * b)
     lam1 = (half_tr + rad).clamp(min=0.0)
     lam2 = (half_tr - rad).clamp(min=0.0)
-    iso = rad <= iso_tol * (a.abs() + c.abs()) + 1e-30
+    iso = (rad <= iso_tol * (a.abs() + c.abs()) + 1e-30) | (lam1 < LAM_FLOOR)
     theta = 0.5 * torch.atan2(2.0 * b, a - c)
     theta = torch.where(iso, torch.zeros_like(theta), theta)
     return torch.stack((lam1, lam2), dim=-1), torch.cos(theta), torch.sin(theta)

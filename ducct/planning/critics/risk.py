@@ -1,21 +1,24 @@
 """The collision-risk critic of the risk-aware controllers (paper Sec. IV-D).
 
-Built from the controller config as ``CRITICS["risk"](weight=..., **params)`` where
-``params`` are ``RiskConfig`` fields (a flat dict, e.g. ``controller.critics.risk``
-minus ``weight``), optionally with ``config=`` a ``RiskConfig`` / mapping to start
-from, and ``seed`` (int, default 0) for the critic's own MC generator. The critic's
-``weight`` is lambda_risk of eq:risk_penalty and overrides ``RiskConfig.weight``.
+Construction (all equivalent ways of configuring it):
+
+* ``CRITICS["risk"](cfg)`` with ``cfg`` a ``RiskConfig`` or a mapping of its fields
+  (an OmegaConf DictConfig works), as the controller does;
+* ``CRITICS["risk"](weight=..., **params)`` with ``params`` ``RiskConfig`` fields
+  (the generic critic factory: ``controller.critics.risk`` minus ``weight``);
+* ``config=`` a RiskConfig / mapping to start from, plus keyword overrides.
+
+``weight`` (lambda_risk of eq:risk_penalty), when given, overrides ``RiskConfig.weight``.
+``generator``: a torch.Generator for estimator=mc (e.g. the controller's); else
+``seed`` (int, default 0) seeds the critic's own generator, created on first use on
+the batch's device. ``batch.extras["generator"]``, if set, takes precedence.
+Unknown keys raise a ValueError naming them.
 
 score(batch):
   * P_hat = estimate_risk(cfg, batch.states[:, 1:, :2], batch.robot_cov[1:], batch.inp.tube)
   * batch.risk = P_hat (K, T); batch.reject |= (P_hat > 1 - sigma).any(1)
   * returns weight * sum_t P_hat_{k,t} (K,)
   * batch.extras["risk_stderr"] (K, T) for estimator=mc, batch.extras["risk_info"].
-
-Random numbers (estimator=mc only): ``batch.extras["generator"]`` if the controller
-puts a torch.Generator there (on the rollouts' device), else the critic's own
-generator seeded with ``seed`` (created on first use on the batch's device), so a
-rerun with the same seed is bitwise identical.
 
 Without a tube (or with zero pedestrians) the risk is zero and nothing is rejected.
 The robot covariance is what the controller put in ``batch.robot_cov``: the one-tube
@@ -35,12 +38,19 @@ from ducct.planning.risk import RiskConfig, estimate_risk
 class RiskCritic(Critic):
     name = "risk"
 
-    def __init__(self, weight: float = 1.0, config=None, seed: int = 0, **params):
-        super().__init__(weight=weight)
-        self.cfg = RiskConfig.from_any(config, **params, weight=float(weight))
+    def __init__(self, weight=None, config=None, seed: int = 0, generator: torch.Generator | None = None, **params):
+        if weight is not None and not isinstance(weight, (int, float)):
+            if config is not None:
+                raise ValueError("critic risk: pass the RiskConfig either positionally or as config=, not both")
+            config, weight = weight, None
+        cfg = RiskConfig.from_any(config, **params)
+        if weight is not None:
+            cfg = RiskConfig.from_any(cfg, weight=float(weight))
+        super().__init__(weight=cfg.weight)
+        self.cfg = cfg
         self.params = dict(params)
         self.seed = int(seed)
-        self._gen: torch.Generator | None = None
+        self._gen: torch.Generator | None = generator
 
     def generator(self, device: torch.device) -> torch.Generator:
         if self._gen is None or self._gen.device != torch.device(device):
@@ -50,7 +60,6 @@ class RiskCritic(Critic):
 
     def score(self, batch: RolloutBatch) -> torch.Tensor:
         states = batch.states
-        K, T = states.shape[0], states.shape[1] - 1
         tube = batch.inp.tube if batch.inp is not None else None
         pos = states[:, 1:, :2]
         rc = batch.robot_cov[1:] if batch.robot_cov is not None else None
