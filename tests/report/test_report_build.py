@@ -91,13 +91,13 @@ def test_everything_written_and_counts_printed(tmp_path, capsys):
 def test_without_nees_or_horizons_and_out(tmp_path):
     base, abl, corrupt = build_sweeps(tmp_path, nees=False, horizons=0)
     out = tmp_path / "elsewhere"
-    rep = build_report([base, abl], out)
+    rep = build_report([base, abl], out, make_figures=False)
     assert rep.out == out and (out / "summary.csv").is_file() and (out / "baseline.md").is_file()
-    assert not (out / "nees_verification.png").exists() and not (out / "comparison_horizon.csv").exists()
+    assert not (out / "nees_summary.csv").exists() and not (out / "comparison_horizon.csv").exists()
     assert "nees_verification.png" in rep.skipped and "comparison_horizon.csv" in rep.skipped
     index = (out / "report.md").read_text()
     assert "nees_verification.png: no NEES samples" in index
-    assert (out / "reliability.png").is_file() and (out / "comparison.md").is_file()
+    assert (out / "calibration.csv").is_file() and (out / "comparison.md").is_file()
     assert [f for f, _ in rep.collection.corrupt] == [str(corrupt)]
 
 

@@ -1,5 +1,14 @@
 """``ducct-report``: the paper's tables and figures from ducct-run sweeps.
 
+Usage::
+
+    ducct-report multirun/baseline multirun/ablation --out report/   # or python -m sim.harness.report
+        [--bins log|quantile|unique] [--n-bins 12] [--compare auto|yes|no]
+        [--nees-scenario c9p9] [--no-paper] [--no-figures] [-q]
+
+Each DIR is searched recursively for run folders (``.hydra/config.yaml``); the output
+goes to the first DIR's ``report/`` unless ``--out``. The file list is in :mod:`.build`.
+
 Modules (each usable on its own):
 
 - :mod:`.collect` — find run folders, read ``.hydra/*`` and ``episode.json`` into the
