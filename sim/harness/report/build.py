@@ -29,8 +29,6 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import pandas as pd
-
 from sim.harness import reference
 from sim.harness.report import compare as cmp
 from sim.harness.report import figures
@@ -206,6 +204,3 @@ def write_index(rep: Report) -> None:
     path.write_text("\n".join(lines))
     rep.files.append(path)
 
-
-def counts_frame(rep: Report) -> pd.DataFrame:
-    return pd.DataFrame([rep.collection.counts()])

@@ -160,9 +160,12 @@ def infer_pred_setup(sigma_init, kappa) -> str | None:
     return None
 
 
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: ~10x faster on big sweeps
+
+
 def _load_yaml(path: Path):
     with open(path, encoding="utf-8") as fh:
-        return yaml.safe_load(fh)
+        return yaml.load(fh, Loader=_YAML_LOADER)
 
 
 def parse_overrides(overrides) -> dict[str, str]:
