@@ -21,10 +21,13 @@ torch_threads: 1     # bitwise-identical reruns hold for the same thread count
 hydra:
   job:
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [experiment, hydra.sweep.dir, hydra.launcher.n_jobs]
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra.runtime.choices.controller}_${hydra.runtime.choices.scenario}_s${seed}
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}
+    subdir: ${ducct_dirname:${hydra.job.override_dirname}}
   launcher:
-    n_jobs: 2
+    n_jobs: -1        # joblib: one worker per core (each with torch_threads=1)

@@ -15,12 +15,12 @@ mppi:
   w_max: 1.8
   a_max: 2.5
   alpha_max: 3.2
-  gamma: 0.015
+  gamma: 0.005       # Nav2's 0.015 caps the speed near 0.78 m/s with these critic weights
   all_rejected: least_risk   # least_risk | brake (DESIGN.md §4)
   fallback_keep: 10
 critics:
   goal: {weight: 5.0, threshold: 1.4}
-  path_follow: {weight: 5.0, lookahead: 2.5}
+  path_follow: {weight: 5.0, lookahead: 4.0}
   path_align: {weight: 2.0}
   prefer_forward: {weight: 5.0}
   constraint:

@@ -8,9 +8,12 @@ half-valid.
 
 from __future__ import annotations
 
-import re
+import json
+import os
 import subprocess
 import sys
+import time
+import traceback
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -57,63 +60,132 @@ def print_summary(summary: dict, out_dir: Path) -> None:
     Console().print(table)
 
 
+def completed_summary(out_dir: Path) -> dict | None:
+    """The episode.json of a finished (success/timeout) run in out_dir, else None."""
+    path = out_dir / "episode.json"
+    try:
+        summary = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return summary if summary.get("outcome") in ("success", "timeout") else None
+
+
+def report_sweep_progress(sweep_dir: Path) -> None:
+    """One line after each job of a sweep: runs done / total and an ETA.
+
+    ``main`` counts the sweep's jobs and exports DUCCT_SWEEP_TOTAL / DUCCT_SWEEP_START;
+    launcher workers inherit the environment, and finished runs are counted on disk,
+    so this works the same for joblib, submitit_local and Slurm.
+    """
+    total = int(os.environ.get("DUCCT_SWEEP_TOTAL", "0") or 0)
+    start = float(os.environ.get("DUCCT_SWEEP_START", "0") or 0)
+    if total <= 0:
+        return
+    done = failed = 0
+    for p in sweep_dir.rglob("episode.json"):
+        try:
+            outcome = json.loads(p.read_text()).get("outcome")
+        except (OSError, ValueError):
+            continue
+        done += 1
+        failed += outcome == "failed"
+    elapsed = time.time() - start
+    eta = elapsed / max(done, 1) * max(total - done, 0)
+    print(f"sweep: {done}/{total} runs done ({failed} failed), elapsed {elapsed / 60:.1f} min, "
+          f"ETA {eta / 60:.1f} min", flush=True)
+
+
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def _task(dcfg: DictConfig) -> bool:
     import torch
 
     from sim.harness.episode import run_episode
+    from sim.harness.log import write_json
 
-    cfg = to_config(dcfg)
-    torch.set_num_threads(cfg.torch_threads)
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
     single = hc.mode is None or hc.mode.name == "RUN"
-    summary = run_episode(cfg, out_dir, progress=single and sys.stderr.isatty(),
-                          extra={**provenance(), "torch_threads": cfg.torch_threads})
+    done = completed_summary(out_dir)
+    if done is not None:  # resume: this run finished in an earlier, interrupted sweep
+        print(f"skip (complete): {out_dir}")
+        return bool(done["success"])
+    cfg = to_config(dcfg)
+    torch.set_num_threads(cfg.torch_threads)
+    extra = {**provenance(), "torch_threads": cfg.torch_threads, "seed": cfg.seed}
+    on_step = None
+    if cfg.viewer.live:
+        from viewer.live import make_live_callback
+
+        on_step = make_live_callback(cfg)
+    try:
+        summary = run_episode(cfg, out_dir, on_step=on_step, progress=single and sys.stderr.isatty(), extra=extra)
+    except Exception as exc:  # a crash is a recorded failure, never a silent navigation failure
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "error.txt").write_text(traceback.format_exc())
+        write_json(out_dir / "episode.json", {"outcome": "failed", "success": False,
+                                              "error": f"{type(exc).__name__}: {exc}", **extra})
+        print(f"ducct-run: run failed: {type(exc).__name__}: {exc} (traceback in {out_dir / 'error.txt'})",
+              file=sys.stderr)
+        if single:
+            sys.exit(1)
+        report_sweep_progress(Path(hc.sweep.dir))
+        return False
     print_summary(summary, out_dir)
+    if not single:
+        report_sweep_progress(Path(hc.sweep.dir))
     return bool(summary["success"])
 
 
 # ----------------------------------------------------------------------------- validation
 
-_SWEEP_FN = re.compile(r"^\w+\(.*\)$")  # range(...), choice(...), glob(...): left to Hydra
-
 
 def _group_dirs() -> dict[str, list[str]]:
+    """Config groups under conf/ (``calibration/prediction``, ...) and their options."""
     groups = {}
     for d in CONF_DIR.rglob("*"):
-        if d.is_dir() and d.name != "hydra" and "hydra" not in d.relative_to(CONF_DIR).parts:
+        if d.is_dir() and "hydra" not in d.relative_to(CONF_DIR).parts:
             opts = sorted(p.stem for p in d.glob("*.yaml"))
             if opts:
                 groups[str(d.relative_to(CONF_DIR))] = opts
     return groups
 
 
+def expand_overrides(overrides: list[str]) -> list[tuple[str, list[str]]]:
+    """Parse command-line overrides with Hydra's own parser: (key, values) each,
+    several values for a sweep (``a,b``, ``range(0,10)``, ``choice(...)``)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    out = []
+    for ov in OverridesParser.create().parse_overrides(overrides):
+        key = ov.get_key_element()
+        vals = list(ov.sweep_string_iterator()) if ov.is_sweep_override() else [ov.get_value_element_as_str()]
+        out.append((key, vals))
+    return out
+
+
 def validate_overrides(overrides: list[str]) -> str | None:
-    """Return a one-line error for the first bad override, or None."""
+    """Return a one-line error for the first bad override, or None.
+
+    Every value of every swept key is composed once (with the other keys at their
+    first value) and turned into the typed objects, so value checks run too.
+    """
     from hydra import compose, initialize_config_dir
 
+    try:
+        parsed = expand_overrides(overrides)
+    except Exception as exc:
+        return _one_line(exc)
     groups = _group_dirs()
-    swept: list[tuple[int, list[str]]] = []
-    base = []
-    for i, ov in enumerate(overrides):
-        key, sep, value = ov.partition("=")
-        if not sep:
-            return f"override {ov!r} is not of the form key=value"
-        key = key.lstrip("+~")
-        values = [value] if _SWEEP_FN.match(value) or value.startswith("[") else value.split(",")
-        if key in groups:
-            for v in values:
-                if v not in groups[key]:
-                    return f"unknown {key} {v!r} (choose from: {', '.join(groups[key])})"
-        if key.startswith("hydra"):
-            continue
-        base.append(f"{key}{sep}{values[0]}" if not _SWEEP_FN.match(value) else None)
-        if len(values) > 1:
-            swept.append((len(base) - 1, [f"{key}={v}" for v in values]))
-    base_ok = [b for b in base if b is not None]
-    variants = [base_ok] + [[*(b for j, b in enumerate(base) if j != idx and b is not None), alt]
-                            for idx, alts in swept for alt in alts[1:]]
+    for key, vals in parsed:
+        group = key.lstrip("+~")
+        if group in groups:
+            for v in vals:
+                if v not in groups[group]:
+                    return f"unknown {group} {v!r} (choose from: {', '.join(groups[group])})"
+    plain = [(k, v) for k, v in parsed if not k.lstrip("+~").startswith("hydra")]
+    base = [f"{k}={v[0]}" for k, v in plain]
+    variants = [base] + [base[:i] + [f"{k}={alt}"] + base[i + 1:]
+                         for i, (k, v) in enumerate(plain) for alt in v[1:]]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         for ovs in variants:
             try:
@@ -121,6 +193,24 @@ def validate_overrides(overrides: list[str]) -> str | None:
             except Exception as exc:  # Hydra/OmegaConf/ValueError: condense to one line
                 return _one_line(exc)
     return None
+
+
+def sweep_size(overrides: list[str]) -> int:
+    """Number of jobs a ``-m`` sweep will launch: the experiment preset's
+    ``hydra.sweeper.params`` combined with the command line (which wins per key)."""
+    from hydra import compose, initialize_config_dir
+
+    cli = dict(expand_overrides(overrides))
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        hcfg = compose(config_name="config", overrides=[o for o in overrides if "," not in o
+                                                         and "(" not in o], return_hydra_config=True)
+    params = {str(k): str(v) for k, v in (hcfg.hydra.sweeper.get("params") or {}).items()}
+    sizes = {k: len(v) for k, v in expand_overrides([f"{k}={v}" for k, v in params.items()])}
+    sizes.update({k: len(v) for k, v in cli.items()})
+    n = 1
+    for s in sizes.values():
+        n *= s
+    return n
 
 
 def _one_line(exc: Exception) -> str:
@@ -141,6 +231,9 @@ def main() -> None:
         if err:
             print(f"ducct-run: error: {err}", file=sys.stderr)
             sys.exit(2)
+        if hydra_flags:
+            os.environ["DUCCT_SWEEP_TOTAL"] = str(sweep_size(overrides))
+            os.environ["DUCCT_SWEEP_START"] = str(time.time())
     _task()
 
 

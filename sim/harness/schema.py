@@ -96,8 +96,17 @@ class Config:
             raise ValueError(f"device must be cpu or cuda[:N], got {self.device!r}")
 
 
+def _run_dirname(override_dirname: str) -> str:
+    """A sweep job's folder name from its overrides: ``controller=dra,seed=3``.
+    Group paths' slashes become dots so one job is one folder level; the name depends
+    only on the job's overrides, which is what lets an interrupted sweep resume."""
+    return override_dirname.replace("/", ".") or "default"
+
+
 def register_configs() -> None:
     ConfigStore.instance().store(name="base_config", node=Config)
+    if not OmegaConf.has_resolver("ducct_dirname"):
+        OmegaConf.register_new_resolver("ducct_dirname", _run_dirname)
 
 
 def to_config(cfg: DictConfig) -> Config:

@@ -1,0 +1,178 @@
+"""``ducct-bench``: latency of one controller cycle on realistic inputs.
+
+A cycle is what ``Controller.step`` does: one-tube UT, sampling and rollouts, every
+critic (the risk critic included), rejection and weights. Inputs mimic a mid-corridor
+moment of the cNpN scenarios: the robot at (12, 3) moving at 0.8 m/s with an
+AMCL-sized pose covariance, N pedestrians spread over the 2-s reach with
+constant-velocity tubes from the predictor's covariance model. Per row it also runs
+the ``grid`` and ``mc`` estimators on the same rollouts and reports their difference
+in units of mc's standard error. Wall-clock numbers only ever come from here, never
+from tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from hydra import compose, initialize_config_dir
+
+from ducct.estimation.tracking import cv_process_noise, cv_transition
+from ducct.messages import CorridorMap, PlannerInput, PoseBelief, PredictionTube
+from ducct.planning.controller import Controller
+from ducct.planning.risk import RiskConfig, estimate_risk
+from sim.harness.app import CONF_DIR
+from sim.harness.schema import Config, register_configs, to_config
+
+
+def synthetic_tube(n_peds: int, T: int, dt: float, sigma_init: float, q: float, device,
+                   rng: np.random.Generator) -> PredictionTube:
+    """N pedestrians around the robot's 2-s reach; half passing (along -x), half crossing."""
+    x = rng.uniform(11.0, 17.0, n_peds)
+    y = rng.uniform(0.6, 5.4, n_peds)
+    crossing = np.arange(n_peds) % 2 == 0
+    vx = np.where(crossing, 0.0, -1.0) + rng.normal(0, 0.1, n_peds)
+    vy = np.where(crossing, np.sign(3.0 - y), 0.0) + rng.normal(0, 0.1, n_peds)
+    ts = dt * np.arange(1, T + 1)
+    mean = np.stack((x[:, None] + vx[:, None] * ts, y[:, None] + vy[:, None] * ts), axis=-1)
+    # the predictor's CV covariance recursion from Sigma_init (kappa = 1)
+    F, Q = cv_transition(dt), cv_process_noise(dt, q)
+    S = sigma_init * np.eye(4)
+    covs = []
+    for _ in range(T):
+        S = F @ S @ F.T + Q
+        covs.append(S[:2, :2].copy())
+    cov = np.broadcast_to(np.stack(covs), (n_peds, T, 2, 2)).copy()
+    f32 = dict(dtype=torch.float32, device=device)
+    return PredictionTube(ids=np.arange(n_peds), current=torch.as_tensor(np.stack((x, y), 1), **f32),
+                          mean=torch.as_tensor(mean, **f32), cov=torch.as_tensor(cov, **f32))
+
+
+def compose_config(controller: str, estimator: str, model: str, K: int) -> Config:
+    overrides = [f"controller={controller}", f"controller.mppi.K={K}"]
+    if controller != "vanilla":
+        overrides += [f"controller.risk.estimator={estimator}", f"controller.risk.model={model}"]
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return to_config(compose(config_name="config", overrides=overrides))
+
+
+def grid_vs_mc(risk: RiskConfig, positions, robot_cov, tube, gen) -> tuple[float, float]:
+    """Mean |grid - mc| / se_mc over (k, t) cells with se > 0, and the share within 3 se."""
+    grid = estimate_risk(RiskConfig.from_any(risk, estimator="grid"), positions, robot_cov, tube, gen).p
+    mc = estimate_risk(RiskConfig.from_any(risk, estimator="mc"), positions, robot_cov, tube, gen)
+    ok = mc.stderr > 0
+    if not bool(ok.any()):
+        return 0.0, 1.0
+    z = (grid - mc.p).abs()[ok] / mc.stderr[ok]
+    return float(z.mean()), float((z <= 3.0).float().mean())
+
+
+def bench_row(controller: str, estimator: str, model: str, K: int, n_peds: int, cycles: int, warmup: int,
+              device: str, compare: bool) -> dict:
+    cfg = compose_config(controller, estimator, model, K)
+    T, dt = cfg.controller.mppi.T, cfg.controller.mppi.dt
+    rng = np.random.default_rng(1000 + n_peds)
+    tube = synthetic_tube(n_peds, T, dt, cfg.calibration.prediction.sigma_init, cfg.prediction.process_noise,
+                          device, rng)
+    gen = torch.Generator(device=device).manual_seed(0)
+    ctrl = Controller(cfg.controller, CorridorMap.rectangle(40, 6), [38.0, 3.0], [[2.0, 3.0], [38.0, 3.0]],
+                      device=device, generator=gen)
+    ctrl.mppi.u_nominal[:, 0] = 0.8
+    ctrl.mppi.u_prev[0] = 0.8
+    belief = PoseBelief(np.array([12.0, 3.0, 0.0]), np.diag([0.05, 0.01, 0.003]))
+    inp = PlannerInput(belief, tube.current, tube if cfg.controller.use_risk else None)
+    times = []
+    record = None
+    for i in range(warmup + cycles):
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        t0 = time.perf_counter()
+        _, record = ctrl.step(inp)
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        if i >= warmup:
+            times.append((time.perf_counter() - t0) * 1e3)
+    row = {"controller": controller, "estimator": estimator if cfg.controller.use_risk else "-",
+           "model": model if cfg.controller.use_risk else "-", "K": K, "T": T, "n_peds": n_peds,
+           "n_mc": cfg.controller.risk.n_mc if estimator == "mc" and cfg.controller.use_risk else 0,
+           "device": device, "median_ms": float(np.median(times)), "p95_ms": float(np.percentile(times, 95)),
+           "cycles": cycles}
+    if compare and cfg.controller.use_risk and model == "paper":
+        states = record.rollouts.to(device)
+        robot_cov = ctrl.robot_cov(torch.as_tensor(belief.mean, dtype=torch.float32, device=device),
+                                   torch.as_tensor(belief.cov, dtype=torch.float32, device=device))[2]
+        z_mean, within = grid_vs_mc(cfg.controller.risk, states[:, 1:, :2], robot_cov[1:], tube, gen)
+        row.update({"grid_mc_z_mean": z_mean, "grid_mc_within_3se": within})
+    return row
+
+
+def _csv(s: str, cast=str) -> list:
+    return [cast(x) for x in s.split(",") if x]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ducct-bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--controllers", default="vanilla,dra,ducct")
+    ap.add_argument("--estimators", default="grid,mc")
+    ap.add_argument("--models", default="paper", help="risk.model values: paper,exact")
+    ap.add_argument("--K", default="100,400,1600")
+    ap.add_argument("--peds", default="6,12,18")
+    ap.add_argument("--cycles", type=int, default=20)
+    ap.add_argument("--warmup", type=int, default=3)
+    ap.add_argument("--devices", default="cpu,cuda" if torch.cuda.is_available() else "cpu")
+    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    ap.add_argument("--no-compare", action="store_true", help="skip the grid-vs-mc accuracy column")
+    ap.add_argument("--json", type=Path, default=None, help="write one record per row to FILE")
+    args = ap.parse_args(argv)
+    register_configs()
+    try:
+        controllers, estimators, models = _csv(args.controllers), _csv(args.estimators), _csv(args.models)
+        Ks, peds, devices = _csv(args.K, int), _csv(args.peds, int), _csv(args.devices)
+    except ValueError as exc:
+        print(f"ducct-bench: error: {exc}", file=sys.stderr)
+        return 2
+    bad = [c for c in controllers if c not in ("vanilla", "dra", "ducct")]
+    bad += [e for e in estimators if e not in ("grid", "mc")] + [m for m in models if m not in ("paper", "exact")]
+    bad += [d for d in devices if not (d == "cpu" or d.startswith("cuda"))]
+    if bad or args.cycles < 1 or min(Ks) < 1 or min(peds) < 0:
+        print(f"ducct-bench: error: bad option value {bad[0] if bad else '(cycles/K/peds)'}", file=sys.stderr)
+        return 2
+    if any(d.startswith("cuda") for d in devices) and not torch.cuda.is_available():
+        print("ducct-bench: error: cuda requested but not available", file=sys.stderr)
+        return 2
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    rows = []
+    from rich.console import Console
+    from rich.table import Table
+
+    for device in devices:
+        for controller in controllers:
+            for model in (models if controller != "vanilla" else ["paper"]):
+                for estimator in (estimators if controller != "vanilla" and model == "paper" else estimators[:1]):
+                    for K in Ks:
+                        for n in peds:
+                            row = bench_row(controller, estimator, model, K, n, args.cycles, args.warmup, device,
+                                            not args.no_compare)
+                            rows.append(row)
+                            print(json.dumps(row), file=sys.stderr, flush=True)
+    table = Table(title=f"controller cycle latency (torch threads {torch.get_num_threads()})")
+    cols = ["controller", "estimator", "model", "K", "T", "n_peds", "n_mc", "device", "median_ms", "p95_ms",
+            "grid_mc_z_mean", "grid_mc_within_3se"]
+    for c in cols:
+        table.add_column(c, justify="right")
+    for r in rows:
+        table.add_row(*[f"{r[c]:.3g}" if isinstance(r.get(c), float) else str(r.get(c, "")) for c in cols])
+    Console().print(table)
+    if args.json:
+        args.json.write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
