@@ -1,0 +1,108 @@
+"""Bad input: a folder that is not a run, a truncated log -> one line naming what is missing, exit 2."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from viewer.data import RunFolderError, load_run
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    shutil.copytree(src, dst)
+    return dst
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "viewer.cli", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_cli_rejects_a_folder_that_is_not_a_run(tmp_path):
+    (tmp_path / "notes.txt").write_text("hello")
+    res = _cli(str(tmp_path))
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert "not a run folder" in lines[0] and "episode.json" in lines[0]
+
+
+def test_cli_rejects_a_missing_folder(tmp_path):
+    res = _cli(str(tmp_path / "nope"))
+    assert res.returncode == 2 and "no such folder" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("name", ["episode.json", "record.npz", "steps.parquet"])
+def test_missing_file_is_named(synth_run_dir, tmp_path, name):
+    run = _copy(synth_run_dir, tmp_path / "run")
+    (run / name).unlink()
+    with pytest.raises(RunFolderError, match=f"missing {name}"):
+        load_run(run)
+
+
+def test_truncated_record_npz(synth_run_dir, tmp_path):
+    run = _copy(synth_run_dir, tmp_path / "run")
+    data = (run / "record.npz").read_bytes()
+    (run / "record.npz").write_bytes(data[: len(data) // 2])
+    with pytest.raises(RunFolderError, match="record.npz: unreadable or truncated"):
+        load_run(run)
+    res = _cli(str(run))
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert "record.npz" in res.stderr
+
+
+def test_truncated_parquet(synth_run_dir, tmp_path):
+    run = _copy(synth_run_dir, tmp_path / "run")
+    data = (run / "steps.parquet").read_bytes()
+    (run / "steps.parquet").write_bytes(data[:100])
+    with pytest.raises(RunFolderError, match="steps.parquet: unreadable or truncated"):
+        load_run(run)
+
+
+def test_record_shorter_than_steps_is_a_truncated_log(synth_run_dir, tmp_path):
+    run = _copy(synth_run_dir, tmp_path / "run")
+    with np.load(run / "record.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    for k in ("step_t", "robot_pose", "est_pose", "est_cov", "ped_pos"):
+        arrays[k] = arrays[k][:50]
+    np.savez_compressed(run / "record.npz", **arrays)
+    with pytest.raises(RunFolderError, match=r"truncated log \(50 steps in record.npz, 80 in steps.parquet\)"):
+        load_run(run)
+
+
+def test_missing_array_is_named(synth_run_dir, tmp_path):
+    run = _copy(synth_run_dir, tmp_path / "run")
+    with np.load(run / "record.npz") as z:
+        arrays = {k: z[k] for k in z.files if k not in ("tube_cov", "weights")}
+    np.savez_compressed(run / "record.npz", **arrays)
+    with pytest.raises(RunFolderError, match="missing arrays weights, tube_cov"):
+        load_run(run)
+
+
+def test_wrong_shape_is_named(synth_run_dir, tmp_path):
+    run = _copy(synth_run_dir, tmp_path / "run")
+    with np.load(run / "record.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["tube_mean"] = arrays["tube_mean"][:, :, :5]
+    np.savez_compressed(run / "record.npz", **arrays)
+    with pytest.raises(RunFolderError, match="array tube_mean has shape"):
+        load_run(run)
+
+
+def test_error_message_is_one_line(tmp_path):
+    (tmp_path / "steps.parquet").write_text("garbage")
+    with pytest.raises(RunFolderError) as info:
+        load_run(tmp_path)
+    assert "\n" not in str(info.value) and "missing episode.json, record.npz" in str(info.value)
+
+
+def test_cli_unknown_layer(synth_run_dir):
+    res = _cli(str(synth_run_dir), "--hide", "bogus", "--export", "/dev/null")
+    assert res.returncode == 2 and "unknown layer 'bogus'" in res.stderr

@@ -1,0 +1,130 @@
+"""Scene construction from a recorded run, without a browser: node counts, shapes, stepping."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from viewer import geometry as g
+from viewer.scene import LAYERS, NODES, Image, Lines, Points, Pose, ViewOptions, build_frame
+
+R, T, P = 12, 20, 5  # the fixture's recorded rollouts, horizon, pedestrians
+
+
+def test_run_data_shapes(run_data):
+    assert run_data.n_steps == 80 and run_data.n_cycles == 40 and run_data.n_peds == P
+    assert run_data.info.T == T and run_data.info.length == 40.0 and run_data.info.width == 6.0
+    assert run_data.info.l_combined == pytest.approx(0.8)
+    assert run_data.info.title == "ducct c9p9 seed 0"
+    # the snapshot at an odd step uses the cycle recorded one step earlier
+    snap = run_data.snapshot(11)
+    assert snap.cycle.step == 10 and snap.trail.shape == (12, 2)
+    assert run_data.snapshot(0).cycle.step == 0
+
+
+def test_frame_nodes_counts_and_shapes(run_data):
+    opts = ViewOptions(horizon=5, tube_stride=5, ellipse_n=24)
+    snap = run_data.snapshot(30)
+    frame = build_frame(snap, run_data.info, opts)
+    assert set(frame.nodes) == set(NODES)
+    kinds = {"lines": Lines, "points": Points, "pose": Pose, "image": Image}
+    for name, (layer, kind) in NODES.items():
+        assert layer in LAYERS
+        assert isinstance(frame.nodes[name], kinds[kind]), name
+
+    rollouts = frame.nodes["/plan/rollouts"]
+    assert rollouts.points.shape == (R * T, 2, 3) and rollouts.colors.shape == (R * T, 2, 3)
+    assert rollouts.points.dtype == np.float32 and rollouts.colors.dtype == np.uint8
+    # rejected rollouts are red, the others on the weight ramp
+    cyc = snap.cycle
+    n_red = int(np.all(rollouts.colors[:, 0] == g.REJECTED, axis=1).sum())
+    assert n_red == int(cyc.rejected.sum()) * T
+    assert frame.nodes["/plan/nominal"].points.shape == (T, 2, 3)
+
+    n_tube_steps = len(range(4, T, 5))  # horizon steps 5, 10, 15, 20
+    n_present = int((cyc.tube_ids >= 0).sum())
+    ped_tubes = frame.nodes["/peds/tubes"]
+    assert len(ped_tubes) == n_present * n_tube_steps * 24 + n_present * (T - 1)
+    assert len(frame.nodes["/peds/tube_h"]) == n_present * 24
+    assert len(frame.nodes["/plan/robot_tube"]) == len(range(0, T + 1, 5)) * 24
+    assert len(frame.nodes["/plan/footprint"]) == 8  # square + 1-sigma-grown outline
+    assert len(frame.nodes["/estimate/cov"]) == 48
+    assert frame.nodes["/peds/true"].points.shape == (int(np.isfinite(snap.ped_pos).all(1).sum()), 3)
+
+    field = frame.nodes["/field/p_joint"]
+    assert field.values.shape == (120, 800) and field.rgba.shape == (120, 800, 4)   # 40 x 6 m at 5 cm
+    assert (field.x0, field.x1, field.y0, field.y1) == (0.0, 40.0, 0.0, 6.0)
+    assert 0.0 <= field.values.min() and field.values.max() <= 1.0
+    assert frame.status["horizon"] == 5 and frame.status["n_tubes"] == n_present
+
+
+def test_field_is_p_joint_of_the_tube_at_the_horizon_step(run_data):
+    snap = run_data.snapshot(40)
+    cyc = snap.cycle
+    h = 7
+    frame = build_frame(snap, run_data.info, ViewOptions(horizon=h))
+    field = frame.nodes["/field/p_joint"]
+    xs, ys = g.grid_centres(0, 40, 0, 6, 0.05)
+    ok = cyc.tube_ids >= 0
+    free = np.ones((len(ys), len(xs)))
+    for mu, cov in zip(cyc.tube_mean[ok, h - 1], cyc.tube_cov[ok, h - 1]):
+        free *= 1 - np.clip(g.gaussian_density(mu.astype(float), cov.astype(float), xs, ys), 0, 1)
+    np.testing.assert_allclose(field.values, 1 - free, atol=1e-6)
+    # each predicted mean of that step sits in a bright spot of the field
+    for mu, cov in zip(cyc.tube_mean[ok, h - 1], cyc.tube_cov[ok, h - 1]):
+        i, j = np.abs(xs - mu[0]).argmin(), np.abs(ys - mu[1]).argmin()
+        peak = min(1.0, 1.0 / (2 * np.pi * np.sqrt(np.linalg.det(cov.astype(float)))))
+        assert field.values[j, i] >= 0.9 * peak
+    # row 0 of the image is the lowest y (viser draws row 0 at the image's -y edge)
+    assert field.rgba[j, i, 3] > 0
+
+
+def test_stepping_and_horizon_change_what_is_shown(run_data):
+    opts = ViewOptions(horizon=1)
+    f10 = build_frame(run_data.snapshot(10), run_data.info, opts)
+    f50 = build_frame(run_data.snapshot(50), run_data.info, opts)
+    assert f10.nodes["/robot/true"].x < f50.nodes["/robot/true"].x
+    assert not np.allclose(f10.nodes["/plan/rollouts"].points, f50.nodes["/plan/rollouts"].points)
+    assert len(f10.nodes["/robot/trail"]) < len(f50.nodes["/robot/trail"])
+    f50h = build_frame(run_data.snapshot(50), run_data.info, ViewOptions(horizon=T))
+    assert not np.allclose(f50.nodes["/field/p_joint"].values, f50h.nodes["/field/p_joint"].values)
+    assert not np.allclose(f50.nodes["/plan/footprint"].points, f50h.nodes["/plan/footprint"].points)
+    # prediction tubes grow along the horizon: the field is more spread at step T
+    assert (f50h.nodes["/field/p_joint"].values > 0.01).sum() > (f50.nodes["/field/p_joint"].values > 0.01).sum()
+
+
+def test_layers_off_hide_nodes(run_data):
+    opts = ViewOptions(layers={k: False for k in LAYERS})
+    frame = build_frame(run_data.snapshot(20), run_data.info, opts)
+    assert all(v is None for v in frame.nodes.values())
+    opts.layers["rollouts"] = True
+    frame = build_frame(run_data.snapshot(20), run_data.info, opts)
+    assert [k for k, v in frame.nodes.items() if v is not None] == ["/plan/rollouts"]
+
+
+def test_ellipse_is_the_n_sigma_contour():
+    mean = np.array([3.0, 1.0])
+    cov = np.array([[0.5, 0.2], [0.2, 0.3]])
+    poly = g.ellipse_polylines(mean[None], cov[None], n_sigma=2.0, n=36)[0]
+    d = poly - mean
+    m2 = np.einsum("ni,ij,nj->n", d, np.linalg.inv(cov), d)
+    np.testing.assert_allclose(m2, 4.0, rtol=1e-9)
+    assert g.ellipse_polylines(np.full((1, 2), np.nan), cov[None]).shape == (0, 24, 2)
+
+
+@pytest.mark.parametrize("cov", [np.zeros((2, 2)), np.diag([0.04, 0.01]), np.array([[0.09, 0.05], [0.05, 0.04]])])
+def test_robot_occupancy_integrates_to_the_footprint_area(cov):
+    # the erf occupancy is the box indicator convolved with the belief: mass l^2, peak <= 1
+    half = 0.4
+    xs, ys = g.grid_centres(-3, 3, -3, 3, 0.01)
+    p, rot = g.robot_occupancy(np.zeros(2), cov, half, xs, ys)
+    assert p.sum() * 0.01 ** 2 == pytest.approx((2 * half) ** 2, rel=2e-3)
+    assert p.max() <= 1.0 + 1e-12
+    assert np.allclose(rot @ rot.T, np.eye(2))
+
+
+def test_weight_colours():
+    col = g.weight_colors(np.array([1e-9, 0.1, 0.9, 0.0]), np.array([False, False, False, True]))
+    assert (col[3] == g.REJECTED).all()
+    assert tuple(col[2]) == tuple(g.WEIGHT_STOPS[-1].astype(np.uint8))  # the best is yellow
+    assert tuple(col[0]) == tuple(g.WEIGHT_STOPS[0].astype(np.uint8))

@@ -1,0 +1,474 @@
+"""The thin viser layer: nodes from :class:`~viewer.scene.SceneFrame`, the replay GUI, the HTML export.
+
+:class:`SceneNodes` owns the scene tree (static corridor + one node per
+:data:`viewer.scene.NODES` name + the in-scene risk plot) and uploads a frame inside
+``server.atomic()``; nodes are created once and then only updated (or hidden).
+:class:`ReplayApp` adds the GUI panel (playback, layers, horizon, risk plot, metrics)
+over a :class:`~viewer.data.RunData`. :func:`export_html` records the replay with
+viser's scene serializer and writes one self-contained HTML file.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from viewer import geometry as g
+from viewer.data import RunData, WorldInfo
+from viewer.hud import RiskPlot, metrics_line, metrics_markdown, risk_plot
+from viewer.scene import COLORS, LAYERS, NODES, Image, Lines, Points, Pose, SceneFrame, ViewOptions, build_frame
+from viewer.scene import static_walls
+
+HUD_GAP, HUD_HEIGHT = 0.6, 3.6  # the risk plot lies at y in [-GAP-HEIGHT, -GAP]
+SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
+
+
+def _viser():
+    import viser
+
+    return viser
+
+
+def start_server(host: str = "0.0.0.0", port: int = 8080, label: str | None = None):
+    """A ViserServer without viser's own banner (we print one line with the real port).
+
+    viser binds the next free port when ``port`` is busy; ``server.get_port()`` says which.
+    """
+    import contextlib
+    import io
+
+    viser = _viser()
+    with contextlib.redirect_stdout(io.StringIO()):
+        return viser.ViserServer(host=host, port=port, label=label, verbose=False)
+
+
+CAMERA_FOV_DEG = 30.0  # narrow, so the near top-down view has little perspective
+SCREEN_ASPECT = 16.0 / 9.0
+
+
+def _distance_for_width(width_m: float) -> float:
+    return width_m / (2.0 * math.tan(math.radians(CAMERA_FOV_DEG) / 2.0) * SCREEN_ASPECT)
+
+
+def top_down_camera(info: WorldInfo, panel: bool = True) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(position, look_at) of a near top-down view of the corridor, labels and risk plot;
+    with ``panel`` the view is shifted so the GUI panel on the right covers nothing."""
+    frac = 0.78 if panel else 0.96
+    need = (info.length + 2.0) / frac
+    cx = 0.5 * info.length + (0.5 * need * (1.0 - frac) if panel else 0.0)
+    cy = 0.5 * ((info.width + 1.6) + (-HUD_GAP - HUD_HEIGHT))
+    dist = _distance_for_width(need)
+    return (cx, cy - 0.03 * dist, dist), (cx, cy, 0.0)
+
+
+def follow_camera(x: float, y: float, span: float = 14.0):
+    """A closer top-down view centred on (x, y), about ``span`` metres across."""
+    dist = _distance_for_width(span)
+    return (x, y - 0.03 * dist, dist), (x, y, 0.0)
+
+
+def set_initial_camera(server, info: WorldInfo, panel: bool = True) -> None:
+    pos, look = top_down_camera(info, panel)
+    server.initial_camera.fov = math.radians(CAMERA_FOV_DEG)
+    server.initial_camera.position = pos
+    server.initial_camera.look_at = look
+
+
+class SceneNodes:
+    """The scene tree of one viewer; ``apply(frame)`` uploads a frame."""
+
+    def __init__(self, server, info: WorldInfo, hud: bool = True):
+        self.server = server
+        self.scene = server.scene
+        self.info = info
+        self.handles: dict[str, object] = {}
+        self.hud_enabled = hud
+        self.risk: RiskPlot | None = None
+        self.layer_visible = {k: True for k in LAYERS}
+        self._static()
+
+    # ------------------------------------------------------------------ static scene
+    def _static(self) -> None:
+        info, scene = self.info, self.scene
+        L, W = info.length, info.width
+        verts = np.array([[0, 0, -0.01], [L, 0, -0.01], [L, W, -0.01], [0, W, -0.01]], dtype=np.float32)
+        scene.add_mesh_simple("/world/floor", verts, np.array([[0, 1, 2], [0, 2, 3]]), color=(238, 238, 232),
+                              side="double", cast_shadow=False, receive_shadow=False)
+        walls = static_walls(info)
+        scene.add_line_segments("/world/walls", walls.points, walls.colors, thickness=walls.thickness,
+                                thickness_units="screen")
+        # Start and goal region (radius 2 m, DESIGN.md section 5).
+        circ = g.ellipse_polylines(np.array([info.goal]), np.eye(2)[None] * 4.0, 1.0, 64)
+        scene.add_line_segments("/world/goal", g.lift(g.closed_polyline_segments(circ), 0.001),
+                                (40, 160, 40), thickness=2.0, thickness_units="screen")
+        scene.add_label("/world/goal_label", "goal", position=(info.goal[0], info.goal[1] + 2.1, 0.05),
+                        anchor="bottom-center")
+        # Robot markers: a triangle pointing along +x and the body circle (l_robot = 0.3 m).
+        tri = np.array([[0.32, 0.0, 0.0], [-0.22, 0.2, 0.0], [-0.22, -0.2, 0.0]], dtype=np.float32)
+        body = g.lift(g.closed_polyline_segments(g.ellipse_polylines(np.zeros((1, 2)), np.eye(2)[None] * 0.09,
+                                                                     1.0, 32)), 0.0)
+        for name, col, opacity in (("/robot/true", COLORS["robot"], None), ("/estimate/pose", COLORS["estimate"], 0.7)):
+            h = scene.add_mesh_simple(name, tri, np.array([[0, 1, 2]]), color=col, opacity=opacity, side="double",
+                                      cast_shadow=False, receive_shadow=False, position=(2.0, 3.0, 0.06))
+            scene.add_line_segments(f"{name}/body", body, col, thickness=2.0, thickness_units="screen")
+            self.handles[name] = h
+        if self.hud_enabled:
+            self.status_label = scene.add_label("/hud/status", "", position=(0.0, W + 0.35, 0.1),
+                                                anchor="bottom-left", font_screen_scale=1.0)
+            self.metrics_label = scene.add_label("/hud/metrics", "", position=(0.0, W + 1.2, 0.1),
+                                                 anchor="bottom-left", font_screen_scale=0.9)
+
+    def set_hud(self, plot: RiskPlot | None, metrics: str = "") -> None:
+        """Place (or replace) the in-scene risk plot below the corridor and the metrics line."""
+        if not self.hud_enabled:
+            return
+        L = self.info.length
+        if plot is not None:
+            self.risk = plot
+            pos = (0.5 * L, -HUD_GAP - 0.5 * HUD_HEIGHT, 0.0)
+            h = self.handles.get("/hud/risk_plot")
+            if h is None:
+                self.handles["/hud/risk_plot"] = self.scene.add_image(
+                    "/hud/risk_plot", plot.rgba, L, HUD_HEIGHT, format="png", position=pos,
+                    cast_shadow=False, receive_shadow=False)
+            else:
+                h.image = plot.rgba
+        if metrics:
+            self.metrics_label.text = metrics
+
+    def _hud_cursor(self, t: float) -> None:
+        if self.risk is None:
+            return
+        x = self.risk.cursor_fraction(t) * self.info.length
+        y0 = -HUD_GAP - HUD_HEIGHT + self.risk.ax_y0 * HUD_HEIGHT
+        y1 = -HUD_GAP - HUD_HEIGHT + self.risk.ax_y1 * HUD_HEIGHT
+        pts = np.array([[[x, y0, 0.02], [x, y1, 0.02]]], dtype=np.float32)
+        h = self.handles.get("/hud/cursor")
+        if h is None:
+            self.handles["/hud/cursor"] = self.scene.add_line_segments("/hud/cursor", pts, (20, 20, 20), thickness=2.5,
+                                                                       thickness_units="screen")
+        else:
+            h.points = pts
+
+    # ------------------------------------------------------------------ per frame
+    def apply(self, frame: SceneFrame) -> None:
+        with self.server.atomic():
+            for name, data in frame.nodes.items():
+                self._set(name, data)
+            if self.hud_enabled:
+                s = frame.status
+                self._hud_cursor(s["t"])
+                self.status_label.text = status_line(s)
+                for key in ("/hud/risk_plot", "/hud/cursor"):
+                    if key in self.handles:
+                        self.handles[key].visible = self.layer_visible.get("hud", True)
+                self.status_label.visible = self.metrics_label.visible = self.layer_visible.get("hud", True)
+
+    def _set(self, name: str, data) -> None:
+        h = self.handles.get(name)
+        if data is None:
+            if h is not None:
+                h.visible = False
+            return
+        scene = self.scene
+        if isinstance(data, Pose):
+            h.position = (data.x, data.y, h.position[2])
+            h.wxyz = g.quat_z(data.yaw)
+        elif isinstance(data, Lines):
+            if h is None:
+                h = scene.add_line_segments(name, data.points, data.colors, thickness=data.thickness,
+                                            thickness_units="screen")
+            else:
+                h.points = data.points
+                h.colors = data.colors
+        elif isinstance(data, Points):
+            if h is None:
+                h = scene.add_point_cloud(name, data.points, data.colors, point_size=data.size,
+                                          point_shape="circle", precision="float32", point_shading="flat")
+            else:
+                h.points = data.points
+                h.colors = data.colors
+        elif isinstance(data, Image):
+            w, hh = data.size
+            if h is None:
+                h = scene.add_image(name, data.rgba, w, hh, format="png", position=data.centre,
+                                    cast_shadow=False, receive_shadow=False)
+            else:
+                h.image = data.rgba
+                h.render_width, h.render_height = w, hh
+                h.position = data.centre
+        else:  # pragma: no cover
+            raise TypeError(f"{name}: unknown node data {type(data).__name__}")
+        self.handles[name] = h
+        h.visible = True
+
+
+def status_line(s: dict) -> str:
+    def f(v, fmt):
+        return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
+
+    parts = [f"t = {s['t']:.2f} s (step {s['step']})", f"P̂_t = {f(s['p_hat'], '{:.4f}')}",
+             f"C_t = {int(bool(s['c_t']))}", f"min dist = {f(s['min_dist'], '{:.2f}')} m",
+             f"horizon step {s['horizon']} (+{s['horizon_s']:.2f} s)"]
+    if s.get("n_rejected") is not None:
+        parts.append(f"rejected {s['n_rejected']}" + (" (ALL: fallback)" if s.get("all_rejected") else ""))
+    return "   ".join(parts)
+
+
+def status_markdown(s: dict) -> str:
+    return "  \n".join(status_line(s).split("   "))
+
+
+def risk_uplot_data(t, p_hat, c_t):
+    p = np.nan_to_num(np.asarray(p_hat, dtype=float), nan=0.0)
+    return (np.asarray(t, dtype=float), p, np.asarray(c_t, dtype=float))
+
+
+def add_risk_uplot(gui, t, p_hat, c_t):
+    return gui.add_uplot(
+        risk_uplot_data(t, p_hat, c_t),
+        ({"label": "t [s]"},
+         {"label": "P̂_t", "stroke": "#1f5eea", "width": 1.5, "scale": "p"},
+         {"label": "C_t", "stroke": "#e02020", "fill": "rgba(224,32,32,0.25)", "width": 1, "scale": "c"}),
+        title="executed-step risk P̂_t and collisions C_t",
+        scales={"x": {"time": False}, "p": {"auto": True}, "c": {"range": [0, 1]}},
+        axes=({}, {"scale": "p", "label": "P̂_t"}, {"scale": "c", "side": 1, "label": "C_t", "grid": {"show": False}}),
+        aspect=1.6,
+    )
+
+
+# ============================================================================ replay
+
+class ReplayApp:
+    """A run folder in the browser: ``ReplayApp(load_run(d)).serve_forever()``."""
+
+    def __init__(self, run: RunData, port: int = 8080, host: str = "0.0.0.0", opts: ViewOptions | None = None,
+                 play_thread: bool = True):
+        self.run = run
+        self.opts = opts or ViewOptions()
+        self.requested_port = port
+        self.server = start_server(host, port, f"DUCCT replay: {run.info.title}")
+        self.port = self.server.get_port()
+        self.host = host
+        set_initial_camera(self.server, run.info)
+        self.nodes = SceneNodes(self.server, run.info)
+        self.nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title),
+                           metrics_line(run.episode, run.info.title))
+        self._lock = threading.RLock()
+        self.step = 0
+        self.playing = False
+        self._acc = 0.0
+        self.frame: SceneFrame | None = None
+        self._stop = threading.Event()
+        self._build_gui()
+        self.show(0)
+        self._thread = None
+        if play_thread:  # without it, playback moves only through advance() (tests)
+            self._thread = threading.Thread(target=self._play_loop, daemon=True, name="ducct-view-play")
+            self._thread.start()
+
+    @property
+    def url(self) -> str:
+        host = "localhost" if self.host in ("0.0.0.0", "::", "") else self.host
+        return f"http://{host}:{self.port}"
+
+    # ------------------------------------------------------------------ GUI
+    def _build_gui(self) -> None:
+        gui, run, opts = self.server.gui, self.run, self.opts
+        dt = float(np.median(np.diff(run.t))) if run.n_steps > 1 else run.info.dt
+        self.dt = dt
+        with gui.add_folder("Playback"):
+            self.play_button = gui.add_button("Play", icon=None)
+            self.time_slider = gui.add_slider("time [s]", min=0.0, max=float(max(run.t[-1], dt)), step=dt,
+                                              initial_value=float(run.t[0]))
+            self.step_buttons = gui.add_button_group("step", ("◀◀ 10", "◀ 1", "1 ▶", "10 ▶▶"))
+            self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1x")
+            self.loop = gui.add_checkbox("loop", initial_value=False)
+            self.follow = gui.add_checkbox("follow robot", initial_value=False)
+            self.status_md = gui.add_markdown("")
+        with gui.add_folder("Horizon"):
+            T = max(run.info.T, 1)
+            self.horizon = gui.add_slider("horizon step", min=1, max=T, step=1, initial_value=int(opts.horizon))
+            self.tube_stride = gui.add_slider("tube ellipse every", min=1, max=max(1, T // 2), step=1,
+                                              initial_value=int(opts.tube_stride))
+            self.n_sigma = gui.add_slider("ellipse n-sigma", min=1.0, max=3.0, step=0.5, initial_value=opts.n_sigma)
+        with gui.add_folder("Layers"):
+            self.layer_boxes = {k: gui.add_checkbox(label, initial_value=opts.on(k)) for k, label in LAYERS.items()}
+        with gui.add_folder("Risk"):
+            self.uplot = add_risk_uplot(gui, run.t, run.p_hat, run.c_t)
+        with gui.add_folder("Metrics", expand_by_default=False):
+            gui.add_markdown(f"**{run.info.title}**  \n`{run.run_dir}`")
+            gui.add_markdown(metrics_markdown(run.episode))
+
+        @self.play_button.on_click
+        def _(_event) -> None:
+            self.set_playing(not self.playing)
+
+        @self.time_slider.on_update
+        def _(_event) -> None:
+            s = self.step_at(self.time_slider.value)
+            if s != self.step:
+                self.show(s)
+
+        @self.step_buttons.on_click
+        def _(_event) -> None:
+            delta = {"◀◀ 10": -10, "◀ 1": -1, "1 ▶": 1, "10 ▶▶": 10}[self.step_buttons.value]
+            self.set_playing(False)
+            self.show(self.step + delta)
+
+        def rerender(_event=None) -> None:
+            self.opts.horizon = int(self.horizon.value)
+            self.opts.tube_stride = int(self.tube_stride.value)
+            self.opts.n_sigma = float(self.n_sigma.value)
+            for k, box in self.layer_boxes.items():
+                self.opts.layers[k] = bool(box.value)
+                self.nodes.layer_visible[k] = bool(box.value)
+            self.show(self.step)
+
+        for handle in (self.horizon, self.tube_stride, self.n_sigma, *self.layer_boxes.values()):
+            handle.on_update(rerender)
+
+        @self.follow.on_update
+        def _(_event) -> None:
+            if not self.follow.value:
+                pos, look = top_down_camera(run.info)
+                for client in self.server.get_clients().values():
+                    client.camera.position, client.camera.look_at = pos, look
+            self._follow_camera()
+
+    def step_at(self, t: float) -> int:
+        return int(np.clip(np.searchsorted(self.run.t, t - 0.5 * self.dt), 0, self.run.n_steps - 1))
+
+    def set_playing(self, playing: bool) -> None:
+        if playing and self.step >= self.run.n_steps - 1:
+            self.show(0)
+        self.playing = playing
+        self.play_button.label = "Pause" if playing else "Play"
+
+    def _follow_camera(self) -> None:
+        if not self.follow.value or self.frame is None:
+            return
+        x, y = self.run.robot_pose[self.step, :2]
+        pos, look = follow_camera(float(x), float(y))
+        for client in self.server.get_clients().values():
+            with client.atomic():
+                client.camera.position, client.camera.look_at = pos, look
+
+    # ------------------------------------------------------------------ frames
+    def show(self, step: int) -> SceneFrame:
+        with self._lock:
+            step = int(np.clip(step, 0, self.run.n_steps - 1))
+            self.step = step
+            frame = build_frame(self.run.snapshot(step), self.run.info, self.opts)
+            self.nodes.apply(frame)
+            self.frame = frame
+            t = float(self.run.t[step])
+            if abs(self.time_slider.value - t) > 1e-9:
+                self.time_slider.value = t
+            self.status_md.content = status_markdown(frame.status)
+            self._follow_camera()
+            return frame
+
+    def advance(self, elapsed_s: float) -> int:
+        """Playback: move on by ``elapsed_s`` of wall time at the chosen speed (whole
+        steps; the remainder carries over); stops (or loops) at the end. Returns the step."""
+        if not self.playing:
+            self._acc = 0.0
+            return self.step
+        self._acc += elapsed_s * float(self.speed.value.rstrip("x"))
+        n = int(self._acc / self.dt + 1e-6)
+        if n <= 0:
+            return self.step
+        self._acc -= n * self.dt
+        nxt = self.step + n
+        if nxt >= self.run.n_steps:
+            if self.loop.value:
+                nxt = 0
+            else:
+                self.show(self.run.n_steps - 1)
+                self.set_playing(False)
+                return self.step
+        self.show(nxt)
+        return self.step
+
+    def _play_loop(self) -> None:
+        last = time.perf_counter()
+        while not self._stop.wait(0.03):
+            now = time.perf_counter()
+            elapsed, last = now - last, now
+            self.advance(elapsed)
+
+    def serve_forever(self) -> None:
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        self.server.stop()
+
+
+# ============================================================================ export
+
+def export_frames(run: RunData, max_frames: int = 300, stride: int | None = None) -> np.ndarray:
+    """The step indices an export records: every recorded cycle (or every step without
+    a record), thinned by ``stride`` (default: just enough to stay within max_frames),
+    always including the last step."""
+    base = run.cycle_step if run.n_cycles else np.arange(run.n_steps)
+    if stride is None:
+        stride = max(1, int(math.ceil(len(base) / max(1, max_frames))))
+    steps = base[::stride]
+    if steps[-1] != run.n_steps - 1:
+        steps = np.append(steps, run.n_steps - 1)
+    return steps.astype(int)
+
+
+def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = None, max_frames: int = 300,
+                stride: int | None = None, speed: float = 1.0, dark_mode: bool = False) -> dict:
+    """Record the replay with viser's scene serializer and write one self-contained HTML.
+
+    The file is viser's own client build (a single HTML page with its JS inlined)
+    with the recording injected as ``window.__VISER_EMBED_DATA__`` (base64 of the
+    zstd-compressed ``.viser`` payload), which the client plays back with its own
+    timeline (play/pause, speed, scrubbing). GUI panels are not part of a scene
+    recording, so the export shows the scene only — including the in-scene risk plot
+    with its moving cursor, the status line and the metrics line. Options are frozen
+    at export time (horizon step, layers). Returns a summary dict.
+    """
+    opts = opts or ViewOptions()
+    out_path = Path(out_path)
+    steps = export_frames(run, max_frames, stride)
+    server = start_server("127.0.0.1", 0)
+    try:
+        set_initial_camera(server, run.info, panel=False)
+        nodes = SceneNodes(server, run.info)
+        nodes.layer_visible.update({k: opts.on(k) for k in LAYERS})
+        nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title),
+                      metrics_line(run.episode, run.info.title))
+        nodes.apply(build_frame(run.snapshot(int(steps[0])), run.info, opts))
+        serializer = server.get_scene_serializer()
+        prev = float(run.t[steps[0]])
+        for s in steps[1:]:
+            t = float(run.t[s])
+            serializer.insert_sleep(max(0.0, (t - prev) / speed))
+            prev = t
+            nodes.apply(build_frame(run.snapshot(int(s)), run.info, opts))
+        serializer.insert_sleep(0.5)
+        html = serializer.as_html(dark_mode=dark_mode)
+    finally:
+        server.stop()
+    tmp = out_path.with_name(f".{out_path.name}.tmp")
+    tmp.write_text(html, encoding="utf-8")
+    tmp.replace(out_path)
+    return {"path": str(out_path), "frames": int(len(steps)), "bytes": out_path.stat().st_size,
+            "duration_s": float(run.t[steps[-1]] - run.t[steps[0]]) / speed}

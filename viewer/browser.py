@@ -1,0 +1,148 @@
+"""Headless-Chromium screenshots of a viewer page over the DevTools protocol.
+
+Used by the browser test and to make the docs screenshots; needs only a Chromium
+binary (``apt-get install -y chromium``) and the ``websockets`` package viser already
+depends on. Chromium renders WebGL with SwiftShader (no GPU needed).
+
+    python -m viewer.browser URL OUT.png [--wait 10] [--size 1600x900]
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import itertools
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome")
+FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--use-gl=swiftshader", "--enable-unsafe-swiftshader", "--hide-scrollbars", "--mute-audio")
+
+
+def find_chromium() -> str | None:
+    env = os.environ.get("DUCCT_CHROMIUM")
+    for path in ((env,) if env else ()) + CHROMIUM_CANDIDATES:
+        if path and Path(path).exists():
+            return path
+    return shutil.which("chromium")
+
+
+class _Cdp:
+    def __init__(self, ws_url: str):
+        from websockets.sync.client import connect
+
+        self.ws = connect(ws_url, max_size=None, open_timeout=20)
+        self.ids = itertools.count(1)
+
+    def call(self, method: str, timeout: float = 60.0, **params):
+        msg_id = next(self.ids)
+        self.ws.send(json.dumps({"id": msg_id, "method": method, "params": params}))
+        deadline = time.monotonic() + timeout
+        while True:
+            raw = self.ws.recv(timeout=max(0.1, deadline - time.monotonic()))
+            msg = json.loads(raw)
+            if msg.get("id") == msg_id:
+                if "error" in msg:
+                    raise RuntimeError(f"{method}: {msg['error']}")
+                return msg.get("result", {})
+
+    def evaluate(self, expr: str):
+        res = self.call("Runtime.evaluate", expression=expr, returnByValue=True)
+        return res.get("result", {}).get("value")
+
+    def close(self):
+        self.ws.close()
+
+
+def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900), wait_s: float = 10.0,
+               chromium: str | None = None, timeout_s: float = 120.0, js_after_load: str | None = None) -> dict:
+    """Load ``url`` in headless Chromium, wait ``wait_s`` seconds of real time (viser
+    streams the scene and renders with requestAnimationFrame, so virtual time does not
+    settle), then save a PNG. Returns {"path", "console_errors", "title"}."""
+    chromium = chromium or find_chromium()
+    if chromium is None:
+        raise FileNotFoundError("no Chromium binary (apt-get install -y chromium)")
+    profile = tempfile.mkdtemp(prefix="ducct-chromium-")
+    proc = subprocess.Popen(
+        [chromium, *FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0",
+         f"--window-size={size[0]},{size[1]}", "about:blank"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        ws_url = None
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and ws_url is None:
+            line = proc.stderr.readline()
+            if not line and proc.poll() is not None:
+                break
+            m = re.search(r"DevTools listening on (ws://\S+)", line)
+            if m:
+                ws_url = m.group(1)
+        if ws_url is None:
+            raise RuntimeError("Chromium did not open a DevTools port")
+        browser = _Cdp(ws_url)
+        target = browser.call("Target.createTarget", url="about:blank")["targetId"]
+        page_ws = re.sub(r"/devtools/browser/.*$", f"/devtools/page/{target}", ws_url)
+        page = _Cdp(page_ws)
+        page.call("Page.enable")
+        page.call("Runtime.enable")
+        page.call("Emulation.setDeviceMetricsOverride", width=size[0], height=size[1], deviceScaleFactor=1,
+                  mobile=False)
+        page.call("Page.navigate", url=url, timeout=timeout_s)
+        t_end = time.monotonic() + wait_s
+        while time.monotonic() < t_end:
+            time.sleep(0.25)
+        if js_after_load:
+            page.evaluate(js_after_load)
+            time.sleep(1.0)
+        title = page.evaluate("document.title")
+        shot = page.call("Page.captureScreenshot", format="png", timeout=timeout_s)
+        out_png = Path(out_png)
+        out_png.write_bytes(base64.b64decode(shot["data"]))
+        page.close()
+        browser.close()
+        return {"path": str(out_png), "title": title}
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def image_stats(png: str | Path) -> dict:
+    """How far from blank a screenshot is: distinct colours and the share of pixels that
+    differ from the most common colour (the background)."""
+    import numpy as np
+    from PIL import Image
+
+    img = np.asarray(Image.open(png).convert("RGB"))
+    flat = img.reshape(-1, 3)
+    colours, counts = np.unique(flat, axis=0, return_counts=True)
+    bg = colours[counts.argmax()]
+    non_bg = float((np.abs(flat.astype(int) - bg).sum(axis=1) > 30).mean())
+    return {"distinct_colours": int(len(colours)), "non_background": non_bg, "shape": img.shape}
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m viewer.browser")
+    p.add_argument("url")
+    p.add_argument("out")
+    p.add_argument("--wait", type=float, default=10.0)
+    p.add_argument("--size", default="1600x900")
+    a = p.parse_args(argv)
+    w, h = (int(v) for v in a.size.lower().split("x"))
+    res = screenshot(a.url, a.out, (w, h), a.wait)
+    print(res, image_stats(a.out))
+
+
+if __name__ == "__main__":
+    main()

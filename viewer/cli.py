@@ -1,0 +1,75 @@
+"""``ducct-view RUN_DIR [--port P] [--export FILE.html]``: replay a finished run.
+
+Bad input (a folder that is not a run, a truncated log) prints one line naming what
+is missing and exits 2. A busy port moves to the next free one; the printed URL says
+which port was taken.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from viewer.data import RunFolderError, load_run
+from viewer.scene import LAYERS, ViewOptions
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="ducct-view", description="Replay a DUCCT run folder in the browser (viser).")
+    p.add_argument("run_dir", help="a run folder (episode.json, steps.parquet, record.npz, .hydra/)")
+    p.add_argument("--port", type=int, default=8080, help="HTTP/websocket port (next free one if busy; default 8080)")
+    p.add_argument("--host", default="0.0.0.0", help="address to bind (default 0.0.0.0)")
+    p.add_argument("--export", metavar="FILE.html", help="write a self-contained HTML replay instead of serving")
+    p.add_argument("--horizon", type=int, default=1, help="prediction step shown by the field/tubes (1..T; default 1)")
+    p.add_argument("--max-frames", type=int, default=300, help="export: at most this many frames (default 300)")
+    p.add_argument("--stride", type=int, default=None, help="export: every k-th recorded cycle (default: fit max-frames)")
+    p.add_argument("--speed", type=float, default=1.0, help="export: playback speed factor (default 1)")
+    p.add_argument("--hide", default="", help=f"comma-separated layers to hide ({', '.join(LAYERS)})")
+    return p.parse_args(argv)
+
+
+def _options(args: argparse.Namespace) -> ViewOptions:
+    opts = ViewOptions(horizon=max(1, args.horizon))
+    for name in filter(None, (s.strip() for s in args.hide.split(","))):
+        if name not in LAYERS:
+            raise RunFolderError(f"--hide: unknown layer {name!r} (choose from {', '.join(LAYERS)})")
+        opts.layers[name] = False
+    return opts
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        run = load_run(args.run_dir)
+        opts = _options(args)
+    except RunFolderError as exc:
+        print(f"ducct-view: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    if args.speed <= 0 or args.max_frames < 1 or (args.stride is not None and args.stride < 1):
+        print("ducct-view: error: --speed, --max-frames and --stride must be positive", file=sys.stderr)
+        sys.exit(2)
+
+    if args.export:
+        from viewer.app import export_html
+
+        out = export_html(run, args.export, opts, max_frames=args.max_frames, stride=args.stride, speed=args.speed)
+        print(f"ducct-view: wrote {out['path']} ({out['frames']} frames, {out['duration_s']:.1f} s, "
+              f"{out['bytes'] / 1e6:.1f} MB); open it in a browser, no Python needed")
+        return 0
+
+    from viewer.app import ReplayApp
+
+    try:
+        app = ReplayApp(run, port=args.port, host=args.host, opts=opts)
+    except OSError as exc:
+        print(f"ducct-view: error: cannot serve on {args.host}:{args.port} ({exc})", file=sys.stderr)
+        sys.exit(2)
+    note = f" (port {args.port} was busy, using {app.port})" if app.port != args.port else ""
+    print(f"ducct-view: replaying {run.run_dir} ({run.n_steps} steps, {run.n_cycles} recorded cycles) "
+          f"at {app.url}{note}   Ctrl-C to stop", flush=True)
+    app.serve_forever()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

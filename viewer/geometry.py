@@ -1,0 +1,213 @@
+"""Pure numpy geometry for the viewer: ellipses, occupancy fields, colours.
+
+Nothing here imports viser; every function is a plain array transform so the scene
+can be checked without a browser. 2-D points are (x, y) in the map frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:  # scipy is a project dependency; fall back to math.erf if it is missing.
+    from scipy.special import erf as _erf
+except ImportError:  # pragma: no cover
+    _erf = np.vectorize(math.erf)
+
+# --------------------------------------------------------------------------- ellipses
+
+_CIRCLES: dict[int, np.ndarray] = {}
+
+
+def _unit_circle(n: int) -> np.ndarray:
+    if n not in _CIRCLES:
+        a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+        _CIRCLES[n] = np.stack([np.cos(a), np.sin(a)], axis=1)
+    return _CIRCLES[n]
+
+
+def sqrt_psd(cov: np.ndarray) -> np.ndarray:
+    """Symmetric square roots of (..., 2, 2) covariances (negative eigenvalues -> 0)."""
+    cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    lam, vec = np.linalg.eigh(cov)
+    lam = np.sqrt(np.clip(lam, 0.0, None))
+    return (vec * lam[..., None, :]) @ np.swapaxes(vec, -1, -2)
+
+
+def ellipse_polylines(means: np.ndarray, covs: np.ndarray, n_sigma: float = 1.0, n: int = 24) -> np.ndarray:
+    """n-sigma ellipses {mu + n_sigma * Sigma^(1/2) u : |u| = 1}: (M, 2), (M, 2, 2) -> (M', n, 2).
+
+    Rows with a non-finite mean or covariance are dropped (M' <= M).
+    """
+    means = np.asarray(means, dtype=np.float64).reshape(-1, 2)
+    covs = np.asarray(covs, dtype=np.float64).reshape(-1, 2, 2)
+    ok = np.isfinite(means).all(axis=1) & np.isfinite(covs).all(axis=(1, 2))
+    means, covs = means[ok], covs[ok]
+    if not len(means):
+        return np.zeros((0, n, 2))
+    root = sqrt_psd(covs)
+    return means[:, None, :] + n_sigma * np.einsum("mij,nj->mni", root, _unit_circle(n))
+
+
+def closed_polyline_segments(polys: np.ndarray) -> np.ndarray:
+    """(M, n, 2) closed polylines -> (M*n, 2, 2) segments."""
+    if not len(polys):
+        return np.zeros((0, 2, 2))
+    return np.stack([polys, np.roll(polys, -1, axis=1)], axis=2).reshape(-1, 2, 2)
+
+
+def polyline_segments(pts: np.ndarray) -> np.ndarray:
+    """(n, 2) open polyline -> (n-1, 2, 2) segments (non-finite points break the line)."""
+    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    if len(pts) < 2:
+        return np.zeros((0, 2, 2))
+    seg = np.stack([pts[:-1], pts[1:]], axis=1)
+    return seg[np.isfinite(seg).all(axis=(1, 2))]
+
+
+def batch_polyline_segments(paths: np.ndarray) -> np.ndarray:
+    """(R, n, 2) open polylines -> (R*(n-1), 2, 2) segments, path-major order."""
+    paths = np.asarray(paths, dtype=np.float64)
+    if paths.ndim != 3 or paths.shape[1] < 2:
+        return np.zeros((0, 2, 2))
+    return np.stack([paths[:, :-1], paths[:, 1:]], axis=2).reshape(-1, 2, 2)
+
+
+def lift(seg2: np.ndarray, z: float) -> np.ndarray:
+    """(N, 2, 2) -> (N, 2, 3) at height z, float32."""
+    seg2 = np.asarray(seg2, dtype=np.float32)
+    out = np.empty(seg2.shape[:-1] + (3,), dtype=np.float32)
+    out[..., :2] = seg2
+    out[..., 2] = z
+    return out
+
+
+def rect_outline(center: np.ndarray, half: np.ndarray, rot: np.ndarray | None = None) -> np.ndarray:
+    """Rectangle |xi_i| <= half_i in a frame rotated by rot (2x2, columns = axes): (4, 2)."""
+    hx, hy = float(half[0]), float(half[1])
+    corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+    if rot is not None:
+        corners = corners @ np.asarray(rot).T
+    return np.asarray(center, dtype=np.float64)[:2] + corners
+
+
+# --------------------------------------------------------------------------- fields
+
+def grid_centres(x0: float, x1: float, y0: float, y1: float, res: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cell centres of a grid covering [x0, x1] x [y0, y1] with cells of about ``res``."""
+    nx = max(1, int(round((x1 - x0) / res)))
+    ny = max(1, int(round((y1 - y0) / res)))
+    xs = x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx
+    ys = y0 + (np.arange(ny) + 0.5) * (y1 - y0) / ny
+    return xs, ys
+
+
+def gaussian_density(mean: np.ndarray, cov: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """2-D normal density N(x; mean, cov) on the grid (ny, nx); a tiny floor on cov."""
+    cov = 0.5 * (np.asarray(cov, dtype=np.float64) + np.asarray(cov, dtype=np.float64).T) + 1e-9 * np.eye(2)
+    inv = np.linalg.inv(cov)
+    det = max(float(np.linalg.det(cov)), 1e-300)
+    dx = xs[None, :] - mean[0]
+    dy = ys[:, None] - mean[1]
+    q = inv[0, 0] * dx * dx + 2.0 * inv[0, 1] * dx * dy + inv[1, 1] * dy * dy
+    return np.exp(-0.5 * q) / (2.0 * np.pi * math.sqrt(det))
+
+
+def joint_occupancy(means: np.ndarray, covs: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+                    window_sigma: float = 6.0) -> np.ndarray:
+    """P_joint = 1 - prod_o (1 - clip(N(x; mu_o, Sigma_o), 0, 1)) on the grid (ny, nx).
+
+    means (P, 2), covs (P, 2, 2) of one horizon step (eq:joint_occ with the clipped
+    density of DESIGN.md section 4). Non-finite rows (absent pedestrians) are skipped;
+    each density is evaluated only within ``window_sigma`` standard deviations.
+    """
+    free = np.ones((len(ys), len(xs)))
+    means = np.asarray(means, dtype=np.float64).reshape(-1, 2)
+    covs = np.asarray(covs, dtype=np.float64).reshape(-1, 2, 2)
+    if len(xs) == 0 or len(ys) == 0:
+        return 1.0 - free
+    hx = (xs[-1] - xs[0]) / max(len(xs) - 1, 1)
+    hy = (ys[-1] - ys[0]) / max(len(ys) - 1, 1)
+    for mu, cov in zip(means, covs):
+        if not (np.isfinite(mu).all() and np.isfinite(cov).all()):
+            continue
+        sx = math.sqrt(max(cov[0, 0], 1e-12)) * window_sigma + hx
+        sy = math.sqrt(max(cov[1, 1], 1e-12)) * window_sigma + hy
+        i0, i1 = np.searchsorted(xs, [mu[0] - sx, mu[0] + sx])
+        j0, j1 = np.searchsorted(ys, [mu[1] - sy, mu[1] + sy])
+        if i1 <= i0 or j1 <= j0:
+            continue
+        p = np.clip(gaussian_density(mu, cov, xs[i0:i1], ys[j0:j1]), 0.0, 1.0)
+        free[j0:j1, i0:i1] *= 1.0 - p
+    return 1.0 - free
+
+
+def robot_occupancy(mean: np.ndarray, cov: np.ndarray, half_side: float, xs: np.ndarray,
+                    ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """eq:occ_closed_form on the grid: P_occ (ny, nx) and the principal axes R (2, 2).
+
+    P_occ(x) = 1/4 prod_i [erf((xi_i + L)/sqrt(2 lam_i)) - erf((xi_i - L)/sqrt(2 lam_i))],
+    xi = R^T (x - mean), Sigma = R diag(lam) R^T, L = l_combined / 2. A zero
+    covariance gives the box indicator.
+    """
+    cov = 0.5 * (np.asarray(cov, dtype=np.float64) + np.asarray(cov, dtype=np.float64).T)
+    if not np.isfinite(cov).all():
+        cov = np.zeros((2, 2))
+    lam, rot = np.linalg.eigh(cov)
+    lam = np.clip(lam, 1e-12, None)
+    dx = xs[None, :] - mean[0]
+    dy = ys[:, None] - mean[1]
+    out = np.ones((len(ys), len(xs)))
+    for i in range(2):
+        xi = rot[0, i] * dx + rot[1, i] * dy
+        s = math.sqrt(2.0 * lam[i])
+        out = out * 0.5 * (_erf((xi + half_side) / s) - _erf((xi - half_side) / s))
+    return out, rot
+
+
+# --------------------------------------------------------------------------- colours
+
+def _lerp_colors(stops: np.ndarray, v: np.ndarray) -> np.ndarray:
+    v = np.clip(np.asarray(v, dtype=np.float64), 0.0, 1.0) * (len(stops) - 1)
+    i = np.minimum(v.astype(int), len(stops) - 2)
+    f = (v - i)[..., None]
+    return stops[i] * (1.0 - f) + stops[i + 1] * f
+
+
+# "inferno"-like stops (dark purple -> red -> yellow); alpha is set separately.
+HEAT_STOPS = np.array([[40, 11, 84], [120, 28, 109], [188, 55, 84], [237, 105, 37], [251, 180, 26],
+                       [252, 255, 164]], dtype=np.float64)
+ROBOT_STOPS = np.array([[20, 60, 160], [40, 120, 220], [90, 190, 255], [190, 240, 255]], dtype=np.float64)
+WEIGHT_STOPS = np.array([[70, 80, 110], [40, 130, 190], [30, 200, 160], [170, 230, 60], [255, 235, 40]],
+                        dtype=np.float64)
+REJECTED = np.array([230, 30, 30], dtype=np.uint8)
+
+
+def field_rgba(p: np.ndarray, stops: np.ndarray = HEAT_STOPS, alpha_max: float = 0.85,
+               floor: float = 0.01) -> np.ndarray:
+    """A [0, 1] field (ny, nx) with row 0 at the lowest y -> RGBA image (ny, nx, 4) uint8,
+    rows kept in that order: viser lays an image's row 0 along its local -y edge (image
+    axes follow the OpenCV convention, +y down), so a ground-plane image at identity
+    rotation shows row 0 at the lowest y. Transparent below ``floor``."""
+    p = np.nan_to_num(np.asarray(p, dtype=np.float64), nan=0.0)
+    rgb = _lerp_colors(stops, p)
+    alpha = np.where(p < floor, 0.0, alpha_max * np.clip(0.25 + 0.75 * np.sqrt(np.clip(p, 0, 1)), 0, 1))
+    img = np.concatenate([rgb, 255.0 * alpha[..., None]], axis=-1)
+    return np.ascontiguousarray(img.round().astype(np.uint8))
+
+
+def weight_colors(weights: np.ndarray, rejected: np.ndarray) -> np.ndarray:
+    """Rollout colours (R, 3) uint8: weight / max weight on a blue->yellow ramp; rejected red."""
+    w = np.nan_to_num(np.asarray(weights, dtype=np.float64), nan=0.0)
+    top = w.max() if len(w) and w.max() > 0 else 1.0
+    # weights span orders of magnitude: colour by log-weight over 4 decades.
+    v = np.clip(1.0 + np.log10(np.maximum(w / top, 1e-12)) / 4.0, 0.0, 1.0)
+    col = _lerp_colors(WEIGHT_STOPS, v).round().astype(np.uint8)
+    col[np.asarray(rejected, dtype=bool)] = REJECTED
+    return col
+
+
+def quat_z(yaw: float) -> tuple[float, float, float, float]:
+    """wxyz quaternion of a rotation by ``yaw`` about +z."""
+    return (math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0))

@@ -1,0 +1,284 @@
+"""Snapshot -> scene arrays: what every node shows in one frame, without viser.
+
+:func:`build_frame` is a pure function of a :class:`~viewer.data.Snapshot`, the static
+:class:`~viewer.data.WorldInfo` and the :class:`ViewOptions` (horizon step, layers,
+...). It returns a :class:`SceneFrame`: a fixed set of node names, each mapped to
+:class:`Lines`, :class:`Points`, :class:`Pose` or :class:`Image` data. The viser layer
+(:mod:`viewer.app`) creates one node per name once and only updates them.
+
+Drawing conventions (top-down, map frame, z up): the field and footprint images lie
+on the ground plane; ellipses are n-sigma contours (``ViewOptions.n_sigma``) of the
+position covariance; rollouts are coloured by log-weight (dark blue -> yellow, the
+highest-weight rollout yellow), rejected rollouts red; the prediction tubes show an
+ellipse every ``tube_stride`` horizon steps, and the selected horizon step
+``horizon`` (1..T, i.e. horizon*dt ahead) is highlighted; the occupancy field is
+P_joint at that step; the robot footprint is the l_combined square at the UT tube
+mean of that step, in the principal frame of the tube covariance as
+eq:occ_closed_form evaluates it, its 1-sigma-grown outline, and the erf occupancy
+P_occ as a blue heat map.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from viewer import geometry as g
+from viewer.data import Snapshot, WorldInfo
+
+LAYERS = {
+    "robot": "robot (true pose, trail)",
+    "estimate": "estimated pose + covariance",
+    "rollouts": "rollouts (rejected red)",
+    "nominal": "nominal trajectory",
+    "robot_tube": "robot UT tube",
+    "footprint": "robot occupancy footprint",
+    "pedestrians": "pedestrians (true)",
+    "ped_tubes": "pedestrian prediction tubes",
+    "field": "joint occupancy P_joint",
+    "hud": "risk plot + metrics (in scene)",
+}
+
+Z = {"field": 0.002, "robot_occ": 0.004, "rollouts": 0.010, "ped_tubes": 0.014, "robot_tube": 0.018,
+     "trail": 0.020, "nominal": 0.026, "footprint": 0.030, "est_cov": 0.032, "peds": 0.05, "robot": 0.06}
+
+
+@dataclass
+class Lines:
+    """Segments (N, 2, 3) float32 and colours (N, 2, 3) uint8 or one (3,) colour."""
+
+    points: np.ndarray
+    colors: np.ndarray
+    thickness: float = 2.0  # screen pixels
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+
+@dataclass
+class Points:
+    """Points (N, 3) float32 with colours (N, 3) uint8; size in metres."""
+
+    points: np.ndarray
+    colors: np.ndarray
+    size: float = 0.5
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+
+@dataclass
+class Pose:
+    """A planar pose drawn as a marker: x, y, yaw."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+@dataclass
+class Image:
+    """An RGBA image (H, W, 4) on the ground plane covering [x0, x1] x [y0, y1] at height z.
+
+    ``values`` keeps the underlying field (H, W) and ``rgba`` its colours, both with
+    row 0 at y0 (viser draws an image's row 0 at its local -y edge).
+    """
+
+    rgba: np.ndarray
+    x0: float
+    x1: float
+    y0: float
+    y1: float
+    z: float
+    values: np.ndarray | None = None
+
+    @property
+    def centre(self) -> tuple[float, float, float]:
+        return (0.5 * (self.x0 + self.x1), 0.5 * (self.y0 + self.y1), self.z)
+
+    @property
+    def size(self) -> tuple[float, float]:
+        return (self.x1 - self.x0, self.y1 - self.y0)
+
+    def __len__(self) -> int:
+        return int(self.rgba.shape[0] * self.rgba.shape[1])
+
+
+@dataclass
+class ViewOptions:
+    """What to draw. horizon: the prediction step 1..T shown by the field, the highlighted
+    tube ellipses and the footprint; tube_stride: an ellipse every k-th horizon step;
+    field_res: occupancy grid cell [m]; n_sigma: ellipse scale."""
+
+    horizon: int = 1
+    tube_stride: int = 5
+    field_res: float = 0.05
+    n_sigma: float = 1.0
+    ellipse_n: int = 24
+    layers: dict[str, bool] = field(default_factory=lambda: {k: True for k in LAYERS})
+
+    def on(self, layer: str) -> bool:
+        return bool(self.layers.get(layer, True))
+
+
+# Node name -> (layer, kind). The viser layer creates exactly these nodes.
+NODES: dict[str, tuple[str, str]] = {
+    "/robot/trail": ("robot", "lines"),
+    "/robot/true": ("robot", "pose"),
+    "/estimate/pose": ("estimate", "pose"),
+    "/estimate/cov": ("estimate", "lines"),
+    "/plan/rollouts": ("rollouts", "lines"),
+    "/plan/nominal": ("nominal", "lines"),
+    "/plan/robot_tube": ("robot_tube", "lines"),
+    "/plan/footprint": ("footprint", "lines"),
+    "/plan/robot_occ": ("footprint", "image"),
+    "/peds/true": ("pedestrians", "points"),
+    "/peds/tubes": ("ped_tubes", "lines"),
+    "/peds/tube_h": ("ped_tubes", "lines"),
+    "/field/p_joint": ("field", "image"),
+}
+
+COLORS = {
+    "trail": (30, 30, 30), "robot": (20, 20, 20), "estimate": (0, 150, 255), "nominal": (0, 200, 60),
+    "robot_tube": (0, 120, 255), "footprint": (0, 70, 200), "footprint_1s": (120, 170, 255),
+    "peds": (255, 140, 0), "ped_tube": (255, 170, 60), "ped_tube_h": (200, 60, 0), "walls": (60, 60, 60),
+}
+
+
+@dataclass
+class SceneFrame:
+    """One frame: node name -> data (None: nothing to show), and a status dict."""
+
+    nodes: dict[str, Lines | Points | Pose | Image | None]
+    status: dict
+    horizon: int
+
+    def count(self, name: str) -> int:
+        node = self.nodes.get(name)
+        return 0 if node is None or isinstance(node, Pose) else len(node)
+
+
+def static_walls(info: WorldInfo) -> Lines:
+    L, W = info.length, info.width
+    c = np.array([[0, 0], [L, 0], [L, W], [0, W]], dtype=np.float64)
+    seg = g.closed_polyline_segments(c[None])
+    return Lines(g.lift(seg, 0.0), np.array(COLORS["walls"], np.uint8), thickness=4.0)
+
+
+def _lines(seg2: np.ndarray, z: float, color, thickness: float = 2.0) -> Lines | None:
+    if not len(seg2):
+        return None
+    col = np.asarray(color, dtype=np.uint8)
+    return Lines(g.lift(seg2, z), col, thickness)
+
+
+def build_frame(snap: Snapshot, info: WorldInfo, opts: ViewOptions) -> SceneFrame:
+    """The pure scene builder: see the module docstring for what each node shows."""
+    nodes: dict[str, Lines | Points | Pose | Image | None] = {name: None for name in NODES}
+    cyc = snap.cycle
+    T = cyc.T if cyc is not None else info.T
+    h = int(np.clip(opts.horizon, 1, max(T, 1)))
+    ns, ne = opts.n_sigma, opts.ellipse_n
+
+    # Robot truth and the localization belief.
+    if opts.on("robot"):
+        nodes["/robot/true"] = Pose(*map(float, snap.robot_pose[:3]))
+        trail = np.asarray(snap.trail, dtype=np.float64)
+        if len(trail) > 600:  # keep the polyline light: every k-th point, always the last
+            k = int(np.ceil(len(trail) / 600))
+            trail = np.concatenate([trail[::k], trail[-1:]])
+        nodes["/robot/trail"] = _lines(g.polyline_segments(trail), Z["trail"], COLORS["trail"], 2.0)
+    if opts.on("estimate"):
+        nodes["/estimate/pose"] = Pose(*map(float, snap.est_pose[:3]))
+        poly = g.ellipse_polylines(snap.est_pose[None, :2], np.asarray(snap.est_cov)[None, :2, :2], ns, 48)
+        nodes["/estimate/cov"] = _lines(g.closed_polyline_segments(poly), Z["est_cov"], COLORS["estimate"], 2.5)
+
+    # Pedestrians (truth).
+    ped = np.asarray(snap.ped_pos, dtype=np.float64).reshape(-1, 2)
+    present = np.isfinite(ped).all(axis=1)
+    if opts.on("pedestrians") and present.any():
+        pts = np.zeros((int(present.sum()), 3), dtype=np.float32)
+        pts[:, :2] = ped[present]
+        pts[:, 2] = Z["peds"]
+        nodes["/peds/true"] = Points(pts, np.tile(np.array(COLORS["peds"], np.uint8), (len(pts), 1)), size=0.45)
+
+    status = {"step": snap.step, "t": snap.t, "p_hat": snap.p_hat, "c_t": snap.c_t, "min_dist": snap.min_dist,
+              "cycle_step": None, "n_rejected": None, "all_rejected": None, "p_exec": None,
+              "horizon": h, "horizon_s": h * info.dt, "field_max": None, "n_tubes": 0}
+
+    if cyc is not None:
+        status.update(cycle_step=cyc.step, n_rejected=int(np.sum(cyc.rejected)), all_rejected=bool(cyc.all_rejected),
+                      p_exec=float(cyc.p_exec))
+        _plan_nodes(nodes, cyc, info, opts, h, status)
+    return SceneFrame(nodes, status, h)
+
+
+def _plan_nodes(nodes, cyc, info: WorldInfo, opts: ViewOptions, h: int, status: dict) -> None:
+    ns, ne = opts.n_sigma, opts.ellipse_n
+    T = cyc.T
+
+    if opts.on("rollouts") and len(cyc.rollouts):
+        paths = np.asarray(cyc.rollouts, dtype=np.float64)[..., :2]       # (R, T+1, 2)
+        seg = g.batch_polyline_segments(paths)                               # (R*T, 2, 2)
+        col = g.weight_colors(cyc.weights, cyc.rejected)                     # (R, 3)
+        order = np.argsort(np.nan_to_num(cyc.weights, nan=0.0))              # best drawn last
+        seg = seg.reshape(len(paths), -1, 2, 2)[order].reshape(-1, 2, 2)
+        colors = np.repeat(col[order], paths.shape[1] - 1, axis=0)
+        colors = np.repeat(colors[:, None, :], 2, axis=1)
+        ok = np.isfinite(seg).all(axis=(1, 2))
+        if ok.any():
+            nodes["/plan/rollouts"] = Lines(g.lift(seg[ok], Z["rollouts"]), colors[ok], 1.2)
+
+    if opts.on("nominal"):
+        nodes["/plan/nominal"] = _lines(g.polyline_segments(np.asarray(cyc.nominal)[:, :2]), Z["nominal"],
+                                        COLORS["nominal"], 4.0)
+
+    tm, tc = np.asarray(cyc.robot_tube_mean, dtype=np.float64), np.asarray(cyc.robot_tube_cov, dtype=np.float64)
+    has_tube = tm.size and np.isfinite(tm).all() and np.isfinite(tc).all()
+    if opts.on("robot_tube") and has_tube:
+        idx = np.arange(0, len(tm), max(1, opts.tube_stride))
+        poly = g.ellipse_polylines(tm[idx, :2], tc[idx, :2, :2], ns, ne)
+        nodes["/plan/robot_tube"] = _lines(g.closed_polyline_segments(poly), Z["robot_tube"], COLORS["robot_tube"], 1.5)
+
+    if opts.on("footprint"):
+        # Footprint at horizon step h: tube mean if there is a tube, else the nominal.
+        hi = min(h, len(cyc.nominal) - 1)
+        centre = tm[hi, :2] if has_tube else np.asarray(cyc.nominal, dtype=np.float64)[hi, :2]
+        cov = tc[hi, :2, :2] if has_tube else np.zeros((2, 2))
+        half = 0.5 * info.l_combined
+        if np.isfinite(centre).all():
+            lam, rot = np.linalg.eigh(0.5 * (cov + cov.T))
+            sig = np.sqrt(np.clip(lam, 0.0, None))
+            sq = g.rect_outline(centre, (half, half), rot)
+            grown = g.rect_outline(centre, (half + sig[0], half + sig[1]), rot)
+            seg = np.concatenate([g.closed_polyline_segments(sq[None]), g.closed_polyline_segments(grown[None])])
+            colors = np.concatenate([np.tile(np.array(COLORS["footprint"], np.uint8), (4, 2, 1)),
+                                     np.tile(np.array(COLORS["footprint_1s"], np.uint8), (4, 2, 1))])
+            nodes["/plan/footprint"] = Lines(g.lift(seg, Z["footprint"]), colors, 2.5)
+            ext = half + 4.0 * float(sig.max()) + 0.2
+            res = min(opts.field_res, 0.025)
+            xs, ys = g.grid_centres(centre[0] - ext, centre[0] + ext, centre[1] - ext, centre[1] + ext, res)
+            p_occ, _ = g.robot_occupancy(centre, cov, half, xs, ys)
+            nodes["/plan/robot_occ"] = Image(g.field_rgba(p_occ, g.ROBOT_STOPS, 0.55), centre[0] - ext,
+                                             centre[0] + ext, centre[1] - ext, centre[1] + ext, Z["robot_occ"], p_occ)
+
+    pm, pc = np.asarray(cyc.tube_mean, dtype=np.float64), np.asarray(cyc.tube_cov, dtype=np.float64)
+    valid = (np.asarray(cyc.tube_ids) >= 0) & np.isfinite(pm).all(axis=(1, 2)) if pm.ndim == 3 else np.zeros(0, bool)
+    status["n_tubes"] = int(valid.sum())
+    if pm.ndim != 3 or not valid.any():
+        return
+    pm, pc = pm[valid], pc[valid]
+    if opts.on("ped_tubes"):
+        idx = np.arange(max(1, opts.tube_stride) - 1, T, max(1, opts.tube_stride))
+        poly = g.ellipse_polylines(pm[:, idx].reshape(-1, 2), pc[:, idx].reshape(-1, 2, 2), ns, ne)
+        seg = np.concatenate([g.closed_polyline_segments(poly), g.batch_polyline_segments(pm)])
+        nodes["/peds/tubes"] = _lines(seg, Z["ped_tubes"], COLORS["ped_tube"], 1.2)
+        poly_h = g.ellipse_polylines(pm[:, h - 1], pc[:, h - 1], ns, ne)
+        nodes["/peds/tube_h"] = _lines(g.closed_polyline_segments(poly_h), Z["ped_tubes"] + 0.001,
+                                       COLORS["ped_tube_h"], 2.5)
+    if opts.on("field"):
+        xs, ys = g.grid_centres(0.0, info.length, 0.0, info.width, opts.field_res)
+        p = g.joint_occupancy(pm[:, h - 1], pc[:, h - 1], xs, ys)
+        status["field_max"] = float(p.max())
+        nodes["/field/p_joint"] = Image(g.field_rgba(p), 0.0, info.length, 0.0, info.width, Z["field"], p)
