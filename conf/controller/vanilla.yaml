@@ -21,7 +21,11 @@ mppi:
 critics:
   goal: {weight: 5.0, threshold: 1.4}
   path_follow: {weight: 5.0, lookahead: 4.0}
-  path_align: {weight: 2.0}
+  path_align:
+    weight: 2.0
+    max_path_occupancy_ratio: 0.07   # Nav2's: off while >7% of the reachable path is blocked
+    reach: 2.0                       # v_max * T * dt [m]
+    occupancy_radius: 0.6            # inscribed + pedestrian radius [m]
   prefer_forward: {weight: 5.0}
   constraint:
     weight: 4.0

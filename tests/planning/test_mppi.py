@@ -9,6 +9,7 @@ import torch
 from ducct.messages import CorridorMap, PlannerInput, PoseBelief
 from ducct.planning import dynamics
 from ducct.planning.critics import CRITICS, RolloutBatch
+from ducct.planning.critics.nav import path_occupancy_ratio
 from ducct.planning.mppi import Mppi, MppiConfig, braking_sequence, clamp_sequences, softmin_weights
 
 
@@ -110,6 +111,22 @@ def test_path_align_is_mean_lateral_offset():
     # points at y = 3.5 and 4.0 -> mean distance 0.75; weight 2 -> 1.5
     s = torch.tensor([[[5.0, 3.0, 0.0], [5.5, 3.5, 0.0], [6.0, 4.0, 0.0]]])
     assert float(_critic("path_align", weight=2.0).score(_batch(s))[0]) == pytest.approx(1.5)
+
+
+def test_path_occupancy_ratio_hand_counted():
+    # path points every 0.05 m on [10, 12): 40 points; within 0.625 of x = 11: 10.40..11.60 -> 25
+    path = torch.tensor([[2.0, 3.0], [38.0, 3.0]], dtype=torch.float64)
+    obst = torch.tensor([[11.0, 3.0]], dtype=torch.float64)
+    r = path_occupancy_ratio(path, torch.tensor(8.0, dtype=torch.float64), 2.0, obst, 0.625)
+    assert r == pytest.approx(25 / 40)
+    assert path_occupancy_ratio(path, torch.tensor(8.0, dtype=torch.float64), 2.0, obst[:0], 0.625) == 0.0
+
+
+def test_path_align_switches_off_when_the_path_ahead_is_blocked():
+    s = torch.tensor([[[5.0, 3.0, 0.0], [5.5, 3.5, 0.0], [6.0, 4.0, 0.0]]])
+    c = _critic("path_align", weight=2.0, max_path_occupancy_ratio=0.07, reach=2.0, occupancy_radius=0.6)
+    assert float(c.score(_batch(s, obstacles=torch.tensor([[6.0, 3.0]])))[0]) == 0.0  # 23/40 blocked
+    assert float(c.score(_batch(s, obstacles=torch.tensor([[6.0, 5.0]])))[0]) == pytest.approx(1.5)
 
 
 def test_path_follow_targets_lookahead_point():

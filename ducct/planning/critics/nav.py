@@ -42,12 +42,12 @@ def arclength_on_path(points: torch.Tensor, path: torch.Tensor) -> torch.Tensor:
 
 
 def point_at_arclength(path: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
-    """Point of the path (P, 2) at arc length s (scalar tensor), clamped to the ends. (2,)."""
+    """Points of the path (P, 2) at arc lengths s (...), clamped to the ends. (..., 2)."""
     a, d, n = _segments(path)
     cum = torch.cat((torch.zeros(1, device=path.device, dtype=path.dtype), torch.cumsum(n, 0)))
     s = s.clamp(0.0, float(cum[-1]))
-    i = int(torch.searchsorted(cum[1:-1].contiguous(), s.reshape(1)).item())
-    return a[i] + ((s - cum[i]) / n[i]) * d[i]
+    i = torch.searchsorted(cum[1:-1].contiguous(), s.reshape(-1).contiguous()).reshape(s.shape)
+    return a[i] + ((s - cum[i]) / n[i])[..., None] * d[i]
 
 
 class _PathCritic(Critic):
@@ -88,14 +88,40 @@ class PathFollowCritic(_PathCritic):
         return self.weight * torch.linalg.norm(batch.states[:, -1, :2] - target, dim=-1)
 
 
+def path_occupancy_ratio(path: torch.Tensor, s0: torch.Tensor, reach: float, obstacles: torch.Tensor,
+                         radius: float, spacing: float = 0.05) -> float:
+    """Fraction of the path points in [s0, s0 + reach] (every ``spacing`` m) within
+    ``radius`` of an obstacle centre (N, 2)."""
+    if obstacles.shape[0] == 0:
+        return 0.0
+    s = s0 + torch.arange(0.0, reach, spacing, device=path.device, dtype=path.dtype)
+    pts = point_at_arclength(path, s)  # (P, 2)
+    near = torch.cdist(pts, obstacles.to(pts)).min(dim=1).values < radius
+    return float(near.to(torch.float32).mean())
+
+
 @register
 class PathAlignCritic(_PathCritic):
-    """Mean distance of the rollout's points to the path (Nav2 PathAlignCritic)."""
+    """Mean distance of the rollout's points to the path (Nav2 PathAlignCritic).
+
+    As in Nav2, the critic switches off while more than ``max_path_occupancy_ratio``
+    of the path the horizon can reach (``v_max * T * dt`` ahead) is blocked: a path
+    point is blocked within ``occupancy_radius`` (robot + pedestrian radius) of a
+    current detection. Otherwise it pins the robot to the centre line in front of a
+    standing pedestrian (a local minimum: every forward rollout ends in collision).
+    """
 
     name = "path_align"
 
     def score(self, batch: RolloutBatch) -> torch.Tensor:
         if self.near_goal(batch):
+            return torch.zeros(batch.K, device=batch.states.device)
+        ratio = float(self.params.get("max_path_occupancy_ratio", 0.07))
+        reach = float(self.params.get("reach", 2.0))
+        s0 = arclength_on_path(batch.states[0, 0, :2], self.path)
+        blocked = path_occupancy_ratio(self.path, s0, reach, batch.inp.obstacles_now,
+                                       float(self.params.get("occupancy_radius", 0.6)))
+        if blocked > ratio:
             return torch.zeros(batch.K, device=batch.states.device)
         return self.weight * distance_to_path(batch.states[:, 1:, :2], self.path).mean(dim=1)
 
