@@ -48,7 +48,11 @@ RESAMPLERS = {
 
 
 def _default_initial_cov() -> list[float]:
-    return [0.25, 0.25, (np.pi / 12.0) ** 2]
+    return [0.0025, 0.0025, 0.0009]
+
+
+def _default_alpha_scale() -> list[float]:
+    return [0.05, 1e-3, 0.05, 0.005, 1e-3]
 
 
 @dataclass
@@ -70,8 +74,12 @@ class AmclConfig:
     laser_min_range: float = -1.0  # <= 0: use the scan's range_min
     laser_max_range: float = -1.0  # <= 0: use the scan's range_max
     field_resolution: float = 0.025  # [m] likelihood-field grid
-    # diagonal of the initial particle covariance (x, y in m^2, yaw in rad^2)
+    # diagonal of the initial particle covariance (x, y in m^2, yaw in rad^2); the filter
+    # starts at the true start pose, so this is small (Nav2's 0.25 m^2 would dwarf the drift)
     initial_cov: list[float] = field(default_factory=_default_initial_cov)
+    # units mapping: the motion model uses alpha_i * alpha_scale_i (conf/localization/amcl.yaml
+    # derives the values from the simulator's odometry noise)
+    alpha_scale: list[float] = field(default_factory=_default_alpha_scale)
     force_first_update: bool = True
 
     def __post_init__(self) -> None:
@@ -101,6 +109,12 @@ class AmclConfig:
                 f"localization.amcl.initial_cov = {list(self.initial_cov)} must be 3 non-negative variances"
             )
         self.initial_cov = [float(v) for v in c]
+        sc = np.asarray(list(self.alpha_scale), dtype=float)
+        if sc.shape != (5,) or np.any(~np.isfinite(sc)) or np.any(sc <= 0):
+            raise ValueError(
+                f"localization.amcl.alpha_scale = {list(self.alpha_scale)} must be 5 positive numbers"
+            )
+        self.alpha_scale = [float(v) for v in sc]
 
 
 def se2_compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -144,7 +158,8 @@ class AmclLocalizer:
     ) -> None:
         self.cfg = cfg
         self.calib = calib
-        self.alpha = np.asarray(calib.alpha, dtype=float)
+        # effective motion-model coefficients: calibration alpha times the units mapping
+        self.alpha = np.asarray(calib.alpha, dtype=float) * np.asarray(cfg.alpha_scale, dtype=float)
         self.rng = rng
         self.field = LikelihoodField(corridor, cfg.field_resolution, cfg.laser_likelihood_max_dist)
         self._motion = MOTION_MODELS[cfg.model_type]

@@ -41,7 +41,7 @@ class PredictorConfig:
     T: int = 40  # horizon steps
     dt: float = 0.05  # [s] step (the control period)
     r_goal: float = 0.3  # [m] waypoint switching radius (the world's pedestrians use 0.3 m)
-    process_noise: float = 0.5  # CV white-acceleration spectral density q [m^2/s^3]
+    process_noise: float = 0.02  # CV white-acceleration density q [m^2/s^3] (conf/prediction/default.yaml)
     tube_start: str = "sigma_init"  # sigma_init | posterior
     max_speed: float = 1.5  # [m/s] cap on the observed speed (pedestrians' known cap)
     min_speed: float = 0.1  # [m/s] below it the heading does not inform the waypoint choice

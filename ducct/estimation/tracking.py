@@ -25,7 +25,7 @@ from ducct.messages import Detections
 
 @dataclass
 class TrackerConfig:
-    process_noise: float = 0.5  # white-acceleration spectral density q [m^2/s^3]
+    process_noise: float = 0.2  # white-acceleration spectral density q [m^2/s^3] (conf/tracking/default.yaml)
     measurement_std: float | None = None  # [m]; None: use Detections.std
     init_velocity_std: float = 1.0  # [m/s] velocity std of a new track
     drop_timeout: float = 0.5  # [s] drop a track this long after its last detection
