@@ -58,8 +58,9 @@ class RiskConfig:
     grid_cells_per_sigma: cells per smallest relevant pedestrian std at each step
         (h_t = sigma_min,t / grid_cells_per_sigma), clamped to [grid_h_min, grid_h_max]
         and coarsened so a step's grid has at most grid_max_cells cells.
-    grid_eval: ``interp`` (separable cell-integrated convolution onto the grid nodes,
-        bilinear interpolation at the rollouts: cost independent of K) | ``direct``
+    grid_eval: ``interp`` (cell-integrated convolution onto an output lattice
+        ``grid_upsample`` times finer than the cells, bilinear interpolation at the
+        rollouts: cost independent of K) | ``direct``
         (the same quadrature evaluated exactly at each rollout position: cost ~ K x
         cells, no interpolation error; erf kernel only, disk falls back to interp).
     relevance_sigmas: a pedestrian counts at step t if its mean is within this many
@@ -81,9 +82,10 @@ class RiskConfig:
     mc_chunk: int = 512
     grid_cells_per_sigma: float = 4.0
     grid_h_min: float = 0.005
-    grid_h_max: float = 0.1
+    grid_h_max: float = 0.05
     grid_max_cells: int = 16384
     grid_eval: str = "interp"
+    grid_upsample: int = 2
     relevance_sigmas: float = 6.0
     exact_nodes: int = 20
 
@@ -105,7 +107,7 @@ class RiskConfig:
         for key in ("l_robot", "l_person", "grid_cells_per_sigma", "grid_h_min", "grid_h_max", "relevance_sigmas"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"risk.{key} must be > 0, got {getattr(self, key)}")
-        for key in ("n_mc", "mc_chunk", "grid_max_cells", "exact_nodes"):
+        for key in ("n_mc", "mc_chunk", "grid_max_cells", "grid_upsample", "exact_nodes"):
             if int(getattr(self, key)) < 1:
                 raise ValueError(f"risk.{key} must be >= 1, got {getattr(self, key)}")
         if self.weight < 0:

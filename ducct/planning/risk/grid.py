@@ -9,7 +9,9 @@ pedestrian (no Python loop over t):
    Sigma_{p,t} (the map frame when Sigma_p is isotropic or zero), so the kernel is a
    product of two 1-D kernels. It covers the rotated bounding box of the map-frame
    rollout box B_t (the same box the MC samples, inflated by L or r). For the disk
-   kernel (DRA: deterministic robot) the grid is the map-aligned box itself.
+   kernel (DRA: deterministic robot) the grid is the map-aligned box grown by
+   grid_h_max (every rollout's disk is inside B_t, so int_B = int_R2 and the margin
+   only keeps the interpolation nodes' disks whole).
 2. Cell rule. h_t = sigma_min,t / grid_cells_per_sigma, sigma_min,t the smallest
    principal std of the pedestrians relevant at t (mean within relevance_sigmas stds of
    B_t), clamped to [grid_h_min, grid_h_max], coarsened until the step has at most
@@ -40,7 +42,7 @@ import math
 
 import torch
 
-from ducct.planning.occupancy import box_kernel_antiderivative, principal_frame
+from ducct.planning.occupancy import _quadrant_disk_area, box_kernel_antiderivative, principal_frame
 from ducct.planning.risk.common import PedGaussians, box_relevance, rollout_boxes
 
 
@@ -60,51 +62,90 @@ def _trapezoid_cdf(d: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.T
 
 def _slab_fraction(x: torch.Tensor, half: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Fraction of a cell centred at x (projected widths a, b) inside |x| <= half."""
-    return (_trapezoid_cdf(half - x, a, b) - _trapezoid_cdf(-half - x, a, b)).clamp(0.0, 1.0)
+    F = _trapezoid_cdf(torch.stack((half - x, -half - x)), a, b)
+    return (F[0] - F[1]).clamp_(0.0, 1.0)
 
 
-def _toeplitz_erf(n: int, h: torch.Tensor, L: float, lam: torch.Tensor) -> torch.Tensor:
-    """G (Ta, n, n), G[i, m] = int over cell m of g(x - u_i) dx, g the 1-D erf kernel
-    with variance lam (Ta,), uniform cells of width h (Ta,). Float64."""
-    d = torch.arange(-(n - 1), n, device=h.device, dtype=torch.float64)  # offsets m - i
-    hh = h.to(torch.float64).unsqueeze(1)
-    ll = lam.to(torch.float64).unsqueeze(1)
-    taps = box_kernel_antiderivative((d + 0.5) * hh, L, ll) - box_kernel_antiderivative((d - 0.5) * hh, L, ll)
-    idx = torch.arange(n, device=h.device)
-    return taps[:, idx.view(1, n) - idx.view(n, 1) + (n - 1)]  # [i, m] -> offset m - i
+def _erf_kernel_matrix(u_out: torch.Tensor, edges: torch.Tensor, L: float, lam: torch.Tensor) -> torch.Tensor:
+    """G (Ta, No, H): G[n, m] = int over cell m (edges[m], edges[m+1]) of g(x - u_out[n]) dx,
+    g the 1-D erf kernel of variance lam (Ta,), in closed form (antiderivative of erf)."""
+    F = box_kernel_antiderivative(edges.unsqueeze(1) - u_out.unsqueeze(2), L, lam.view(-1, 1, 1))
+    return torch.diff(F, dim=2)
 
 
-def _disk_taps(m1: int, m2: int, h1: torch.Tensor, h2: torch.Tensor, r: float) -> torch.Tensor:
-    """(Ta, 2 m1 + 1, 2 m2 + 1): area of the disk |x| <= r in the cell at offset (d1 h1, d2 h2).
-    The signed quadrant areas are evaluated once on the lattice of cell corners and
-    differenced (inclusion-exclusion), float64."""
-    from ducct.planning.occupancy import _quadrant_disk_area
+def _cumulative_matrix(z: torch.Tensor, edges: torch.Tensor, lam: torch.Tensor) -> torch.Tensor:
+    """Psi (Ta, Nz, H): Psi[j, m] = int over cell m of Phi((z_j - y) / sqrt(lam)) dy, the
+    contribution of cell m to the cumulative int_{-inf}^{z} (f * N(0, lam))(x) dx of a
+    piecewise-constant f. Closed form: s [G((z - a)/s) - G((z - b)/s)], G(u) = u Phi(u) +
+    phi(u); lam -> 0: clamp(z - a, 0, b - a)."""
+    s = lam.clamp(min=0.0).sqrt().view(-1, 1, 1)
+    ss = s.clamp(min=1e-5)
+    x = z.unsqueeze(2) - edges.unsqueeze(1)  # (Ta, Nz, H + 1)
+    u = x / ss
+    Gs = x * 0.5 * (1.0 + torch.erf(u / math.sqrt(2.0))) + ss * torch.exp(-0.5 * u * u) / math.sqrt(2.0 * math.pi)
+    Gs = torch.where(s < 1e-5, x.clamp(min=0.0), Gs)
+    return -torch.diff(Gs, dim=2)
 
-    dev = h1.device
-    c1 = torch.arange(-m1, m1 + 2, device=dev, dtype=torch.float64).view(1, -1, 1) - 0.5
-    c2 = torch.arange(-m2, m2 + 2, device=dev, dtype=torch.float64).view(1, 1, -1) - 0.5
-    Qc = _quadrant_disk_area(c1 * h1.to(torch.float64).view(-1, 1, 1), c2 * h2.to(torch.float64).view(-1, 1, 1), r)
-    return Qc[:, 1:, 1:] - Qc[:, :-1, 1:] - Qc[:, 1:, :-1] + Qc[:, :-1, :-1]
 
-
-def _bilinear(J: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor, n1: torch.Tensor, n2: torch.Tensor) -> torch.Tensor:
-    """J (Ta, C, H, W) at fractional node indices fi, fj (Ta, K) -> (Ta, C, K)."""
-    Ta, C, H, W = J.shape
-    i0 = torch.minimum(fi.floor().clamp(min=0), (n1 - 2).clamp(min=0).view(-1, 1).to(fi.dtype))
-    j0 = torch.minimum(fj.floor().clamp(min=0), (n2 - 2).clamp(min=0).view(-1, 1).to(fj.dtype))
-    wi = (fi - i0).clamp(0.0, 1.0).unsqueeze(1)
-    wj = (fj - j0).clamp(0.0, 1.0).unsqueeze(1)
-    i0 = i0.long()
-    j0 = j0.long()
-    flat = J.reshape(Ta, C, H * W)
+def _bilinear_points(C: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor) -> torch.Tensor:
+    """C (Ta, Ch, Hn, Wn) at fractional lattice indices fi, fj (Ta, K) -> (Ta, Ch, K),
+    indices clamped to the lattice."""
+    Ta, Ch, Hn, Wn = C.shape
+    fi = fi.clamp(0.0, Hn - 1.0)
+    fj = fj.clamp(0.0, Wn - 1.0)
+    i0 = fi.floor().clamp(max=Hn - 2)
+    j0 = fj.floor().clamp(max=Wn - 2)
+    wi = (fi - i0).unsqueeze(1)
+    wj = (fj - j0).unsqueeze(1)
+    i0, j0 = i0.long(), j0.long()
+    flat = C.reshape(Ta, Ch, Hn * Wn)
 
     def at(ii, jj):
-        idx = (ii * W + jj).unsqueeze(1).expand(Ta, C, -1)
-        return flat.gather(2, idx)
+        return flat.gather(2, (ii * Wn + jj).unsqueeze(1).expand(Ta, Ch, -1))
 
-    i1 = (i0 + 1).clamp(max=H - 1)
-    j1 = (j0 + 1).clamp(max=W - 1)
-    return (1 - wi) * ((1 - wj) * at(i0, j0) + wj * at(i0, j1)) + wi * ((1 - wj) * at(i1, j0) + wj * at(i1, j1))
+    return (1 - wi) * ((1 - wj) * at(i0, j0) + wj * at(i0, j0 + 1)) + wi * ((1 - wj) * at(i0 + 1, j0) + wj * at(i0 + 1, j0 + 1))
+
+
+def _disk_taps(m1: int, m2: int, h1: torch.Tensor, h2: torch.Tensor, r: float, up: int) -> torch.Tensor:
+    """(Ta, up, up, 2 m1 + 1, 2 m2 + 1): area of the disk of radius r centred at the
+    output node (sub-cell shift (s1, s2) of ``up`` per axis) inside the cell at offset
+    (d1 h1, d2 h2). Signed quadrant areas on the lattice of cell corners, differenced
+    (inclusion-exclusion), float64."""
+    dev = h1.device
+    f64 = torch.float64
+    sh = (torch.arange(up, device=dev, dtype=f64) + 0.5) / up - 0.5  # sub-cell shifts in cells
+    d1 = torch.arange(-m1, m1 + 2, device=dev, dtype=f64) - 0.5
+    d2 = torch.arange(-m2, m2 + 2, device=dev, dtype=f64) - 0.5
+    c1 = (d1.view(1, 1, -1) - sh.view(1, -1, 1)) * h1.to(f64).view(-1, 1, 1)  # (Ta, up, 2m1+2)
+    c2 = (d2.view(1, 1, -1) - sh.view(1, -1, 1)) * h2.to(f64).view(-1, 1, 1)
+    Qc = _quadrant_disk_area(c1[:, :, None, :, None], c2[:, None, :, None, :], r)  # (Ta, up, up, 2m1+2, 2m2+2)
+    return Qc[..., 1:, 1:] - Qc[..., :-1, 1:] - Qc[..., 1:, :-1] + Qc[..., :-1, :-1]
+
+
+_FFT_PAD = 4
+
+
+def _bilinear_sublattice(J: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor, up: int, H: int, W: int) -> torch.Tensor:
+    """Bilinear interpolation on the fine lattice (node n, sub-shift s) -> fine index
+    up n + s, stored as J (Ta, C, up, up, N1, N2) (no interleaving copy). fi, fj (Ta, K)
+    fine fractional indices -> (Ta, C, K)."""
+    Ta, C, _, _, N1, N2 = J.shape
+    fi = fi.clamp(0.0, up * H - 1.0)
+    fj = fj.clamp(0.0, up * W - 1.0)
+    i0 = fi.floor().clamp(max=up * H - 2)
+    j0 = fj.floor().clamp(max=up * W - 2)
+    wi = (fi - i0).unsqueeze(1)
+    wj = (fj - j0).unsqueeze(1)
+    i0, j0 = i0.long(), j0.long()
+    flat = J.reshape(Ta, C, -1)
+
+    def idx(i, j):
+        return (((i % up) * up + (j % up)) * N1 + i // up) * N2 + j // up
+
+    pts = torch.cat((idx(i0, j0), idx(i0, j0 + 1), idx(i0 + 1, j0), idx(i0 + 1, j0 + 1)), dim=1)
+    v = flat.gather(2, pts.unsqueeze(1).expand(Ta, C, -1))
+    K = fi.shape[1]
+    return (1 - wi) * ((1 - wj) * v[..., :K] + wj * v[..., K : 2 * K]) + wi * ((1 - wj) * v[..., 2 * K : 3 * K] + wj * v[..., 3 * K :])
 
 
 def _gather_peds(peds: PedGaussians, sel: torch.Tensor, ta: torch.Tensor) -> tuple[PedGaussians, torch.Tensor] | tuple[None, None]:
@@ -118,47 +159,50 @@ def _gather_peds(peds: PedGaussians, sel: torch.Tensor, ta: torch.Tensor) -> tup
     return peds.select(order, ta.view(-1, 1).expand(-1, Nr)), pv
 
 
+def _grid_precision(g: PedGaussians, cs: torch.Tensor, sn: torch.Tensor):
+    """Pedestrian precision Sigma_o^-1 in the grid frame: (M11, M12, M22), each (Ta, N')."""
+    c_o, s_o = g.cos, g.sin
+    cs2, sn2 = cs.view(-1, 1), sn.view(-1, 1)
+    # xi = V_o^T R u: d xi1/du1, d xi1/du2, d xi2/du1, d xi2/du2
+    a1 = c_o * cs2 + s_o * sn2
+    b1 = -c_o * sn2 + s_o * cs2
+    a2 = -s_o * cs2 + c_o * sn2
+    b2 = s_o * sn2 + c_o * cs2
+    il1, il2 = 1.0 / g.lam[..., 0], 1.0 / g.lam[..., 1]
+    return a1 * a1 * il1 + a2 * a2 * il2, a1 * b1 * il1 + a2 * b2 * il2, b1 * b1 * il1 + b2 * b2 * il2
+
+
 def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, separable: bool) -> torch.Tensor:
     """prod_o (1 - min(1, N(x; mu_o, Sigma_o))) (Ta, H, W) at the grid nodes.
 
-    A node is x = ctr + R(theta) (u1_i, u2_j); in pedestrian o's principal frame
-    xi = V_o^T (x - mu_o) is affine in (u1_i, u2_j), so the log-density is
-    log(norm) - q/2 = A_i + B_j + C_i u2_j: a rank-3 batched matmul instead of a dozen
-    elementwise passes over (Ta, Nr, H, W). ``separable``: all these pedestrians'
-    precision matrices are diagonal in the grid frame (e.g. isotropic Sigma_o), then
-    C_i is constant and the density is an outer product exp(A_i) exp(B_j): the
-    exponentials cost O(H + W) per pedestrian instead of O(H W).
+    With the pedestrian mean at grid coordinates (c1, c2), d1 = u1_i - c1, d2 = u2_j - c2
+    and M = Sigma_o^-1 in the grid frame, the log-density is
+    log(norm) - (M11 d1^2 + 2 M12 d1 d2 + M22 d2^2)/2 = A_i + B_j + C_i d2_j: a rank-3
+    batched matmul instead of a dozen elementwise passes over (Ta, Nr, H, W).
+    ``separable``: M12 = 0 for all of them (e.g. isotropic Sigma_o), then the density is
+    the outer product exp(A_i) exp(B_j): O(H + W) exponentials per pedestrian.
     Padded pedestrians get log(norm) = -1e30 (density 0)."""
     Ta, Nr = g.cos.shape
     H, W = u1.shape[1], u2.shape[1]
-    c_o, s_o = g.cos, g.sin
     cs2, sn2 = cs.view(-1, 1), sn.view(-1, 1)
-    dmx = ctr[:, 0:1] - g.mean[..., 0]
-    dmy = ctr[:, 1:2] - g.mean[..., 1]
-    # node offset from ctr in the map frame = (cs u1 - sn u2, sn u1 + cs u2)
-    a1 = c_o * cs2 + s_o * sn2  # d xi1 / d u1
-    b1 = -c_o * sn2 + s_o * cs2  # d xi1 / d u2
-    a2 = -s_o * cs2 + c_o * sn2
-    b2 = s_o * sn2 + c_o * cs2
-    x10 = c_o * dmx + s_o * dmy
-    x20 = -s_o * dmx + c_o * dmy
-    il1 = (1.0 / g.lam[..., 0]).unsqueeze(-1)
-    il2 = (1.0 / g.lam[..., 1]).unsqueeze(-1)
-    P1 = x10.unsqueeze(-1) + a1.unsqueeze(-1) * u1.unsqueeze(1)  # (Ta, Nr, H)
-    P2 = x20.unsqueeze(-1) + a2.unsqueeze(-1) * u1.unsqueeze(1)
+    qx = g.mean[..., 0] - ctr[:, 0:1]
+    qy = g.mean[..., 1] - ctr[:, 1:2]
+    c1 = cs2 * qx + sn2 * qy  # (Ta, Nr) pedestrian mean in grid coordinates
+    c2 = -sn2 * qx + cs2 * qy
+    M11, M12, M22 = _grid_precision(g, cs, sn)
+    d1 = u1.unsqueeze(1) - c1.unsqueeze(-1)  # (Ta, Nr, H)
+    d2 = u2.unsqueeze(1) - c2.unsqueeze(-1)  # (Ta, Nr, W)
     lognorm = torch.where(pv, torch.log(g.norm), torch.full_like(g.norm, -1e30)).unsqueeze(-1)
-    A = lognorm - 0.5 * (P1 * P1 * il1 + P2 * P2 * il2)  # (Ta, Nr, H)
-    Bq = -0.5 * (b1.unsqueeze(-1) ** 2 * il1 + b2.unsqueeze(-1) ** 2 * il2) * (u2 * u2).unsqueeze(1)  # (Ta, Nr, W)
+    A = lognorm - 0.5 * M11.unsqueeze(-1) * d1 * d1  # (Ta, Nr, H)
+    B = -0.5 * M22.unsqueeze(-1) * d2 * d2  # (Ta, Nr, W)
     if separable:
-        c0 = -(x10.unsqueeze(-1) * b1.unsqueeze(-1) * il1 + x20.unsqueeze(-1) * b2.unsqueeze(-1) * il2)  # (Ta, Nr, 1)
         E1 = A.exp().reshape(Ta * Nr, H, 1)
-        E2 = (Bq + c0 * u2.unsqueeze(1)).exp().reshape(Ta * Nr, 1, W)
-        one = E1.new_ones(1, 1, 1)
-        om = torch.baddbmm(one, E1, E2, alpha=-1.0)  # 1 - p, one pass
+        E2 = B.exp().reshape(Ta * Nr, 1, W)
+        om = torch.baddbmm(E1.new_ones(1, 1, 1), E1, E2, alpha=-1.0)  # 1 - p in one pass
     else:
-        C = -(P1 * b1.unsqueeze(-1) * il1 + P2 * b2.unsqueeze(-1) * il2)  # (Ta, Nr, H)
+        C = -M12.unsqueeze(-1) * d1
         left = torch.stack((A, torch.ones_like(A), C), dim=-1).reshape(Ta * Nr, H, 3)
-        right = torch.stack((torch.ones_like(Bq), Bq, u2.unsqueeze(1).expand_as(Bq)), dim=-2).reshape(Ta * Nr, 3, W)
+        right = torch.stack((torch.ones_like(B), B, d2), dim=-2).reshape(Ta * Nr, 3, W)
         om = torch.bmm(left, right).exp_().neg_().add_(1.0)
     om = om.clamp_(min=0.0).view(Ta, Nr, H, W)
     return torch.prod(om, dim=1) if Nr > 1 else om[:, 0]
@@ -166,17 +210,8 @@ def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, s
 
 def _grid_separable_mask(g: PedGaussians, cs: torch.Tensor, sn: torch.Tensor) -> torch.Tensor:
     """(Ta, N') bool: pedestrian precision diagonal in the grid frame (rel. tol 1e-6)."""
-    c_o, s_o = g.cos, g.sin
-    cs2, sn2 = cs.view(-1, 1), sn.view(-1, 1)
-    a1 = c_o * cs2 + s_o * sn2
-    b1 = -c_o * sn2 + s_o * cs2
-    a2 = -s_o * cs2 + c_o * sn2
-    b2 = s_o * sn2 + c_o * cs2
-    il1, il2 = 1.0 / g.lam[..., 0], 1.0 / g.lam[..., 1]
-    m11 = a1 * a1 * il1 + a2 * a2 * il2
-    m22 = b1 * b1 * il1 + b2 * b2 * il2
-    m12 = a1 * b1 * il1 + a2 * b2 * il2
-    return m12.abs() <= 1e-6 * torch.sqrt(m11 * m22)
+    M11, M12, M22 = _grid_precision(g, cs, sn)
+    return M12.abs() <= 1e-6 * torch.sqrt(M11 * M22)
 
 
 def _cell_rule(cfg, rel_a: torch.Tensor, sd_min_all: torch.Tensor, e1: torch.Tensor, e2: torch.Tensor):
@@ -216,8 +251,8 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
     jj = torch.arange(W, device=dev, dtype=dt)
     u1 = -e1.view(-1, 1) + (ii + 0.5) * h1.view(-1, 1)  # (Ta, H) node coords in the grid frame, rel. to ctr
     u2 = -e2.view(-1, 1) + (jj + 0.5) * h2.view(-1, 1)  # (Ta, W)
-    if disk:
-        cover = None  # the map-aligned grid fits B_t exactly
+    if disk or not bool((sn != 0).any()):
+        cover = None  # a map-aligned grid fits B_t exactly
     else:
         c3, s3 = cs.view(-1, 1, 1), sn.view(-1, 1, 1)
         dxm = c3 * u1.unsqueeze(2) - s3 * u2.unsqueeze(1)  # (Ta, H, W) map offsets from ctr
@@ -239,10 +274,12 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
         gs, pvs = (g, sel) if sel.shape[1] == 1 else _gather_sub(g, sel)
         part = _one_minus_on_grid(gs, pvs, ctr, cs, sn, u1, u2, separable=flag)
         om = part if om is None else om.mul_(part)
-    f = om.neg_().add_(1.0)  # P_joint (Ta, H, W)
+    f = om.neg_().add_(1.0)  # P_joint (Ta, H, W) at the cell centres
     if cover is not None:
         f = f.mul_(cover)
-    want_self = cfg.normalisation == "self"
+    # ``self`` needs the kernel integral over B_t as denominator; for the disk kernel it
+    # is pi r^2 exactly (every rollout's disk lies inside B_t, inflated by r)
+    want_self = cfg.normalisation == "self" and not disk
     if want_self:
         cov_field = cover if cover is not None else torch.ones_like(f)
         fC = torch.stack((f, cov_field), dim=1)
@@ -256,29 +293,64 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
     v1 = cs2 * qx + sn2 * qy
     v2 = -sn2 * qx + cs2 * qy
 
+    f64 = torch.float64
+    ar1 = torch.arange(H + 1, device=dev, dtype=f64)
+    ar2 = torch.arange(W + 1, device=dev, dtype=f64)
     if not disk and cfg.grid_eval == "direct":
-        b1e = -e1.view(-1, 1, 1) + torch.arange(H + 1, device=dev, dtype=dt).view(1, 1, -1) * h1.view(-1, 1, 1)
-        b2e = -e2.view(-1, 1, 1) + torch.arange(W + 1, device=dev, dtype=dt).view(1, 1, -1) * h2.view(-1, 1, 1)
-        A1 = torch.diff(box_kernel_antiderivative(b1e - v1.unsqueeze(2), L, lam[:, 0].view(-1, 1, 1)), dim=2)  # (Ta, K, H)
-        A2 = torch.diff(box_kernel_antiderivative(b2e - v2.unsqueeze(2), L, lam[:, 1].view(-1, 1, 1)), dim=2)  # (Ta, K, W)
+        # the cell integrals relative to each rollout position: no interpolation
+        edges1 = (-e1.view(-1, 1) + ar1 * h1.view(-1, 1)).to(dt)
+        edges2 = (-e2.view(-1, 1) + ar2 * h2.view(-1, 1)).to(dt)
+        A1 = _erf_kernel_matrix(v1, edges1, L, lam[:, 0])  # (Ta, K, H)
+        A2 = _erf_kernel_matrix(v2, edges2, L, lam[:, 1])  # (Ta, K, W)
         vals = ((A1.unsqueeze(1) @ fC) * A2.unsqueeze(1)).sum(-1)  # (Ta, C, K)
     else:
+        up = int(cfg.grid_upsample)
         if not disk:
-            G1 = _toeplitz_erf(H, h1, L, lam[:, 0]).to(dt)
-            G2 = _toeplitz_erf(W, h2, L, lam[:, 1]).to(dt)
-            J = G1.unsqueeze(1) @ fC @ G2.transpose(1, 2).unsqueeze(1)
+            # erf = box (x) Gaussian: the footprint integral is a 4-corner difference of the
+            # cumulative ("summed-area") field of f * N(0, Sigma_p), evaluated on the cell-corner
+            # lattice by two batched matmuls and interpolated bilinearly. For Sigma_p = 0 the
+            # cumulative of a piecewise-constant f is piecewise bilinear on that lattice, so
+            # the interpolation is exact (= ``direct``); otherwise it is smooth.
+            # (float32 suffices: |cumulative| <= a few m and the entries are O(h); checked
+            # against float64 to 1e-7 on the risk)
+            ar1d, ar2d = ar1.to(dt), ar2.to(dt)
+            edges1 = -e1.view(-1, 1) + ar1d * h1.view(-1, 1)
+            edges2 = -e2.view(-1, 1) + ar2d * h2.view(-1, 1)
+            # Lattice ``up`` times finer than the cells along an axis whose kernel is smooth
+            # (lam > 0), the cell corners themselves along a box axis (exact there).
+            up1 = up if float(lam[:, 0].max()) > 0 else 1
+            up2 = up if float(lam[:, 1].max()) > 0 else 1
+            z1 = -e1.view(-1, 1) + torch.arange(up1 * H + 1, device=dev, dtype=dt) * (h1 / up1).view(-1, 1)
+            z2 = -e2.view(-1, 1) + torch.arange(up2 * W + 1, device=dev, dtype=dt) * (h2 / up2).view(-1, 1)
+            P1 = _cumulative_matrix(z1, edges1, lam[:, 0])  # (Ta, up1 H + 1, H)
+            P2 = _cumulative_matrix(z2, edges2, lam[:, 1])  # (Ta, up2 W + 1, W)
+            Cum = P1.unsqueeze(1) @ fC @ P2.transpose(1, 2).unsqueeze(1)  # (Ta, C, up1 H + 1, up2 W + 1)
+            g1 = (h1 / up1).view(-1, 1)
+            g2 = (h2 / up2).view(-1, 1)
+            i_hi = (v1 + L + e1.view(-1, 1)) / g1
+            i_lo = (v1 - L + e1.view(-1, 1)) / g1
+            j_hi = (v2 + L + e2.view(-1, 1)) / g2
+            j_lo = (v2 - L + e2.view(-1, 1)) / g2
+            K = v1.shape[1]
+            corners = _bilinear_points(Cum, torch.cat((i_hi, i_lo, i_hi, i_lo), 1), torch.cat((j_hi, j_hi, j_lo, j_lo), 1))
+            vals = corners[..., :K] - corners[..., K : 2 * K] - corners[..., 2 * K : 3 * K] + corners[..., 3 * K :]
         else:
-            m1 = min(H - 1, int(math.ceil(r / float(h1.min()) + 0.5)))
-            m2 = min(W - 1, int(math.ceil(r / float(h2.min()) + 0.5)))
-            taps = _disk_taps(m1, m2, h1, h2, r).to(dt)  # (Ta, 2m1+1, 2m2+1)
-            shp = (H + 2 * m1, W + 2 * m2)
-            spec = torch.fft.rfft2(fC, s=shp) * torch.fft.rfft2(taps, s=shp).unsqueeze(1)
-            J = torch.fft.irfft2(spec, s=shp)[..., m1 : m1 + H, m2 : m2 + W]
-        fi = (v1 + e1.view(-1, 1)) / h1.view(-1, 1) - 0.5
-        fj = (v2 + e2.view(-1, 1)) / h2.view(-1, 1) - 0.5
-        n1 = torch.full((Ta,), H, device=dev, dtype=torch.long)
-        n2 = torch.full((Ta,), W, device=dev, dtype=torch.long)
-        vals = _bilinear(J.contiguous(), fi, fj, n1, n2)  # (Ta, C, K)
+            # disk: exact cell-area kernels for the up x up sub-cell output shifts, by FFT.
+            # Circular convolution with only PAD cells of zero padding: wrap-around reaches
+            # the output nodes within (kernel half-width - PAD) cells of the grid's edge, and
+            # no rollout is there (they are >= r inside B_t, which the grid fits exactly).
+            m1 = int(math.ceil(r / float(h1.min()) + 1.0))
+            m2 = int(math.ceil(r / float(h2.min()) + 1.0))
+            N1, N2 = max(H + _FFT_PAD, 2 * m1 + 1), max(W + _FFT_PAD, 2 * m2 + 1)
+            taps = _disk_taps(m1, m2, h1, h2, r, up).to(dt)  # (Ta, up, up, 2m1+1, 2m2+1), offset d = index - m
+            # kernel array K[n - m'] = taps[m' - n]: flip, zero-pad, roll offset 0 to index 0
+            Kc = torch.nn.functional.pad(taps.flip(-1, -2), (0, N2 - 2 * m2 - 1, 0, N1 - 2 * m1 - 1))
+            Kc = torch.roll(Kc, shifts=(-m1, -m2), dims=(-2, -1))
+            spec = torch.fft.rfft2(fC, s=(N1, N2))[:, :, None, None] * torch.fft.rfft2(Kc).unsqueeze(1)
+            Jsub = torch.fft.irfft2(spec, s=(N1, N2))  # (Ta, C, up, up, N1, N2), node n at index n
+            fi = (v1 + e1.view(-1, 1)) / (h1 / up).view(-1, 1) - 0.5
+            fj = (v2 + e2.view(-1, 1)) / (h2 / up).view(-1, 1) - 0.5
+            vals = _bilinear_sublattice(Jsub, fi, fj, up, H, W)  # (Ta, C, K)
     I = vals[:, 0].clamp(min=0.0)
     D = vals[:, 1] if want_self else None
     return I, D, h1, h2
@@ -324,6 +396,12 @@ def grid_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGa
         lam_all, cs_all, sn_all = principal_frame(robot_cov)
     e1_all = cs_all.abs() * half_all[:, 0] + sn_all.abs() * half_all[:, 1]  # rotated bounding box
     e2_all = sn_all.abs() * half_all[:, 0] + cs_all.abs() * half_all[:, 1]
+    if disk:
+        # every rollout's disk lies inside B_t, so int_B = int_R2; the output nodes that the
+        # interpolation uses sit up to half a cell off the rollout, and their disks must not
+        # be cut by the grid's edge (that lost 0.25 % for a rollout on the box boundary)
+        e1_all = e1_all + cfg.grid_h_max
+        e2_all = e2_all + cfg.grid_h_max
     n1_req, n2_req = _cell_rule(cfg, rel[ta_all], peds.sd_min.transpose(0, 1)[ta_all], e1_all[ta_all], e2_all[ta_all])
     pos_T = positions.transpose(0, 1)  # (T, K, 2)
     geo = {"steps": [], "h1": [], "h2": [], "n1": [], "n2": []}
@@ -342,6 +420,8 @@ def grid_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGa
             A_t = (4.0 * half_all[ta, 0] * half_all[ta, 1]).view(-1, 1)
             P = M / A_t * I
         elif cfg.normalisation == "area":
+            P = I
+        elif D is None:  # disk kernel: int_B k = pi r^2 = M, so M I / D = I
             P = I
         else:
             ok = D > 1e-12

@@ -1,0 +1,187 @@
+"""Risk estimators of the paper model (DUCCT / DRA, issue 4): grid and mc against a
+brute-force float64 integral, against each other, against the exact disk probability;
+the footprint and normalisation options by their defining properties."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from scipy.stats import ncx2
+
+from ducct.messages import PredictionTube
+from ducct.planning.risk import RiskConfig, estimate_risk
+from ducct.planning.risk.bench import make_scenario
+from test_risk_reference import brute_force_paper, rot_cov
+
+# three pedestrians: a sharp one (peak density 15.9 -> clipped to 1), a wide rotated
+# one, a medium rotated one; five rollout positions around them
+MEANS = np.array([[10.5, 3.2], [9.6, 2.5], [10.2, 3.9]])
+COVS = np.stack([rot_cov(0.1, 0.1, 0.0), rot_cov(0.5, 0.2, 0.7), rot_cov(0.25, 0.12, -1.2)])
+POS = np.array([[10.0, 3.0], [10.3, 3.1], [9.8, 2.8], [10.6, 3.5], [9.5, 3.3]])
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    """Small tensors: one torch thread is faster on a shared 2-core machine."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def static_tube(means, covs, T: int = 1) -> PredictionTube:
+    """Pedestrians standing still: mean (N, T, 2), cov (N, T, 2, 2) constant in t."""
+    m = torch.tensor(np.asarray(means), dtype=torch.float32)
+    c = torch.tensor(np.asarray(covs), dtype=torch.float32)
+    n = m.shape[0]
+    return PredictionTube(np.arange(n), m, m[:, None].expand(n, T, 2).contiguous(), c[:, None].expand(n, T, 2, 2).contiguous())
+
+
+def one_step(cfg, pos, robot_cov, tube, seed=0):
+    """estimate_risk for rollouts of one step: pos (K, 2), robot_cov (2, 2) -> RiskResult."""
+    P = torch.tensor(np.asarray(pos), dtype=torch.float32)[:, None]
+    rc = torch.tensor(np.asarray(robot_cov), dtype=torch.float32)[None]
+    return estimate_risk(cfg, P, rc, tube, torch.Generator().manual_seed(seed))
+
+
+CASES = [  # (kernel, robot covariance, footprint)
+    ("erf", rot_cov(0.2, 0.06, 0.5), "paper"),
+    ("erf", rot_cov(0.12, 0.12, 0.0), "equal_area"),
+    ("erf", np.zeros((2, 2)), "circumscribed"),
+    ("disk", np.zeros((2, 2)), "paper"),
+]
+
+
+@pytest.mark.parametrize("kernel,rc,footprint", CASES, ids=["erf-rot", "erf-iso-eqarea", "erf-zero-circ", "disk"])
+def test_grid_and_mc_match_brute_force_integral(kernel, rc, footprint):
+    """All three normalisations: grid within 1 % (+1e-4) of a 4-mm float64 midpoint
+    integral (measured: <= 0.55 %, mostly the reference's own error at the square's
+    edge for a deterministic robot), mc within 3 of its standard errors."""
+    tube = static_tube(MEANS, COVS)
+    probe = RiskConfig(kernel=kernel, footprint=footprint)
+    ref = brute_force_paper(POS, rc, MEANS, COVS, kernel, probe.side, probe.l_combined)
+    for norm in ("paper", "area", "self"):
+        cfg = RiskConfig(kernel=kernel, footprint=footprint, normalisation=norm)
+        grid = one_step(cfg, POS, rc, tube).p[:, 0].numpy()
+        np.testing.assert_allclose(grid, ref[norm], rtol=1e-2, atol=1e-4, err_msg=norm)
+        mc = one_step(RiskConfig.from_any(cfg, estimator="mc"), POS, rc, tube, seed=1)
+        z = (mc.p[:, 0].numpy() - ref[norm]) / mc.stderr[:, 0].numpy()
+        assert np.abs(z).max() < 3.0, (norm, z)
+
+
+@pytest.mark.parametrize("kernel,aniso,seed", [("erf", False, 0), ("erf", True, 2), ("disk", False, 3), ("disk", True, 0)])
+def test_grid_agrees_with_mc_on_random_scenarios(kernel, aniso, seed):
+    """Seeded corridor-like scenes (8 pedestrians, K = 48, T = 12, rotated one-tube
+    robot covariance): over the (k, t) entries with se > 0, |grid - mc| <= 3 se for at
+    least 99 % and <= 4.5 se for all, and the mean of z^2 is <= 1.6 (1 if grid were
+    exact and se exact; entries share mc's samples, so they are correlated).
+    Measured on 16 scenes: mean z^2 0.8-1.5, max |z| <= 3.6."""
+    pos, rc, tube = make_scenario(K=48, T=12, n_ped=8, seed=seed, anisotropic=aniso, sd0=0.08, spread=3.0)
+    base = RiskConfig.ducct() if kernel == "erf" else RiskConfig.dra()
+    grid = estimate_risk(base, pos, rc, tube).p
+    mc = estimate_risk(RiskConfig.from_any(base, estimator="mc"), pos, rc, tube, torch.Generator().manual_seed(100 + seed))
+    assert float(grid.max()) > 0.02  # the scene has real risk
+    ok = mc.stderr > 0
+    z = ((grid - mc.p) / mc.stderr)[ok]
+    assert float((z.abs() <= 3).float().mean()) >= 0.99
+    assert float(z.abs().max()) <= 4.5
+    assert float((z * z).mean()) <= 1.6
+
+
+@pytest.mark.parametrize("d", [0.0, 0.6, 1.2, 2.0])
+def test_dra_matches_exact_probability_of_gaussian_centre_in_disk(d):
+    """DRA (disk kernel, mean-in-disk normalisation, deterministic robot) with one
+    isotropic pedestrian whose density never reaches the clip (sigma 0.45 m: peak
+    0.79) estimates P(|x_o - p| <= r) = ncx2.cdf(r^2/s^2, 2, d^2/s^2)."""
+    s, r = 0.45, 0.8
+    tube = static_tube([[10.0 + d, 3.0]], [s * s * np.eye(2)])
+    ref = ncx2.cdf(r * r / (s * s), 2, d * d / (s * s))
+    pos, zero = [[10.0, 3.0]], np.zeros((2, 2))
+    grid = float(one_step(RiskConfig.dra(), pos, zero, tube).p[0, 0])
+    assert grid == pytest.approx(ref, rel=1e-2, abs=1e-5)  # measured -0.16 % (d = 0) .. -0.65 % (d = 2)
+    mc = one_step(RiskConfig.dra(estimator="mc"), pos, zero, tube, seed=3)
+    assert abs(float(mc.p[0, 0]) - ref) <= 3 * float(mc.stderr[0, 0]) + 1e-6
+
+
+def test_normalisation_defining_properties():
+    """paper = area * M / A_t (A_t the box area) for the same samples / cells; with a
+    disk kernel self = area (int_B k = pi r^2 = M); with unclipped densities and a
+    deterministic robot, area = the probability of the pedestrian centre in the
+    footprint (the unbiased integral) for one pedestrian, here the exact model's square."""
+    tube = static_tube(MEANS, COVS)
+    zero = np.zeros((2, 2))
+    box = np.ptp(POS, axis=0) + 0.8  # rollout box inflated by L = 0.4 on each side
+    for est in ("grid", "mc"):
+        r = {n: one_step(RiskConfig(estimator=est, normalisation=n), POS, zero, tube, seed=4).p[:, 0] for n in ("paper", "area")}
+        torch.testing.assert_close(r["paper"], r["area"] * 0.64 / float(box[0] * box[1]), rtol=1e-5, atol=1e-7)
+        d = {n: one_step(RiskConfig.dra(estimator=est, normalisation=n), POS, zero, tube, seed=4).p[:, 0] for n in ("self", "area")}
+        torch.testing.assert_close(d["self"], d["area"], rtol=2e-3 if est == "grid" else 0.05, atol=1e-4)
+    one = static_tube(MEANS[1:2], [rot_cov(0.5, 0.4, 0.7)])  # peak density 0.80: never clipped
+    area = one_step(RiskConfig(normalisation="area"), POS, zero, one).p[:, 0]
+    exact = one_step(RiskConfig(model="exact", region="square"), POS, zero, one).p[:, 0]
+    torch.testing.assert_close(area, exact, rtol=3e-3, atol=1e-4)
+
+
+def test_footprint_options_by_their_defining_property():
+    """Against a nearly uniform pedestrian density c (sigma 4 m), the area-normalised
+    risk of a deterministic robot is c * (footprint area): circumscribed / paper = 4
+    (side 2 l vs l) and equal_area = the disk's (area pi l^2). (sigma 20 m: the density
+    varies by < 0.2 % over the 1.6-m square.)"""
+    tube = static_tube([[10.0, 3.0]], [400.0 * np.eye(2)])
+    pos, zero = [[10.0, 3.0]], np.zeros((2, 2))
+    risk = {fp: float(one_step(RiskConfig(footprint=fp, normalisation="area"), pos, zero, tube).p[0, 0])
+            for fp in ("paper", "circumscribed", "equal_area")}
+    disk = float(one_step(RiskConfig.dra(normalisation="area"), pos, zero, tube).p[0, 0])
+    c = 1.0 / (2 * math.pi * 400.0)
+    assert risk["paper"] == pytest.approx(c * 0.64, rel=1e-2)
+    assert risk["circumscribed"] / risk["paper"] == pytest.approx(4.0, rel=2e-3)
+    assert risk["equal_area"] == pytest.approx(disk, rel=2e-3)
+
+
+@pytest.mark.parametrize("cfg", [RiskConfig.ducct(), RiskConfig.ducct(estimator="mc"), RiskConfig.dra(), RiskConfig.dra(estimator="mc"),
+                                 RiskConfig(model="exact", region="disk")], ids=["ducct-grid", "ducct-mc", "dra-grid", "dra-mc", "exact"])
+def test_risk_is_zero_without_pedestrians_and_grows_as_one_approaches(cfg):
+    pos = torch.tensor([[[10.0, 3.0]] * 3])  # (1, 3, 2)
+    rc = torch.diag(torch.tensor([0.01, 0.004])).expand(3, 2, 2).contiguous()
+    gen = torch.Generator().manual_seed(0)
+    for tube in (None, PredictionTube.empty(3)):
+        res = estimate_risk(cfg, pos, rc, tube, gen)
+        assert res.p.shape == (1, 3) and float(res.p.abs().max()) == 0.0
+    ps = []
+    for d in (4.0, 2.0, 1.5, 1.0, 0.5, 0.0):
+        tube = static_tube([[10.0 + d, 3.0]], [0.04 * np.eye(2)], T=3)
+        ps.append(float(estimate_risk(cfg, pos, rc, tube, gen).p[0, 0]))
+    assert ps[0] < 1e-9, ps
+    assert all(b > a for a, b in zip(ps[1:], ps[2:])), ps
+    assert ps[-1] > 0.05, ps  # above the rejection threshold when on top of the robot
+
+
+def test_zero_covariances_never_nan():
+    """Ground-truth localization (Sigma_p = 0) and a degenerate pedestrian covariance."""
+    tube = static_tube([[10.3, 3.0], [9.9, 3.1]], [np.zeros((2, 2)), np.diag([0.04, 0.0])], T=2)
+    pos = torch.tensor([[[10.0, 3.0], [10.1, 3.0]], [[10.2, 3.2], [10.4, 3.1]]])
+    for cfg in (RiskConfig.ducct(), RiskConfig.ducct(grid_eval="direct"), RiskConfig.dra(), RiskConfig.ducct(estimator="mc"),
+                RiskConfig(model="exact"), RiskConfig(model="exact", region="disk")):
+        for rc in (torch.zeros(2, 2, 2), torch.full((2, 2, 2), 1e-14)):
+            p = estimate_risk(cfg, pos, rc, tube, torch.Generator().manual_seed(0)).p
+            assert torch.isfinite(p).all() and (p >= 0).all(), (cfg, p)
+
+
+def test_mc_is_reproducible_and_independent_of_chunking():
+    pos, rc, tube = make_scenario(K=16, T=6, n_ped=4, seed=5)
+    a = estimate_risk(RiskConfig.ducct(estimator="mc", n_mc=3000), pos, rc, tube, torch.Generator().manual_seed(9))
+    b = estimate_risk(RiskConfig.ducct(estimator="mc", n_mc=3000, mc_chunk=700), pos, rc, tube, torch.Generator().manual_seed(9))
+    torch.testing.assert_close(a.p, b.p, rtol=1e-5, atol=1e-7)
+    with pytest.raises(ValueError, match="Generator"):
+        estimate_risk(RiskConfig.ducct(estimator="mc"), pos, rc, tube, None)
+
+
+@pytest.mark.parametrize("key,value", [("estimator", "sobol"), ("kernel", "box"), ("footprint", "inscribed"), ("normalisation", "mean"),
+                                       ("model", "true"), ("region", "circle"), ("sigma", 1.5), ("n_mc", 0), ("grid_h_min", -1.0)])
+def test_bad_risk_values_are_one_line_errors(key, value):
+    with pytest.raises(ValueError, match=f"risk.{key}") as e:
+        RiskConfig(**{key: value})
+    assert "\n" not in str(e.value)
+    with pytest.raises(ValueError, match="unknown config key"):
+        RiskConfig.from_any({"n_samples": 5})
