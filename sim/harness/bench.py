@@ -4,10 +4,15 @@ A cycle is what ``Controller.step`` does: one-tube UT, sampling and rollouts, ev
 critic (the risk critic included), rejection and weights. Inputs mimic a mid-corridor
 moment of the cNpN scenarios: the robot at (12, 3) moving at 0.8 m/s with an
 AMCL-sized pose covariance, N pedestrians spread over the 2-s reach with
-constant-velocity tubes from the predictor's covariance model. Per row it also runs
-the ``grid`` and ``mc`` estimators on the same rollouts and reports their difference
-in units of mc's standard error. Wall-clock numbers only ever come from here, never
-from tests.
+constant-velocity tubes from the predictor's covariance model. The warm start is
+reset before every cycle, so all measured cycles see the same input distribution.
+
+Accuracy column: for each (controller, K, n) with an ``mc`` row, the ``grid``
+estimate on the mc row's last-cycle rollouts against that cycle's mc estimate, in
+units of mc's standard error (mean |z| and the share within 3 se); the grid row of
+the same (controller, K, n) shows the same numbers. ``--mc-cycles`` sets the
+measured cycles of mc rows (seconds each on a CPU; they run without warm-up: the
+first cycle's one-off costs are milliseconds against seconds). Wall-clock numbers only ever come from here, never from tests.
 """
 
 from __future__ import annotations
@@ -61,19 +66,22 @@ def compose_config(controller: str, estimator: str, model: str, K: int) -> Confi
         return to_config(compose(config_name="config", overrides=overrides))
 
 
-def grid_vs_mc(risk: RiskConfig, positions, robot_cov, tube, gen) -> tuple[float, float]:
-    """Mean |grid - mc| / se_mc over (k, t) cells with se > 0, and the share within 3 se."""
-    grid = estimate_risk(RiskConfig.from_any(risk, estimator="grid"), positions, robot_cov, tube, gen).p
-    mc = estimate_risk(RiskConfig.from_any(risk, estimator="mc"), positions, robot_cov, tube, gen)
-    ok = mc.stderr > 0
+def grid_vs_mc(risk: RiskConfig, positions, robot_cov, tube, mc_p, mc_se) -> tuple[float, float]:
+    """grid on the rollouts positions (K, T, 2) against an mc estimate of them (mc_p,
+    mc_se (K, T)): mean |grid - mc| / se over the entries with se > 0, and the share
+    within 3 se."""
+    grid = estimate_risk(RiskConfig.from_any(risk, estimator="grid"), positions, robot_cov, tube).p
+    ok = mc_se > 0
     if not bool(ok.any()):
         return 0.0, 1.0
-    z = (grid - mc.p).abs()[ok] / mc.stderr[ok]
+    z = (grid - mc_p).abs()[ok] / mc_se[ok]
     return float(z.mean()), float((z <= 3.0).float().mean())
 
 
 def bench_row(controller: str, estimator: str, model: str, K: int, n_peds: int, cycles: int, warmup: int,
-              device: str, compare: bool) -> dict:
+              device: str) -> tuple[dict, dict]:
+    """Time ``cycles`` controller cycles after ``warmup`` ones. -> (row, context) with the
+    last cycle's rollouts, robot covariance, tube and risk config for ``grid_vs_mc``."""
     cfg = compose_config(controller, estimator, model, K)
     T, dt = cfg.controller.mppi.T, cfg.controller.mppi.dt
     rng = np.random.default_rng(1000 + n_peds)
@@ -86,9 +94,21 @@ def bench_row(controller: str, estimator: str, model: str, K: int, n_peds: int, 
     ctrl.mppi.u_prev[0] = 0.8
     belief = PoseBelief(np.array([12.0, 3.0, 0.0]), np.diag([0.05, 0.01, 0.003]))
     inp = PlannerInput(belief, tube.current, tube if cfg.controller.use_risk else None)
-    times = []
+    stash: dict = {}
+    for critic in ctrl.critics:  # keep the risk critic's last estimate and mc standard error
+        if critic.name == "risk":
+            def score(batch, _orig=critic.score):
+                out = _orig(batch)
+                stash.update(p=batch.risk, se=batch.extras.get("risk_stderr"))
+                return out
+            critic.score = score
+    times, risk_ms = [], []
     record = None
     for i in range(warmup + cycles):
+        # the same input every cycle: reset the warm start so each cycle sees the same rollout spread
+        ctrl.mppi.u_nominal[:] = 0.0
+        ctrl.mppi.u_nominal[:, 0] = 0.8
+        ctrl.mppi.u_prev[:] = torch.tensor([0.8, 0.0])
         if device.startswith("cuda"):
             torch.cuda.synchronize()
         t0 = time.perf_counter()
@@ -97,18 +117,40 @@ def bench_row(controller: str, estimator: str, model: str, K: int, n_peds: int, 
             torch.cuda.synchronize()
         if i >= warmup:
             times.append((time.perf_counter() - t0) * 1e3)
-    row = {"controller": controller, "estimator": estimator if cfg.controller.use_risk else "-",
-           "model": model if cfg.controller.use_risk else "-", "K": K, "T": T, "n_peds": n_peds,
-           "n_mc": cfg.controller.risk.n_mc if estimator == "mc" and cfg.controller.use_risk else 0,
+            risk_ms.append(record.timings_ms.get("risk_ms", 0.0))
+    risky = cfg.controller.use_risk
+    row = {"controller": controller, "estimator": (estimator if model == "paper" else "-") if risky else "-",
+           "model": model if risky else "-", "K": K, "T": T, "n_peds": n_peds,
+           "n_mc": cfg.controller.risk.n_mc if risky and estimator == "mc" and model == "paper" else 0,
            "device": device, "median_ms": float(np.median(times)), "p95_ms": float(np.percentile(times, 95)),
-           "cycles": cycles}
-    if compare and cfg.controller.use_risk and model == "paper":
+           "risk_median_ms": float(np.median(risk_ms)), "cycles": cycles,
+           "n_rejected": int(record.rejected.sum()), "max_risk": float(record.risk.max()) if record.risk is not None else 0.0}
+    ctx = {}
+    if risky:
         states = record.rollouts.to(device)
         robot_cov = ctrl.robot_cov(torch.as_tensor(belief.mean, dtype=torch.float32, device=device),
                                    torch.as_tensor(belief.cov, dtype=torch.float32, device=device))[2]
-        z_mean, within = grid_vs_mc(cfg.controller.risk, states[:, 1:, :2], robot_cov[1:], tube, gen)
-        row.update({"grid_mc_z_mean": z_mean, "grid_mc_within_3se": within})
-    return row
+        ctx = {"risk": cfg.controller.risk, "positions": states[:, 1:, :2], "robot_cov": robot_cov[1:], "tube": tube,
+               "p": stash.get("p"), "se": stash.get("se")}
+    return row, ctx
+
+
+TABLE_COLS = [("controller", "{}"), ("estimator", "{}"), ("model", "{}"), ("K", "{}"), ("T", "{}"), ("n_peds", "{}"),
+              ("n_mc", "{}"), ("device", "{}"), ("cycles", "{}"), ("median_ms", "{:.1f}"), ("p95_ms", "{:.1f}"),
+              ("risk_median_ms", "{:.1f}"), ("grid_mc_z_mean", "{:.2f}"), ("grid_mc_within_3se", "{:.3f}")]
+
+
+def format_table(rows: list[dict]) -> str:
+    """Plain fixed-width table (any terminal width, pasteable into markdown as code)."""
+    def cell(r, c, fmt):
+        v = r.get(c)
+        return "" if v is None else fmt.format(v)
+
+    body = [[cell(r, c, f) for c, f in TABLE_COLS] for r in rows]
+    heads = [c for c, _ in TABLE_COLS]
+    w = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(heads)]
+    line = lambda xs: "  ".join(x.rjust(w[i]) for i, x in enumerate(xs))
+    return "\n".join([line(heads), line(["-" * n for n in w])] + [line(b) for b in body])
 
 
 def _csv(s: str, cast=str) -> list:
@@ -123,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--K", default="100,400,1600")
     ap.add_argument("--peds", default="6,12,18")
     ap.add_argument("--cycles", type=int, default=20)
+    ap.add_argument("--mc-cycles", type=int, default=None, help="measured cycles for estimator=mc rows (default: --cycles)")
     ap.add_argument("--warmup", type=int, default=3)
     ap.add_argument("--devices", default="cpu,cuda" if torch.cuda.is_available() else "cpu")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
@@ -139,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     bad = [c for c in controllers if c not in ("vanilla", "dra", "ducct")]
     bad += [e for e in estimators if e not in ("grid", "mc")] + [m for m in models if m not in ("paper", "exact")]
     bad += [d for d in devices if not (d == "cpu" or d.startswith("cuda"))]
-    if bad or args.cycles < 1 or min(Ks) < 1 or min(peds) < 0:
+    if bad or args.cycles < 1 or (args.mc_cycles is not None and args.mc_cycles < 1) or min(Ks) < 1 or min(peds) < 0:
         print(f"ducct-bench: error: bad option value {bad[0] if bad else '(cycles/K/peds)'}", file=sys.stderr)
         return 2
     if any(d.startswith("cuda") for d in devices) and not torch.cuda.is_available():
@@ -147,28 +190,32 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.threads:
         torch.set_num_threads(args.threads)
+    if args.mc_cycles is None:
+        args.mc_cycles = args.cycles
     rows = []
-    from rich.console import Console
-    from rich.table import Table
-
+    compare: dict[tuple, dict] = {}  # (device, controller, K, n) -> the mc row's grid-vs-mc numbers
     for device in devices:
         for controller in controllers:
             for model in (models if controller != "vanilla" else ["paper"]):
-                for estimator in (estimators if controller != "vanilla" and model == "paper" else estimators[:1]):
+                ests = estimators if controller != "vanilla" and model == "paper" else estimators[:1]
+                for estimator in ests:
                     for K in Ks:
                         for n in peds:
-                            row = bench_row(controller, estimator, model, K, n, args.cycles, args.warmup, device,
-                                            not args.no_compare)
+                            cyc, wu = (args.mc_cycles, 0) if estimator == "mc" and model == "paper" and controller != "vanilla" else (args.cycles, args.warmup)
+                            row, ctx = bench_row(controller, estimator, model, K, n, cyc, wu, device)
+                            key = (device, controller, K, n)
+                            if ctx and ctx["se"] is not None and not args.no_compare:
+                                z_mean, within = grid_vs_mc(ctx["risk"], ctx["positions"], ctx["robot_cov"], ctx["tube"],
+                                                            ctx["p"], ctx["se"])
+                                compare[key] = {"grid_mc_z_mean": z_mean, "grid_mc_within_3se": within}
                             rows.append(row)
                             print(json.dumps(row), file=sys.stderr, flush=True)
-    table = Table(title=f"controller cycle latency (torch threads {torch.get_num_threads()})")
-    cols = ["controller", "estimator", "model", "K", "T", "n_peds", "n_mc", "device", "median_ms", "p95_ms",
-            "grid_mc_z_mean", "grid_mc_within_3se"]
-    for c in cols:
-        table.add_column(c, justify="right")
-    for r in rows:
-        table.add_row(*[f"{r[c]:.3g}" if isinstance(r.get(c), float) else str(r.get(c, "")) for c in cols])
-    Console().print(table)
+    for row in rows:  # the paper-model rows of a (controller, K, n) share the mc row's comparison
+        if row["model"] == "paper":
+            row.update(compare.get((row["device"], row["controller"], row["K"], row["n_peds"]), {}))
+    print(f"ducct-bench: controller cycle latency, torch {torch.__version__}, threads {torch.get_num_threads()}; "
+          "grid_mc_z_mean = mean |grid - mc| / se_mc over the (k, t) entries of the last cycle's rollouts")
+    print(format_table(rows))
     if args.json:
         args.json.write_text("\n".join(json.dumps(r) for r in rows) + "\n")
     return 0

@@ -125,6 +125,19 @@ def _disk_taps(m1: int, m2: int, h1: torch.Tensor, h2: torch.Tensor, r: float, u
 _FFT_PAD = 4
 
 
+def _fft_size(n: int) -> int:
+    """Smallest 5-smooth integer >= n (2^a 3^b 5^c: fast FFT lengths)."""
+    m = n
+    while True:
+        k = m
+        for p in (2, 3, 5):
+            while k % p == 0:
+                k //= p
+        if k == 1:
+            return m
+        m += 1
+
+
 def _bilinear_sublattice(J: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor, up: int, H: int, W: int) -> torch.Tensor:
     """Bilinear interpolation on the fine lattice (node n, sub-shift s) -> fine index
     up n + s, stored as J (Ta, C, up, up, N1, N2) (no interleaving copy). fi, fj (Ta, K)
@@ -341,7 +354,7 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
             # no rollout is there (they are >= r inside B_t, which the grid fits exactly).
             m1 = int(math.ceil(r / float(h1.min()) + 1.0))
             m2 = int(math.ceil(r / float(h2.min()) + 1.0))
-            N1, N2 = max(H + _FFT_PAD, 2 * m1 + 1), max(W + _FFT_PAD, 2 * m2 + 1)
+            N1, N2 = _fft_size(max(H + _FFT_PAD, 2 * m1 + 1)), _fft_size(max(W + _FFT_PAD, 2 * m2 + 1))
             taps = _disk_taps(m1, m2, h1, h2, r, up).to(dt)  # (Ta, up, up, 2m1+1, 2m2+1), offset d = index - m
             # kernel array K[n - m'] = taps[m' - n]: flip, zero-pad, roll offset 0 to index 0
             Kc = torch.nn.functional.pad(taps.flip(-1, -2), (0, N2 - 2 * m2 - 1, 0, N1 - 2 * m1 - 1))

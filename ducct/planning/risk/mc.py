@@ -11,7 +11,8 @@ With y_j = P_joint(x_j) k(x_j - p_k,t) and k the robot kernel:
 Standard errors: the sample std of y (paper, area) and the delta-method std of the
 ratio (self). The uniform draws for all steps are made at once from ``generator``
 (so the result does not depend on ``mc_chunk``); the K x chunk kernel evaluations
-are chunked over samples, sums accumulated in float64.
+are chunked over samples (the sums over a chunk are batched matmuls in the working
+dtype, accumulated across chunks in float64).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import math
 
 import torch
 
-from ducct.planning.occupancy import box_occupancy_1d, principal_frame
+from ducct.planning.occupancy import LAM_FLOOR, box_occupancy_1d, principal_frame
 from ducct.planning.risk.common import PedGaussians, joint_occupancy_points, rollout_boxes
 
 
@@ -60,6 +61,16 @@ def mc_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaus
     Sk2 = torch.zeros_like(Sy)
     Syk = torch.zeros_like(Sy)
     want_self = cfg.normalisation == "self"
+    # erf kernel with both variances above the floor: work in units of sqrt(2 lam) so one
+    # factor is erf(d + L') - erf(d - L'), d = (xi_sample - xi_rollout) / sqrt(2 lam),
+    # computed in place; the factor 1/4 of eq:occ_closed_form is applied to the sums
+    fast = not disk and bool((lam >= LAM_FLOOR).all())
+    if fast:
+        sc = torch.sqrt(2.0 * lam).view(T, 1, 2)  # (T, 1, 2)
+        a_all = s_rot / sc  # (T, N, 2)
+        b_all = p_rot / sc  # (T, K, 2)
+        Ls = (L / sc).unsqueeze(-1)  # (T, 1, 2, 1)
+    scale = 0.25 if fast else 1.0
     chunk = int(cfg.mc_chunk)
     for j0 in range(0, N, chunk):
         j1 = min(N, j0 + chunk)
@@ -67,16 +78,30 @@ def mc_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaus
         if disk:
             d = samples[:, None, j0:j1, :] - p_map[:, :, None, :]  # (T, K, c, 2)
             k = ((d * d).sum(-1) <= r * r).to(dt)
+        elif fast:
+            k = None
+            for ax in range(2):
+                d = a_all[:, None, j0:j1, ax] - b_all[:, :, ax, None]  # (T, K, c)
+                e = torch.erf(d + Ls[:, :, ax])
+                e.sub_(d.sub_(Ls[:, :, ax]).erf_())  # 2 g_ax
+                k = e if k is None else k.mul_(e)  # 4 k
         else:
             xi = s_rot[:, None, j0:j1, :] - p_rot[:, :, None, :]  # (T, K, c, 2)
             k = box_occupancy_1d(xi[..., 0], L, lam1) * box_occupancy_1d(xi[..., 1], L, lam2)
-        y = k * pj.unsqueeze(1)
-        Sy += y.sum(-1, dtype=f64)
-        Sy2 += (y * y).sum(-1, dtype=f64)
+        pjc = pj.unsqueeze(-1)  # (T, c, 1)
+        Sy += torch.bmm(k, pjc).squeeze(-1).to(f64)
+        kk = k * k
+        Sy2 += torch.bmm(kk, pjc * pjc).squeeze(-1).to(f64)
         if want_self:
             Sk += k.sum(-1, dtype=f64)
-            Sk2 += (k * k).sum(-1, dtype=f64)
-            Syk += (y * k).sum(-1, dtype=f64)
+            Sk2 += kk.sum(-1, dtype=f64)
+            Syk += torch.bmm(kk, pjc).squeeze(-1).to(f64)
+    if scale != 1.0:
+        Sy *= scale
+        Sk *= scale
+        Sy2 *= scale * scale
+        Sk2 *= scale * scale
+        Syk *= scale * scale
 
     ybar = Sy / N
     var_y = ((Sy2 - Sy * ybar) / max(N - 1, 1)).clamp(min=0.0)
