@@ -11,8 +11,9 @@ defaults:
   - world: default
   - tracking: default
   - prediction: default
-  - override hydra/launcher: joblib
   - _self_
+  - experiment: null                  # presets: experiment=smoke | baseline | ablation | risk_models
+  - override hydra/launcher: joblib
 
 seed: 0
 device: cpu          # cpu | cuda | cuda:N
@@ -29,5 +30,3 @@ hydra:
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${ducct_dirname:${hydra.job.override_dirname}}
-  launcher:
-    n_jobs: -1        # joblib: one worker per core (each with torch_threads=1)

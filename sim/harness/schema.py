@@ -110,5 +110,11 @@ def register_configs() -> None:
 
 
 def to_config(cfg: DictConfig) -> Config:
-    """Composed DictConfig -> validated Config objects (runs every __post_init__)."""
+    """Composed DictConfig -> validated Config objects (runs every __post_init__).
+
+    A config that was not composed over the schema (a run folder's saved
+    ``.hydra/config.yaml``, replayed with ``--config-path``) is merged onto it first,
+    so it gets the same type checks."""
+    if OmegaConf.get_type(cfg) is not Config:
+        cfg = OmegaConf.merge(OmegaConf.structured(Config), cfg)
     return OmegaConf.to_object(cfg)
