@@ -70,6 +70,21 @@ class LikelihoodField:
         return self._flat[flat]
 
 
+_FIELDS: dict = {}
+
+
+def cached_field(corridor: CorridorMap, resolution: float = 0.025, max_dist: float = 2.0) -> LikelihoodField:
+    """A LikelihoodField shared by every localizer of the same map (the grid is read-only;
+    building it costs ~0.3 s for the 40 x 6 m corridor)."""
+    walls = np.ascontiguousarray(np.asarray(corridor.walls, dtype=float))
+    key = (walls.tobytes(), walls.shape, float(resolution), float(max_dist))
+    if key not in _FIELDS:
+        if len(_FIELDS) >= 8:
+            _FIELDS.clear()
+        _FIELDS[key] = LikelihoodField(corridor, resolution, max_dist)
+    return _FIELDS[key]
+
+
 def beam_subset(n_beams: int, max_beams: int) -> np.ndarray:
     """Nav2's beam subsampling: every ``step``-th beam, step = (n - 1) // (max_beams - 1)."""
     if n_beams <= max_beams or max_beams < 2:

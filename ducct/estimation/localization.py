@@ -35,7 +35,7 @@ import numpy as np
 from filterpy import monte_carlo
 
 from ducct.estimation.calibration import LocalizationCalibration
-from ducct.estimation.likelihood_field import LikelihoodField, beam_subset, likelihood_field_weights
+from ducct.estimation.likelihood_field import beam_subset, cached_field, likelihood_field_weights
 from ducct.estimation.motion_model import MOTION_MODELS, angle_diff
 from ducct.messages import CorridorMap, LaserScan, Odometry, PoseBelief
 
@@ -52,7 +52,7 @@ def _default_initial_cov() -> list[float]:
 
 
 def _default_alpha_scale() -> list[float]:
-    return [0.05, 1e-3, 0.05, 0.005, 1e-3]
+    return [0.05, 1e-3, 0.025, 0.005, 1e-3]
 
 
 @dataclass
@@ -161,7 +161,7 @@ class AmclLocalizer:
         # effective motion-model coefficients: calibration alpha times the units mapping
         self.alpha = np.asarray(calib.alpha, dtype=float) * np.asarray(cfg.alpha_scale, dtype=float)
         self.rng = rng
-        self.field = LikelihoodField(corridor, cfg.field_resolution, cfg.laser_likelihood_max_dist)
+        self.field = cached_field(corridor, cfg.field_resolution, cfg.laser_likelihood_max_dist)
         self._motion = MOTION_MODELS[cfg.model_type]
         self._resample = RESAMPLERS[cfg.resample_method]
         n = int(cfg.n_particles)
