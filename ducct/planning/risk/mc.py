@@ -52,7 +52,10 @@ def mc_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaus
         lam1 = lam[:, 0].view(T, 1, 1)
         lam2 = lam[:, 1].view(T, 1, 1)
     else:
-        p_map = positions.transpose(0, 1)  # (T, K, 2)
+        ctr = 0.5 * (lo + hi)  # (T, 2)
+        samples_c = samples - ctr.unsqueeze(1)
+        p_map = positions.transpose(0, 1) - ctr.unsqueeze(1)  # (T, K, 2) relative to the box centre
+        p_sq = (p_map * p_map).sum(-1, keepdim=True)  # (T, K, 1)
 
     f64 = torch.float64
     Sy = torch.zeros(T, K, dtype=f64, device=dev)
@@ -76,8 +79,11 @@ def mc_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaus
         j1 = min(N, j0 + chunk)
         pj = joint_occupancy_points(samples[:, j0:j1], peds)  # (T, c)
         if disk:
-            d = samples[:, None, j0:j1, :] - p_map[:, :, None, :]  # (T, K, c, 2)
-            k = ((d * d).sum(-1) <= r * r).to(dt)
+            # |s - p|^2 = |s|^2 + |p|^2 - 2 p.s with coordinates relative to the box centre
+            # (|.| <= a few m, so float32 resolves r^2 to ~1e-5 m^2): one batched matmul
+            sc = samples_c[:, j0:j1]  # (T, c, 2)
+            d2 = torch.baddbmm((sc * sc).sum(-1).unsqueeze(1), p_map, sc.transpose(1, 2), alpha=-2.0)
+            k = (d2.add_(p_sq) <= r * r).to(dt)  # (T, K, c)
         elif fast:
             k = None
             for ax in range(2):
