@@ -62,11 +62,23 @@ class _Cdp:
         self.ws.close()
 
 
+HIDE_NOTIFICATIONS_JS = """(() => { const s = document.createElement('style');
+  s.textContent = '[class*="mantine-Notification"], [class*="mantine-Notifications"] { display: none !important; }';
+  document.head.appendChild(s); return true; })()"""
+
+
 def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900), wait_s: float = 10.0,
-               chromium: str | None = None, timeout_s: float = 120.0, js_after_load: str | None = None) -> dict:
-    """Load ``url`` in headless Chromium, wait ``wait_s`` seconds of real time (viser
-    streams the scene and renders with requestAnimationFrame, so virtual time does not
-    settle), then save a PNG. Returns {"path", "console_errors", "title"}."""
+               chromium: str | None = None, timeout_s: float = 120.0, js_after_load: str | None = None,
+               until=None, hide_notifications: bool = True) -> dict:
+    """Load ``url`` in headless Chromium and save a PNG of the page.
+
+    viser streams the scene over its websocket and renders with requestAnimationFrame,
+    so there is no load event that means "drawn": without ``until`` the page gets
+    ``wait_s`` seconds of real time; with ``until`` (a predicate on the PNG bytes) a
+    screenshot is taken every second until it holds or ``wait_s`` has passed
+    (``"ready"`` in the result says which). Every wait is bounded; Chromium is killed
+    in any case. Returns {"path", "title", "ready", "waited_s"}.
+    """
     chromium = chromium or find_chromium()
     if chromium is None:
         raise FileNotFoundError("no Chromium binary (apt-get install -y chromium)")
@@ -76,17 +88,7 @@ def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900
          f"--window-size={size[0]},{size[1]}", "about:blank"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        ws_url = None
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and ws_url is None:
-            line = proc.stderr.readline()
-            if not line and proc.poll() is not None:
-                break
-            m = re.search(r"DevTools listening on (ws://\S+)", line)
-            if m:
-                ws_url = m.group(1)
-        if ws_url is None:
-            raise RuntimeError("Chromium did not open a DevTools port")
+        ws_url = _devtools_url(proc, timeout_s=60.0)
         browser = _Cdp(ws_url)
         target = browser.call("Target.createTarget", url="about:blank")["targetId"]
         page_ws = re.sub(r"/devtools/browser/.*$", f"/devtools/page/{target}", ws_url)
@@ -95,27 +97,81 @@ def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900
         page.call("Runtime.enable")
         page.call("Emulation.setDeviceMetricsOverride", width=size[0], height=size[1], deviceScaleFactor=1,
                   mobile=False)
+        t0 = time.monotonic()
         page.call("Page.navigate", url=url, timeout=timeout_s)
-        t_end = time.monotonic() + wait_s
-        while time.monotonic() < t_end:
-            time.sleep(0.25)
+        ready, png, hidden = until is None, b"", False
+        while True:
+            time.sleep(1.0 if until is not None else max(0.0, wait_s - (time.monotonic() - t0)))
+            if hide_notifications and not hidden:
+                hidden = bool(page.evaluate(HIDE_NOTIFICATIONS_JS))
+            if until is None or time.monotonic() - t0 >= wait_s:
+                break
+            png = base64.b64decode(page.call("Page.captureScreenshot", format="png", timeout=timeout_s)["data"])
+            if until(png):
+                ready = True
+                break
         if js_after_load:
             page.evaluate(js_after_load)
             time.sleep(1.0)
+        if hide_notifications:
+            page.evaluate(HIDE_NOTIFICATIONS_JS)
+            time.sleep(0.3)
         title = page.evaluate("document.title")
-        shot = page.call("Page.captureScreenshot", format="png", timeout=timeout_s)
+        png = base64.b64decode(page.call("Page.captureScreenshot", format="png", timeout=timeout_s)["data"])
+        if until is not None and not ready:
+            ready = bool(until(png))
         out_png = Path(out_png)
-        out_png.write_bytes(base64.b64decode(shot["data"]))
+        out_png.write_bytes(png)
         page.close()
         browser.close()
-        return {"path": str(out_png), "title": title}
+        return {"path": str(out_png), "title": title, "ready": ready, "waited_s": time.monotonic() - t0}
     finally:
         proc.terminate()
         try:
             proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             proc.kill()
+            proc.wait(timeout=10)
         shutil.rmtree(profile, ignore_errors=True)
+
+
+def _devtools_url(proc: subprocess.Popen, timeout_s: float) -> str:
+    """The browser's DevTools websocket URL from its stderr (read in a thread: bounded)."""
+    import queue
+    import threading
+
+    lines: queue.Queue = queue.Queue()
+
+    def pump() -> None:
+        for line in proc.stderr:
+            lines.put(line)
+        lines.put(None)
+
+    threading.Thread(target=pump, daemon=True).start()
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            line = lines.get(timeout=max(0.1, deadline - time.monotonic()))
+        except queue.Empty:
+            break
+        if line is None:
+            break
+        m = re.search(r"DevTools listening on (ws://\S+)", line)
+        if m:
+            return m.group(1)
+    raise RuntimeError("Chromium did not open a DevTools port")
+
+
+def colour_share(png: bytes | str | Path, rgb: tuple[int, int, int], tol: int = 40) -> float:
+    """Share of pixels within ``tol`` (per channel) of ``rgb``."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    src = io.BytesIO(png) if isinstance(png, (bytes, bytearray)) else png
+    img = np.asarray(Image.open(src).convert("RGB")).astype(int)
+    return float((np.abs(img - np.asarray(rgb)).max(axis=-1) <= tol).mean())
 
 
 def image_stats(png: str | Path) -> dict:

@@ -40,6 +40,10 @@ LAYERS = {
     "hud": "risk plot + metrics (in scene)",
 }
 
+# viser draws a point of point_size s as a disc 2 s across (ThreeAssets.tsx: px = s / tan(fov/2) * height / z),
+# so 0.25 shows the pedestrians' physical body, 0.5 m across (sim ped_radius 0.25 m).
+PED_POINT_SIZE = 0.25
+
 Z = {"field": 0.002, "robot_occ": 0.004, "rollouts": 0.010, "ped_tubes": 0.014, "robot_tube": 0.018,
      "trail": 0.020, "nominal": 0.026, "footprint": 0.030, "est_cov": 0.032, "peds": 0.05, "robot": 0.06}
 
@@ -201,7 +205,8 @@ def build_frame(snap: Snapshot, info: WorldInfo, opts: ViewOptions) -> SceneFram
         pts = np.zeros((int(present.sum()), 3), dtype=np.float32)
         pts[:, :2] = ped[present]
         pts[:, 2] = Z["peds"]
-        nodes["/peds/true"] = Points(pts, np.tile(np.array(COLORS["peds"], np.uint8), (len(pts), 1)), size=0.45)
+        nodes["/peds/true"] = Points(pts, np.tile(np.array(COLORS["peds"], np.uint8), (len(pts), 1)),
+                                     size=PED_POINT_SIZE)
 
     status = {"step": snap.step, "t": snap.t, "p_hat": snap.p_hat, "c_t": snap.c_t, "min_dist": snap.min_dist,
               "cycle_step": None, "n_rejected": None, "all_rejected": None, "p_exec": None,

@@ -128,3 +128,20 @@ def test_weight_colours():
     assert (col[3] == g.REJECTED).all()
     assert tuple(col[2]) == tuple(g.WEIGHT_STOPS[-1].astype(np.uint8))  # the best is yellow
     assert tuple(col[0]) == tuple(g.WEIGHT_STOPS[0].astype(np.uint8))
+
+
+def test_blank_screenshot_is_told_apart(tmp_path):
+    # what the browser test relies on: a page without the scene has no pedestrian orange
+    from PIL import Image as PILImage
+
+    from viewer.browser import colour_share, image_stats
+    from viewer.scene import COLORS
+
+    blank = np.full((90, 160, 3), 255, np.uint8)
+    PILImage.fromarray(blank).save(tmp_path / "blank.png")
+    scene = blank.copy()
+    scene[40:46, 70:76] = COLORS["peds"]
+    PILImage.fromarray(scene).save(tmp_path / "scene.png")
+    assert colour_share(tmp_path / "blank.png", COLORS["peds"]) == 0.0
+    assert colour_share((tmp_path / "scene.png").read_bytes(), COLORS["peds"]) == pytest.approx(36 / (90 * 160))
+    assert image_stats(tmp_path / "blank.png")["non_background"] == 0.0
