@@ -29,6 +29,11 @@ from sim.harness.schema import Config
 from sim.world.social_force import social_force_on_agents
 from sim.world.world import World
 
+# Per-horizon calibration (issue 7): p_hat_h{h} = sum_k w_k P_hat_{k,h}, the cycle's
+# weighted risk h steps ahead (h = 1 is p_hat); its label c_t_h{h} (collision h steps
+# after the cycle's start) is c_t shifted by h - 1 rows, added when the episode is saved.
+HORIZON_STEPS = (1, 2, 5, 10, 20, 40)
+
 StepCallback = Callable[[dict], None]
 
 
@@ -114,6 +119,9 @@ class Episode:
             "n_detected": len(det.ids), "n_rejected": int(record.rejected.sum()),
             "all_rejected": record.all_rejected,
         }
+        for h in HORIZON_STEPS:  # per-horizon executed risk (NaN without risk or beyond T)
+            ok = record.risk is not None and h <= record.risk.shape[1]
+            row[f"p_hat_h{h}"] = float((record.weights * record.risk[:, h - 1]).sum()) if ok else math.nan
         w = record.weights
         for name, c in record.critic_costs.items():
             row[f"cost_{name}"] = float((w * c).sum())
@@ -158,12 +166,22 @@ class Episode:
             summary.update(extra)
         if self.out_dir is not None:
             self.out_dir.mkdir(parents=True, exist_ok=True)
-            write_parquet(self.out_dir / "steps.parquet", pd.DataFrame(self.rows))
+            write_parquet(self.out_dir / "steps.parquet", horizon_labels(pd.DataFrame(self.rows)))
             self.consistency.save(self.out_dir)
             if self.cycles is not None:
                 self.cycles.save(self.out_dir / "record.npz")
             write_json(self.out_dir / "episode.json", summary)  # last: marks the run complete
         return summary
+
+
+def horizon_labels(steps: pd.DataFrame) -> pd.DataFrame:
+    """Add c_t_h{h} (float: 1/0, NaN past the episode's end) next to each p_hat_h{h}:
+    row t's label h steps ahead is c_t of row t + h - 1."""
+    c = steps["c_t"].astype(float) if "c_t" in steps else None
+    for h in HORIZON_STEPS:
+        if c is not None and f"p_hat_h{h}" in steps:
+            steps[f"c_t_h{h}"] = c.shift(-(h - 1))
+    return steps
 
 
 def run_episode(cfg: Config, out_dir: Path | None = None, on_step: StepCallback | None = None,
