@@ -220,6 +220,8 @@ def comparison(runs: pd.DataFrame, cache: StepCache, scheme: str = "log", n_bins
     keys = [c for c in ("scenario", "pred_setup", "loc_setup") if _has(pop, c) and
             (c == "pred_setup" or pop[c].astype(str).nunique() > 1)]
     vcols = variant_columns(pop, keys, extra=("controller",))
+    if "ov:risk_variant" in vcols:  # a conf/risk_variant preset names its risk.* settings: label by it alone
+        vcols = [c for c in vcols if not c.startswith("risk.")]
     if "controller" not in vcols and _has(pop, "controller") and pop["controller"].nunique() > 1:
         vcols = ["controller", *vcols]
     pop = pop.copy()
