@@ -41,6 +41,10 @@ def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
     cov = np.asarray(cov, dtype=float)
     if err.ndim == 1:
         err, cov = err[None], cov[None]
+    if err.shape[-1] == 2:  # closed-form 2x2 inverse (the hot path: every tube step, every cycle)
+        a, b, c = cov[:, 0, 0], 0.5 * (cov[:, 0, 1] + cov[:, 1, 0]), cov[:, 1, 1]
+        e0, e1 = err[:, 0], err[:, 1]
+        return (c * e0 * e0 - 2.0 * b * e0 * e1 + a * e1 * e1) / (a * c - b * b)
     sol = np.linalg.solve(cov, err[..., None])[..., 0]
     return np.einsum("ni,ni->n", err, sol)
 
@@ -112,20 +116,25 @@ class ConsistencyAccumulator:
             self._tubes.popleft()
         if ids.size == 0:
             return
-        lookup = {int(i): k for k, i in enumerate(ids.tolist())}
+        sid = np.argsort(ids, kind="stable")
+        ids_sorted = ids[sid]
+        errs, covs, metas = [], [], []
         for t0, tids, mean, cov in self._tubes:
             hf = (t - t0) / self.dt
             h = int(round(hf))
             if h < 1 or h > mean.shape[1] or abs(hf - h) > 0.25:
                 continue
-            sel = [(j, lookup[int(i)]) for j, i in enumerate(tids.tolist()) if int(i) in lookup]
-            if not sel:
+            k = np.minimum(np.searchsorted(ids_sorted, tids), ids_sorted.size - 1)
+            ok = ids_sorted[k] == tids  # tube ids still in the truth
+            if not ok.any():
                 continue
-            jt = np.array([a for a, _ in sel])
-            jr = np.array([b for _, b in sel])
-            v = nees(mean[jt, h - 1] - pos[jr], cov[jt, h - 1])
-            rows = np.column_stack([np.full(v.size, t0), np.full(v.size, h), tids[jt], v])
-            self._pred.append(rows)
+            jt, jr = np.flatnonzero(ok), sid[k[ok]]
+            errs.append(mean[jt, h - 1] - pos[jr])
+            covs.append(cov[jt, h - 1])
+            metas.append(np.column_stack([np.full(jt.size, t0), np.full(jt.size, h), tids[jt]]))
+        if errs:
+            v = nees(np.concatenate(errs), np.concatenate(covs))
+            self._pred.append(np.column_stack([np.concatenate(metas), v]))
 
     # -- results --------------------------------------------------------------------
     def loc_values(self) -> np.ndarray:

@@ -108,23 +108,30 @@ class PredResult:
     tracker: PedestrianTracker
 
 
-def replay_prediction(rec: Recording, calib: PredictionCalibration, tracker: TrackerConfig | None = None,
-                      predictor: PredictorConfig | None = None) -> PredResult:
+def replay_prediction(rec: Recording, calib: PredictionCalibration | dict, tracker: TrackerConfig | None = None,
+                      predictor: PredictorConfig | None = None):
+    """Tracker + predictor + prediction NEES over the recording. ``calib`` may be a dict
+    {name: PredictionCalibration}: one tracker pass feeds a predictor per calibration
+    (the tracker does not depend on it) and a dict {name: PredResult} is returned."""
+    calibs = calib if isinstance(calib, dict) else {None: calib}
     trk = PedestrianTracker(tracker or TrackerConfig())
     pcfg = predictor or PredictorConfig()
-    pred = GoalDirectedPredictor(pcfg, calib, rec.priors)
-    acc = ConsistencyAccumulator(pcfg.T, pcfg.dt)
+    preds = {k: GoalDirectedPredictor(pcfg, c, rec.priors) for k, c in calibs.items()}
+    accs = {k: ConsistencyAccumulator(pcfg.T, pcfg.dt) for k in calibs}
     ms, verr = [], []
     for frame, truth in zip(rec.frames, rec.truths):
         t0 = time.perf_counter()
         trk.update(frame.detections)
-        tube = pred.predict(trk)
-        ms.append(1e3 * (time.perf_counter() - t0))
-        acc.add(truth, None, tube)
+        tubes = {k: p.predict(trk) for k, p in preds.items()}
+        ms.append(1e3 * (time.perf_counter() - t0) / len(preds))
+        for k, tube in tubes.items():
+            accs[k].add(truth, None, tube)
         ids, x, _ = trk.arrays(confirmed_only=True)
         if ids.size:
             lut = {int(i): k for k, i in enumerate(truth.ped_ids)}
             for i, xi in zip(ids, x):
                 if int(i) in lut:
                     verr.append(xi[2:4] - truth.ped_vel[lut[int(i)]])
-    return PredResult(acc, ms, np.array(verr).reshape(-1, 2), trk)
+    verr = np.array(verr).reshape(-1, 2)
+    out = {k: PredResult(accs[k], ms, verr, trk) for k in calibs}
+    return out if isinstance(calib, dict) else out[None]
