@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 from hydra import compose, initialize_config_dir
 
 from sim.harness.app import CONF_DIR, _group_dirs, validate_overrides
@@ -13,6 +14,9 @@ from sim.harness.schema import Config, register_configs, to_config
 register_configs()
 
 GROUP_OPTIONS = [(g, o) for g, opts in sorted(_group_dirs().items()) if g != "experiment" for o in opts]
+# groups that conf/config.yaml's defaults list names are overridden (g=o), the others appended (+g=o)
+IN_DEFAULTS = {next(iter(d)).removeprefix("override ") for d in
+               yaml.safe_load((CONF_DIR / "config.yaml").read_text())["defaults"] if isinstance(d, dict)}
 
 
 def _compose(overrides):
@@ -31,7 +35,7 @@ def test_required_groups_exist():
 
 @pytest.mark.parametrize("group,option", GROUP_OPTIONS)
 def test_every_group_option_composes(group, option):
-    cfg = _compose([f"{group}={option}"])
+    cfg = _compose([f"{'' if group in IN_DEFAULTS else '+'}{group}={option}"])
     assert isinstance(cfg, Config)
 
 
