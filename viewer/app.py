@@ -65,10 +65,12 @@ def top_down_camera(info: WorldInfo, panel: bool = True) -> tuple[tuple[float, f
     return (cx, cy - 0.03 * dist, dist), (cx, cy, 0.0)
 
 
-def follow_camera(x: float, y: float, span: float = 14.0):
-    """A closer top-down view centred on (x, y), about ``span`` metres across."""
+def follow_camera(x: float, y: float, span: float = 14.0, panel: bool = True):
+    """A closer top-down view of (x, y), about ``span`` metres across; with ``panel`` the
+    point sits left of the page centre, clear of the GUI panel on the right."""
     dist = _distance_for_width(span)
-    return (x, y - 0.03 * dist, dist), (x, y, 0.0)
+    cx = x + (0.12 * span if panel else 0.0)
+    return (cx, y - 0.03 * dist, dist), (cx, y, 0.0)
 
 
 def set_initial_camera(server, info: WorldInfo, panel: bool = True) -> None:

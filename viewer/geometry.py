@@ -179,8 +179,9 @@ def _lerp_colors(stops: np.ndarray, v: np.ndarray) -> np.ndarray:
 HEAT_STOPS = np.array([[40, 11, 84], [120, 28, 109], [188, 55, 84], [237, 105, 37], [251, 180, 26],
                        [252, 255, 164]], dtype=np.float64)
 ROBOT_STOPS = np.array([[20, 60, 160], [40, 120, 220], [90, 190, 255], [190, 240, 255]], dtype=np.float64)
-WEIGHT_STOPS = np.array([[70, 80, 110], [40, 130, 190], [30, 200, 160], [170, 230, 60], [255, 235, 40]],
-                        dtype=np.float64)
+# Rollout weights: pale grey-lilac (negligible) -> deep purple (the best); far from the
+# red of rejected rollouts, the green nominal, the teal robot tube and the orange pedestrians.
+WEIGHT_STOPS = np.array([[200, 200, 212], [160, 140, 210], [115, 70, 190], [75, 0, 130]], dtype=np.float64)
 REJECTED = np.array([230, 30, 30], dtype=np.uint8)
 
 
@@ -198,7 +199,7 @@ def field_rgba(p: np.ndarray, stops: np.ndarray = HEAT_STOPS, alpha_max: float =
 
 
 def weight_colors(weights: np.ndarray, rejected: np.ndarray) -> np.ndarray:
-    """Rollout colours (R, 3) uint8: weight / max weight on a blue->yellow ramp; rejected red."""
+    """Rollout colours (R, 3) uint8: weight / max weight on a pale-lilac -> deep-purple ramp; rejected red."""
     w = np.nan_to_num(np.asarray(weights, dtype=np.float64), nan=0.0)
     top = w.max() if len(w) and w.max() > 0 else 1.0
     # weights span orders of magnitude: colour by log-weight over 4 decades.

@@ -8,8 +8,8 @@
 
 Drawing conventions (top-down, map frame, z up): the field and footprint images lie
 on the ground plane; ellipses are n-sigma contours (``ViewOptions.n_sigma``) of the
-position covariance; rollouts are coloured by log-weight (dark blue -> yellow, the
-highest-weight rollout yellow), rejected rollouts red; the prediction tubes show an
+position covariance; rollouts are coloured by log-weight (pale lilac -> deep purple, the
+highest-weight rollout darkest), rejected rollouts red; the prediction tubes show an
 ellipse every ``tube_stride`` horizon steps, and the selected horizon step
 ``horizon`` (1..T, i.e. horizon*dt ahead) is highlighted; the occupancy field is
 P_joint at that step; the robot footprint is the l_combined square at the UT tube
@@ -44,7 +44,7 @@ LAYERS = {
 # so 0.25 shows the pedestrians' physical body, 0.5 m across (sim ped_radius 0.25 m).
 PED_POINT_SIZE = 0.25
 
-Z = {"field": 0.002, "robot_occ": 0.004, "rollouts": 0.010, "ped_tubes": 0.014, "robot_tube": 0.018,
+Z = {"field": 0.002, "robot_occ": 0.004, "ped_tubes": 0.010, "robot_tube": 0.014, "rollouts": 0.018,
      "trail": 0.020, "nominal": 0.026, "footprint": 0.030, "est_cov": 0.032, "peds": 0.05, "robot": 0.06}
 
 
@@ -145,7 +145,7 @@ NODES: dict[str, tuple[str, str]] = {
 
 COLORS = {
     "trail": (30, 30, 30), "robot": (20, 20, 20), "estimate": (0, 150, 255), "nominal": (0, 200, 60),
-    "robot_tube": (0, 120, 255), "footprint": (0, 70, 200), "footprint_1s": (120, 170, 255),
+    "robot_tube": (0, 165, 165), "footprint": (0, 70, 200), "footprint_1s": (120, 170, 255),
     "peds": (255, 140, 0), "ped_tube": (255, 170, 60), "ped_tube_h": (200, 60, 0), "walls": (60, 60, 60),
 }
 
@@ -233,7 +233,7 @@ def _plan_nodes(nodes, cyc, info: WorldInfo, opts: ViewOptions, h: int, status: 
         colors = np.repeat(colors[:, None, :], 2, axis=1)
         ok = np.isfinite(seg).all(axis=(1, 2))
         if ok.any():
-            nodes["/plan/rollouts"] = Lines(g.lift(seg[ok], Z["rollouts"]), colors[ok], 1.2)
+            nodes["/plan/rollouts"] = Lines(g.lift(seg[ok], Z["rollouts"]), colors[ok], 1.6)
 
     if opts.on("nominal"):
         nodes["/plan/nominal"] = _lines(g.polyline_segments(np.asarray(cyc.nominal)[:, :2]), Z["nominal"],
@@ -280,7 +280,7 @@ def _plan_nodes(nodes, cyc, info: WorldInfo, opts: ViewOptions, h: int, status: 
         seg = np.concatenate([g.closed_polyline_segments(poly), g.batch_polyline_segments(pm)])
         nodes["/peds/tubes"] = _lines(seg, Z["ped_tubes"], COLORS["ped_tube"], 1.2)
         poly_h = g.ellipse_polylines(pm[:, h - 1], pc[:, h - 1], ns, ne)
-        nodes["/peds/tube_h"] = _lines(g.closed_polyline_segments(poly_h), Z["ped_tubes"] + 0.001,
+        nodes["/peds/tube_h"] = _lines(g.closed_polyline_segments(poly_h), Z["ped_tubes"] + 0.002,
                                        COLORS["ped_tube_h"], 2.5)
     if opts.on("field"):
         xs, ys = g.grid_centres(0.0, info.length, 0.0, info.width, opts.field_res)

@@ -3,9 +3,9 @@
     python -m viewer.shots RUN_DIR OUT_DIR [--horizon 10] [--port 8090]
 
 writes ``OUT_DIR/viewer-open.png`` (open space: the recorded step, at least ``--t-min``
-seconds in, whose nearest pedestrian is farthest away; the whole corridor in view) and
-``OUT_DIR/viewer-close.png`` (the step closest to a pedestrian, from the run's
-``min_dist`` column; the camera follows the robot). Each frame is served by
+seconds in, whose nearest pedestrian is farthest away) and ``OUT_DIR/viewer-close.png``
+(the step closest to a pedestrian), both from the run's ``min_dist`` column, with the
+camera on the robot (16 and 12 m across). Each frame is served by
 :class:`viewer.app.ReplayApp` and captured once the WebGL scene shows.
 """
 
@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from viewer.data import RunData, RunFolderError, load_run
+
+SPAN = {"open": 16.0, "close": 12.0}  # metres across the page
 
 
 def pick_frames(run: RunData, t_min: float = 3.0) -> dict[str, int]:
@@ -47,10 +49,9 @@ def take(run: RunData, out_dir: Path, horizon: int = 10, port: int = 8090, size=
         app = ReplayApp(run, port=port, host="127.0.0.1", opts=ViewOptions(horizon=horizon), play_thread=False)
         try:
             app.show(step)
-            if name == "close":
-                x, y = run.robot_pose[step, :2]
-                pos, look = follow_camera(float(x), float(y), span=11.0)
-                app.server.initial_camera.position, app.server.initial_camera.look_at = pos, look
+            x, y = run.robot_pose[step, :2]
+            pos, look = follow_camera(float(x), float(y), span=SPAN[name])
+            app.server.initial_camera.position, app.server.initial_camera.look_at = pos, look
             res = screenshot(app.url, out_dir / f"viewer-{name}.png", size, wait_s=wait_s, until=drawn)
         finally:
             app.close()

@@ -126,7 +126,7 @@ def test_robot_occupancy_integrates_to_the_footprint_area(cov):
 def test_weight_colours():
     col = g.weight_colors(np.array([1e-9, 0.1, 0.9, 0.0]), np.array([False, False, False, True]))
     assert (col[3] == g.REJECTED).all()
-    assert tuple(col[2]) == tuple(g.WEIGHT_STOPS[-1].astype(np.uint8))  # the best is yellow
+    assert tuple(col[2]) == tuple(g.WEIGHT_STOPS[-1].astype(np.uint8))  # the best is the darkest
     assert tuple(col[0]) == tuple(g.WEIGHT_STOPS[0].astype(np.uint8))
 
 
