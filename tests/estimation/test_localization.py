@@ -78,6 +78,35 @@ def test_nees_of_the_setups(runs):
     assert all(r.acc.loc_values().size == r.true_pose.shape[0] for r in runs["standard"])
 
 
+def _true_along_track_variance(rec):
+    """Cumulative variance (S,) of the simulator's odometry along-track error: per step
+    (a_vv |v| + sigma_v_floor)^2 dt^2 (sim/world/sensors.py), v the true forward speed."""
+    from worldloop import world_config
+
+    odo, dt = world_config(LIDAR60).odometry, world_config(LIDAR60).dt
+    v = np.array([t.robot_twist[0] for t in rec.truths])
+    step = (odo.a_vv * np.abs(v) + odo.sigma_v_floor) ** 2 * dt**2
+    return np.concatenate([[0.0], np.cumsum(step[1:])])
+
+
+def test_expected_along_track_nees_of_the_setups(runs):
+    """A low-variance check of the alpha mapping: E[e_x^2] / cov_xx with E[e_x^2] the true
+    odometry drift variance (the filter's x error is odometry drift where no end wall is in
+    range), averaged over the unobservable middle of the corridor. conf/localization/amcl.yaml
+    sets standard's along-track variance to about half the truth (measured 1.9 here, 1.7..1.9
+    on closed-loop c9p9 runs) to offset the underconfident cross-corridor part (~0.2-0.4)."""
+    ratio = {}
+    for name in SETUPS:
+        vals = []
+        for r, rec in zip(runs[name], runs["recs"]):
+            mid = (r.true_pose[:, 0] > 8.0) & (r.true_pose[:, 0] < 32.0)
+            vals.append(np.mean(_true_along_track_variance(rec)[mid] / r.est_cov[mid, 0, 0]))
+        ratio[name] = float(np.mean(vals))
+    assert 1.2 < ratio["standard"] < 2.6, ratio
+    assert 0.4 < ratio["under"] / ratio["standard"] < 0.65, ratio  # twice the variance: half
+    assert ratio["over"] > 10 * ratio["standard"], ratio
+
+
 def test_filter_updates_follow_nav2_thresholds(runs):
     r, rec = runs["standard"][0], runs["recs"][0]
     dist = rec.truths[-1].robot_pose[0] - rec.truths[0].robot_pose[0]
