@@ -39,10 +39,11 @@ amcl:
   #   a1_eff = 0.04*1*0.05/0.2 = 0.01        -> 0.05
   #   a4: the true trans<-rot coefficient is 0 (a_vw = 0): small, 0.005; a5 (omni only): 1e-3.
   # The a3 factor is then halved (0.05 -> 0.025), chosen empirically: with the analytic match
-  # the along-corridor part of the 2-D NEES is ~0.85 but the cross-corridor part only ~0.15
-  # (Nav2's likelihood field, sigma_hit 0.2 m and the cube sum, is much weaker than the 0.01 m
-  # lidar, so the cross-corridor spread ~5 cm exceeds the ~2-3 cm error), giving a 2-D NEES
-  # of ~1.0. With 0.025 the standard setup's NEES mean is ~1.9 (under ~1.1), pooled over
-  # replays of 4 straight `empty` runs and 2 c9p9 vanilla runs; single episodes scatter
-  # 0.3..5 because the along-corridor error is one random-walk path per episode.
+  # the along-corridor part of the 2-D NEES is ~0.85-1 but the cross-corridor part only
+  # 0.15-0.4 (Nav2's likelihood field, sigma_hit 0.2 m and the cube sum, is much weaker than
+  # the 0.01 m lidar, so the cross-corridor spread ~5 cm exceeds the ~2-3 cm error), giving a
+  # 2-D NEES of ~1.2. With 0.025 the along-corridor part is ~1.8 in expectation (true drift
+  # variance sum_k (0.25|v_k| + 0.002)^2 dt^2 over published cov_xx: 1.9 on straight `empty`
+  # runs, 1.65-1.94 on c9p9 vanilla runs, seeds 0-3) and the 2-D NEES ~2. A single episode's
+  # NEES mean still scatters (0.3..5): its along-corridor error is one random-walk path.
   alpha_scale: [0.05, 1.0e-3, 0.025, 0.005, 1.0e-3]

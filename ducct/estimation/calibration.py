@@ -12,8 +12,9 @@ over(confident)  1e-3             1e-4                1.0
 ===============  ===============  ==================  =============
 
 ``alpha`` are the filter's odometry motion-model coefficients (variance coefficients,
-Probabilistic Robotics table 5.6 / Nav2 AMCL); the simulator's true odometry noise
-never changes with the setup. ``sigma_init`` is the diagonal of the initial covariance
+Probabilistic Robotics table 5.6 / Nav2 AMCL), applied as alpha_i * alpha_scale_i
+(``AmclConfig.alpha_scale``, the units mapping to the simulator's odometry noise); the
+simulator's true odometry noise never changes with the setup. ``sigma_init`` is the diagonal of the initial covariance
 of each prediction tube (position block in m^2, velocity block in (m/s)^2; a scalar
 means sigma_init * I_4, a list of 4 the diagonal, a 4x4 nested list the full matrix).
 ``kappa_pred`` inflates each propagated tube covariance,

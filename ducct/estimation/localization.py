@@ -3,8 +3,9 @@
 A fixed-size particle filter in the style of Nav2 AMCL:
 
 * motion: the odometry motion model (``motion_model.py``) with the calibration's
-  alpha_1..5, applied to the odometry increment accumulated since the last filter
-  update;
+  alpha_1..5 times ``alpha_scale`` (a units mapping from the calibration table's alphas to
+  this simulator's odometry noise, derived in conf/localization/amcl.yaml), applied to
+  the odometry increment accumulated since the last filter update;
 * measurement: the likelihood-field model (``likelihood_field.py``) against the known
   corridor walls, Nav2's parameters (z_hit 0.5, z_rand 0.5, sigma_hit 0.2, 60 beams);
 * update only when the odometry moved more than ``update_min_d`` in x or y, or
