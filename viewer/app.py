@@ -40,8 +40,10 @@ def start_server(host: str = "0.0.0.0", port: int = 8080, label: str | None = No
     """
     import contextlib
     import io
+    import logging
 
     viser = _viser()
+    logging.getLogger("websockets").setLevel(logging.WARNING)  # under Hydra's INFO root logger
     with contextlib.redirect_stdout(io.StringIO()):
         return viser.ViserServer(host=host, port=port, label=label, verbose=False)
 

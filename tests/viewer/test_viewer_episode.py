@@ -96,3 +96,21 @@ def test_live_hook_in_a_real_episode_loop(free_port, monkeypatch):
         assert live.nodes.handles["/robot/true"].position[0] == pytest.approx(live._trail[-1][0])
     finally:
         live.close()
+
+
+def test_replay_of_a_vanilla_episode_has_no_risk_layers(tmp_path):
+    from viewer.data import load_run
+    from viewer.hud import risk_plot
+
+    dcfg = _dcfg(["controller=vanilla", "scenario=c3p3", "episode.time_limit_s=0.5", "log.n_rollouts=8"])
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(dcfg, tmp_path / ".hydra" / "config.yaml")
+    run_episode(to_config(dcfg), tmp_path)
+    run = load_run(tmp_path)
+    assert np.isnan(run.p_hat).all()
+    frame = build_frame(run.snapshot(9), run.info, ViewOptions(horizon=5))
+    assert frame.nodes["/plan/robot_tube"] is None  # vanilla has no UT tube
+    assert frame.nodes["/plan/rollouts"].points.shape == (8 * run.info.T, 2, 3)
+    assert frame.nodes["/plan/footprint"] is not None  # at the nominal, without a covariance
+    plot = risk_plot(run.t, run.p_hat, run.c_t)
+    assert plot.rgba.shape == (240, 1600, 4)
