@@ -293,7 +293,13 @@ def load_run(run_dir: str | Path) -> RunData:
     present = {p.name for p in run_dir.iterdir()}
     missing = [n for n in ("episode.json", "steps.parquet", "record.npz") if n not in present]
     if "episode.json" in missing and "steps.parquet" in missing:
-        raise RunFolderError(f"{run_dir}: not a run folder (no episode.json, steps.parquet, record.npz)")
+        runs = sorted(p.parent for p in run_dir.glob("*/episode.json"))
+        hint = f"; it holds {len(runs)} run folders, e.g. {runs[0]}" if runs else ""
+        raise RunFolderError(f"{run_dir}: not a run folder (no episode.json, steps.parquet, record.npz){hint}")
+    if "episode.json" not in missing and "steps.parquet" in missing:
+        failed = _failed_run(run_dir)
+        if failed:
+            raise RunFolderError(f"{run_dir}: the run failed, nothing to replay ({failed})")
     config = read_hydra_config(run_dir)
     cycles_logged = bool(_get(config, "log", "cycles", default=True))
     if not cycles_logged and "record.npz" in missing:
@@ -336,6 +342,17 @@ def load_run(run_dir: str | Path) -> RunData:
         if shapes:
             raise RunFolderError(f"{run_dir}/record.npz: {shapes}")
     return RunData(run_dir, episode, steps, record, config)
+
+
+def _failed_run(run_dir: Path) -> str | None:
+    """The error of a run the harness recorded as failed (episode.json outcome "failed")."""
+    try:
+        ep = json.loads((run_dir / "episode.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(ep, dict) or ep.get("outcome") != "failed":
+        return None
+    return _short(RuntimeError(str(ep.get("error") or "no error recorded")))
 
 
 def _load_record(path: Path) -> dict[str, np.ndarray]:

@@ -106,3 +106,21 @@ def test_error_message_is_one_line(tmp_path):
 def test_cli_unknown_layer(synth_run_dir):
     res = _cli(str(synth_run_dir), "--hide", "bogus", "--export", "/dev/null")
     assert res.returncode == 2 and "unknown layer 'bogus'" in res.stderr
+
+
+def test_a_sweep_folder_points_to_its_runs(synth_run_dir, tmp_path):
+    _copy(synth_run_dir, tmp_path / "sweep" / "seed=0")
+    with pytest.raises(RunFolderError, match=r"not a run folder .*holds 1 run folders, e.g. .*seed=0"):
+        load_run(tmp_path / "sweep")
+
+
+def test_a_failed_run_says_so(tmp_path):
+    import json
+
+    (tmp_path / "episode.json").write_text(json.dumps({"outcome": "failed", "success": False,
+                                                       "error": "RuntimeError: CUDA error\nsecond line"}))
+    (tmp_path / "error.txt").write_text("Traceback ...")
+    with pytest.raises(RunFolderError) as info:
+        load_run(tmp_path)
+    msg = str(info.value)
+    assert "the run failed" in msg and "RuntimeError: CUDA error" in msg and "\n" not in msg
