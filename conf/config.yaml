@@ -3,7 +3,7 @@
 #   ducct-run calibration/localization=over calibration/prediction=under
 defaults:
   - base_config                       # the typed schema (sim/harness/schema.py)
-  - controller: vanilla
+  - controller: ducct
   - localization: amcl
   - calibration/localization: standard
   - calibration/prediction: standard

@@ -10,3 +10,5 @@ critics:
   costmap: {include_pedestrians: false}
 risk:
   kernel: disk
+  normalisation: self   # DRA's: pi r^2 x mean of P_joint over the samples inside the disk
+  weight: 100.0   # lambda_risk (not given in the paper); tuned on c9p9 seed 0: 30/100/300 -> 100, same for dra and ducct
