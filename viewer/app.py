@@ -256,6 +256,14 @@ class ReplayApp:
         self.opts = opts or ViewOptions()
         self.requested_port = port
         self.server = start_server(host, port, f"DUCCT replay: {run.info.title}")
+        try:
+            self._setup(host, play_thread)
+        except BaseException:
+            self.server.stop()  # never leave a server listening behind a failed start
+            raise
+
+    def _setup(self, host: str, play_thread: bool) -> None:
+        run = self.run
         self.port = self.server.get_port()
         self.host = host
         set_initial_camera(self.server, run.info)
