@@ -66,9 +66,9 @@ def test_nees_of_the_setups(runs):
     """standard: pooled 2-D NEES mean in [1, 4]; under clearly lower; over clearly higher.
 
     The along-corridor error is one random-walk path per episode, so single episodes
-    scatter (0.3..5 for standard); the band is for the mean over the four seeds (measured
-    1.7). The setups share the recordings, so their ratios are much tighter than the band:
-    under (twice the motion variance) is measured at ~0.6 x standard, over at > 50 x.
+    scatter (0.3..4.7 for standard); the band is for the mean over the four seeds (measured
+    1.64). The setups share the recordings, so their ratios are much tighter than the band:
+    under (twice the motion variance) is measured at 1.00 (0.61 x standard), over at 88.8.
     """
     mean = {k: float(np.mean(np.concatenate([r.acc.loc_values() for r in runs[k]]))) for k in SETUPS}
     assert 1.0 <= mean["standard"] <= 4.0, mean
