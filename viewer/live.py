@@ -12,10 +12,13 @@ The episode loop calls the viewer once per step through its ``on_step`` hook::
 ``live(info)`` takes ``info = {"row": the step's row dict, "episode": the Episode}``
 (the Episode's ``last_record`` (CycleRecord), ``last_tube`` (PredictionTube or None),
 ``world.truth`` and ``world.map`` are read). With no browser connected a step costs
-a few list appends and one dict lookup (no geometry, no messages), so the loop is not
-slowed measurably. With a browser connected, the scene is redrawn at most every
-``min_interval_s`` of wall time, the loop is paced to real time unless the "pace to
-real time" box is unticked, and it can be paused and single-stepped from the panel.
+a few list appends and one look at the client list (about 30 us; measured < 0.1 % of
+a c3p3 DUCCT cycle), no geometry and no messages. With a browser connected, the scene
+is redrawn at most every ``min_interval_s`` of wall time, the panel's risk chart every
+``plot_interval_s`` and the in-scene risk plot every ``hud_every``-th of those; the loop
+is paced to real time unless the "pace to real time" box is unticked, and it can be
+paused and single-stepped from the panel (the hook then blocks, in bounded waits,
+until "Resume"/"Step", the last browser leaving, or :meth:`LiveViewer.close`).
 """
 
 from __future__ import annotations
@@ -92,11 +95,14 @@ class LiveViewer:
 
     def __init__(self, info: WorldInfo | None = None, port: int = 8080, host: str = "0.0.0.0",
                  n_rollouts: int = 48, min_interval_s: float = 0.1, plot_interval_s: float = 1.0,
+                 hud_every: int = 5,
                  pace: bool = True, announce: bool = True):
         self.info = info or WorldInfo()
         self.n_rollouts = int(n_rollouts)
         self.min_interval_s = float(min_interval_s)
         self.plot_interval_s = float(plot_interval_s)
+        self.hud_every = max(1, int(hud_every))  # the in-scene (matplotlib) plot: every k-th panel plot update
+        self._n_plots = 0
         self.requested_port = port
         self.server = start_server(host, port, "DUCCT live")
         self.port = self.server.get_port()
@@ -127,6 +133,7 @@ class LiveViewer:
         def _(client) -> None:
             self._last_draw = -math.inf
             self._last_plot = -math.inf
+            self._n_plots = 0
             self._pace_origin = None
 
         @self.server.on_client_disconnect
@@ -286,12 +293,16 @@ class LiveViewer:
                     client.camera.position, client.camera.look_at = pos, look
 
     def _update_plots(self) -> None:
+        """The panel's uPlot chart every time (cheap); the in-scene matplotlib plot (0.1-0.5 s
+        to render) only every ``hud_every``-th time, so a watched loop keeps up with real time."""
         if len(self._t) < 2:
             return
         t, p, c = np.asarray(self._t), np.asarray(self._p), np.asarray(self._c)
         self.uplot.data = risk_uplot_data(t, p, c)
-        t_end = max(float(t[-1]), 10.0)
-        self.nodes.set_hud(risk_plot(t, p, c, t_end=t_end, title=self.info.title))
+        if self._n_plots % self.hud_every == 0:
+            t_end = max(float(t[-1]) + self.hud_every * self.plot_interval_s, 10.0)
+            self.nodes.set_hud(risk_plot(t, p, c, t_end=t_end, title=self.info.title))
+        self._n_plots += 1
 
     def close(self) -> None:
         self._closed = True

@@ -339,3 +339,23 @@ def test_live_pacing_keeps_real_time(free_port, monkeypatch):
         assert len(clock.slept) == 9
     finally:
         live.close()
+
+
+def test_live_redraws_the_in_scene_risk_plot_less_often_than_the_panel_chart(free_port, monkeypatch):
+    import viewer.live as live_mod
+    from viewer.live import LiveViewer
+
+    live = LiveViewer(port=free_port, announce=False, plot_interval_s=0.0, hud_every=3)
+    calls = []
+    real = live_mod.risk_plot
+    monkeypatch.setattr(live_mod, "risk_plot", lambda t, *a, **k: calls.append(len(t)) or real(t, *a, **k))
+    try:
+        monkeypatch.setattr(live.server, "get_clients", lambda: {1: SimpleNamespace()})
+        live.pace.value = False
+        for s in range(10):
+            live(_fake_episode(s))
+        assert len(live.uplot.data[0]) == 10  # the panel chart: every step here
+        assert calls == [2, 5, 8]  # the matplotlib plot: every 3rd update (from the 2nd step on)
+        assert live.nodes.risk.t1 >= live._t[-1]  # the cursor stays inside the plot until the next redraw
+    finally:
+        live.close()
