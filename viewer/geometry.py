@@ -185,17 +185,35 @@ WEIGHT_STOPS = np.array([[200, 200, 212], [160, 140, 210], [115, 70, 190], [75, 
 REJECTED = np.array([230, 30, 30], dtype=np.uint8)
 
 
+LUT_LEVELS = 1024  # field colours are looked up, not interpolated per cell (a 5 cm field is 96k cells)
+
+
+def _rgba_lut(stops: np.ndarray, alpha_max: float, floor: float) -> np.ndarray:
+    key = (stops.tobytes(), alpha_max, floor)
+    if key not in _LUTS:
+        v = np.linspace(0.0, 1.0, LUT_LEVELS)
+        rgb = _lerp_colors(stops, v)
+        alpha = np.where(v < floor, 0.0, alpha_max * np.clip(0.25 + 0.75 * np.sqrt(v), 0, 1))
+        _LUTS[key] = np.concatenate([rgb, 255.0 * alpha[:, None]], axis=-1).round().astype(np.uint8)
+    return _LUTS[key]
+
+
+_LUTS: dict = {}
+
+
 def field_rgba(p: np.ndarray, stops: np.ndarray = HEAT_STOPS, alpha_max: float = 0.85,
                floor: float = 0.01) -> np.ndarray:
     """A [0, 1] field (ny, nx) with row 0 at the lowest y -> RGBA image (ny, nx, 4) uint8,
     rows kept in that order: viser lays an image's row 0 along its local -y edge (image
     axes follow the OpenCV convention, +y down), so a ground-plane image at identity
-    rotation shows row 0 at the lowest y. Transparent below ``floor``."""
-    p = np.nan_to_num(np.asarray(p, dtype=np.float64), nan=0.0)
-    rgb = _lerp_colors(stops, p)
-    alpha = np.where(p < floor, 0.0, alpha_max * np.clip(0.25 + 0.75 * np.sqrt(np.clip(p, 0, 1)), 0, 1))
-    img = np.concatenate([rgb, 255.0 * alpha[..., None]], axis=-1)
-    return np.ascontiguousarray(img.round().astype(np.uint8))
+    rotation shows row 0 at the lowest y. Colour on the ``stops`` ramp, opacity growing
+    with sqrt(p) up to ``alpha_max``; transparent below ``floor`` (quantised to
+    :data:`LUT_LEVELS` levels)."""
+    p = np.clip(np.nan_to_num(np.asarray(p, dtype=np.float64), nan=0.0), 0.0, 1.0)
+    idx = np.ceil(p * (LUT_LEVELS - 1)).astype(np.intp)  # ceil: anything above 0 leaves level 0
+    idx[p < floor] = 0
+    lut = _rgba_lut(np.asarray(stops, dtype=np.float64), float(alpha_max), float(floor))
+    return np.ascontiguousarray(lut[idx])
 
 
 def weight_colors(weights: np.ndarray, rejected: np.ndarray) -> np.ndarray:

@@ -145,3 +145,13 @@ def test_blank_screenshot_is_told_apart(tmp_path):
     assert colour_share(tmp_path / "blank.png", COLORS["peds"]) == 0.0
     assert colour_share((tmp_path / "scene.png").read_bytes(), COLORS["peds"]) == pytest.approx(36 / (90 * 160))
     assert image_stats(tmp_path / "blank.png")["non_background"] == 0.0
+
+
+def test_field_colours():
+    p = np.array([[0.0, 0.005, 0.0101, 0.1, 0.5, 1.0, np.nan]])
+    img = g.field_rgba(p, floor=0.01)
+    assert img.shape == (1, 7, 4) and img.dtype == np.uint8
+    assert (img[0, [0, 1, 6], 3] == 0).all()  # transparent below the floor and for NaN
+    alpha = img[0, 2:6, 3].astype(int)
+    assert (np.diff(alpha) > 0).all() and alpha[-1] == round(0.85 * 255)
+    assert tuple(img[0, 5, :3]) == tuple(g.HEAT_STOPS[-1].astype(np.uint8))  # p = 1: the top colour
