@@ -268,15 +268,16 @@ def test_live_pause_blocks_the_loop_and_step_lets_one_through(free_port, monkeyp
         _clicked(live.pause_button)
         assert live.pause_button.label == "Resume"
         threads.append(_call_in_thread(live, _fake_episode(1)))
-        threads[-1].join(0.5)
-        assert threads[-1].is_alive()  # paused: the step's hook does not return
-        assert live.frame.status["step"] == 1 and "paused" in live.status_md.content
+        assert _wait_for(lambda: live.frame.status["step"] == 1)  # the paused step is shown ...
+        threads[-1].join(0.3)
+        assert threads[-1].is_alive() and "paused" in live.status_md.content  # ... and its hook does not return
         _clicked(live.step_button)  # one step: this call returns ...
         threads[-1].join(10.0)
         assert not threads[-1].is_alive()
         threads.append(_call_in_thread(live, _fake_episode(2)))  # ... and the next one pauses again
-        threads[-1].join(0.5)
-        assert threads[-1].is_alive() and live.frame.status["step"] == 2
+        assert _wait_for(lambda: live.frame.status["step"] == 2)
+        threads[-1].join(0.3)
+        assert threads[-1].is_alive()
         _clicked(live.pause_button)  # resume
         threads[-1].join(10.0)
         assert not threads[-1].is_alive() and live.pause_button.label == "Pause"
@@ -298,6 +299,7 @@ def test_live_pause_is_released_when_the_last_browser_leaves(free_port, monkeypa
         live.pace.value = False
         _clicked(live.pause_button)
         th = _call_in_thread(live, _fake_episode(0))
+        assert _wait_for(lambda: live.frame is not None and live.frame.status["step"] == 0)
         th.join(0.3)
         assert th.is_alive()
         clients.clear()
