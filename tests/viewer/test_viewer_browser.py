@@ -39,10 +39,24 @@ def test_chromium_renders_the_replay_page(run_data, free_port, tmp_path):
 
 
 def test_chromium_plays_the_exported_html(run_data, tmp_path):
+    import io
+
+    import numpy as np
+    from PIL import Image
+
     from viewer.app import export_html
     from viewer.browser import screenshot
 
     export_html(run_data, tmp_path / "replay.html", ViewOptions(horizon=5), max_frames=20)
+    drawn = []
+
+    def plays(png: bytes) -> bool:
+        """True once two drawn screenshots differ: the timeline moved the scene."""
+        if not _scene_drawn(png):
+            return False
+        drawn.append(np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16))
+        return len(drawn) > 1 and float((np.abs(drawn[-1] - drawn[0]).max(axis=-1) > 30).mean()) > 1e-3
+
     res = screenshot((tmp_path / "replay.html").as_uri(), tmp_path / "export.png", (1280, 720), wait_s=90,
-                     until=_scene_drawn)
-    assert res["ready"], image_stats(tmp_path / "export.png")
+                     until=plays)
+    assert res["ready"], (len(drawn), image_stats(tmp_path / "export.png"))
