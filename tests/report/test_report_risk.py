@@ -61,3 +61,34 @@ def test_comparison_labels_the_risk_variants(tmp_path):
     assert len(comp.table.rows) == 6  # variant x prediction setup; timeouts count in the pooled scores
     frame = comp.calibration.scores
     assert (frame["n_success"] == 0).all() and (frame["pooled_n"] == 80).all()
+
+
+def test_rescore_evaluates_models_on_the_logged_cycles(tmp_path):
+    """Two logged cycles with T = 40: a deterministic robot at (10, 3) standing still, one
+    pedestrian with zero covariance 0.5 m away (inside the 0.8-m disk, outside the
+    0.8-m square) in cycle 0 and 2 m away in cycle 1: exact_disk = 1 / 0, exact_square
+    = 0 / 0; labels and logged P_hat come from steps.parquet."""
+    from sim.harness.report.rescore import rescore_run, scores
+
+    T, C = 40, 2
+    nominal = np.zeros((C, T + 1, 3), np.float32)
+    nominal[..., 0], nominal[..., 1] = 10.0, 3.0
+    tube_mean = np.zeros((C, 1, T, 2), np.float32)
+    tube_mean[0, 0] = [10.5, 3.0]
+    tube_mean[1, 0] = [12.0, 3.0]
+    np.savez(tmp_path / "record.npz", cycle_step=np.array([0, 1]), nominal=nominal,
+             robot_tube_cov=np.zeros((C, T + 1, 3, 3), np.float32), tube_ids=np.array([[7], [7]]),
+             tube_mean=tube_mean, tube_cov=np.zeros((C, 1, T, 2, 2), np.float32))
+    n = 45
+    steps = pd.DataFrame({"c_t": np.r_[True, np.zeros(n - 1, bool)]})
+    for h in HORIZON_STEPS:
+        steps[f"p_hat_h{h}"] = 0.25
+    horizon_labels(steps).to_parquet(tmp_path / "steps.parquet")
+    f = rescore_run(tmp_path)
+    h1 = f[f["h"] == 1].set_index("step")
+    assert h1.loc[0, "exact_disk"] == 1.0 and h1.loc[1, "exact_disk"] == 0.0
+    assert h1.loc[0, "exact_square"] == 0.0 and h1.loc[0, "c"] == 1.0 and h1.loc[1, "c"] == 0.0
+    assert (f["logged"] == 0.25).all() and set(f["h"]) == set(HORIZON_STEPS)
+    s = scores(f[f["h"] == 1], ["exact_disk", "logged"]).set_index(["h", "model"])
+    assert s.loc[(1, "exact_disk"), "brier"] == 0.0
+    assert s.loc[(1, "logged"), "brier"] == pytest.approx((0.75 ** 2 + 0.25 ** 2) / 2)
