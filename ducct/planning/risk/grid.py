@@ -22,17 +22,23 @@ pedestrian (no Python loop over t):
    the cell inside each of B_t's two slabs, multiplied — exact except at B_t's corners).
    Piecewise-constant f is the midpoint rule, O(h^2) for the smooth pedestrian density.
 4. Kernel. Each cell's exact integral of the kernel, not its centre value (a sampled
-   box kernel misplaces the footprint edge by up to h/2): erf kernel -> the closed-form
-   cell integral of the 1-D erf kernel (antiderivative of erf) in a symmetric Toeplitz
-   matrix per axis, so the separable convolution is two batched matmuls
-   G1 f G2^T (cost T (H^2 W + H W^2)); disk kernel -> the exact area of the disk
-   intersected with each cell (closed form), convolved by FFT (the disk is not
-   separable; FFT keeps it O(T H W log) instead of O(T H W r^2 / h^2)).
-5. Evaluation. ``interp``: bilinear interpolation of the convolved field at the rollout
-   positions (cost independent of K; error O(h^2)). ``direct`` (erf kernel): the cell
-   integrals are taken relative to each rollout position instead of the grid nodes,
-   I = sum_m f_m int_{cell m} k(x - p_k) dx, i.e. the same quadrature without the
-   interpolation step (cost T K H W, one batched matmul).
+   box kernel misplaces the footprint edge by up to h/2).
+   erf kernel = box (x) Gaussian N(0, Sigma_p): the footprint integral at a rollout is a
+   4-corner difference of the cumulative ("summed-area") field of f * N(0, Sigma_p).
+   Per axis the cumulative of a piecewise-constant f is a matrix product with the
+   closed-form cell integrals of the normal CDF (antiderivative u Phi(u) + phi(u)),
+   evaluated on a lattice ``grid_upsample`` times finer than the cells along axes with
+   lam > 0 (on the cell corners along a deterministic axis, where the piecewise-bilinear
+   cumulative is exact), so the field is two batched matmuls P1 f P2^T.
+   disk kernel -> the exact area of the disk intersected with each cell (closed form),
+   for ``grid_upsample``^2 sub-cell shifts of the output node, convolved by FFT (the
+   disk is not separable; FFT keeps it O(T H W log) instead of O(T H W r^2 / h^2)).
+5. Evaluation. ``interp``: bilinear interpolation of the cumulative field at the four
+   footprint corners (erf) or of the convolved field at the rollout (disk), on the
+   fine output lattice (cost independent of K; error O((h / upsample)^2)). ``direct``
+   (erf kernel): the cell integrals are taken relative to each rollout position instead
+   of lattice nodes, I = sum_m f_m int_{cell m} k(x - p_k) dx, i.e. the same quadrature
+   without the interpolation step (cost T K H W, one batched matmul).
 6. Normalisation as ``mc`` (paper M/A_t * I, area I, self M * I / (same with f = coverage)).
 """
 
