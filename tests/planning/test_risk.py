@@ -185,3 +185,19 @@ def test_bad_risk_values_are_one_line_errors(key, value):
     assert "\n" not in str(e.value)
     with pytest.raises(ValueError, match="unknown config key"):
         RiskConfig.from_any({"n_samples": 5})
+
+
+def test_disk_kernel_cache_does_not_change_results():
+    """The DRA grid caches its kernel spectra: a cold cache, a warm one, and one warmed by
+    other scenes give bitwise-identical estimates."""
+    from ducct.planning.risk import grid
+
+    pos, rc, tube = make_scenario(K=32, T=8, n_ped=5, seed=7)
+    grid._DISK_SPECTRA.clear()
+    cold = estimate_risk(RiskConfig.dra(), pos, rc, tube).p
+    warm = estimate_risk(RiskConfig.dra(), pos, rc, tube).p
+    for s in (1, 2):
+        other = make_scenario(K=32, T=8, n_ped=5, seed=s)
+        estimate_risk(RiskConfig.dra(), *other)
+    after = estimate_risk(RiskConfig.dra(), pos, rc, tube).p
+    assert torch.equal(cold, warm) and torch.equal(cold, after) and float(cold.max()) > 0

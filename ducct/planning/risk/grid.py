@@ -45,6 +45,7 @@ pedestrian (no Python loop over t):
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 
 import torch
 
@@ -142,6 +143,47 @@ def _fft_size(n: int) -> int:
         if k == 1:
             return m
         m += 1
+
+
+_LADDER_H0, _LADDER_STEPS = 1e-4, 8  # cell sizes 1e-4 * 2^(k / 8) m
+
+
+def _ladder_up(h: torch.Tensor) -> tuple[list[int], torch.Tensor]:
+    """Smallest ladder value >= h (per element): (indices k, sizes (float64))."""
+    k = torch.ceil(_LADDER_STEPS * torch.log2(h.to(torch.float64) / _LADDER_H0) - 1e-9)
+    return [int(v) for v in k.tolist()], _LADDER_H0 * torch.pow(2.0, k / _LADDER_STEPS)
+
+
+_DISK_SPECTRA: OrderedDict = OrderedDict()  # key -> (up, up, N1, N2 // 2 + 1) complex spectrum
+_DISK_SPECTRA_MAX = 256
+
+
+def _disk_spectra(k1, k2, m1, m2, N1, N2, r, up, h1, h2) -> torch.Tensor:
+    """Spectra of the cell-area disk kernels (one per step, from the ladder indices k1,
+    k2 and sizes h1, h2 (Ta,)) for the circular convolution on (N1, N2): kernel array
+    K[n - m'] = taps[m' - n], flipped, zero-padded, offset 0 rolled to index 0. Cached
+    (LRU, ``_DISK_SPECTRA_MAX`` entries of up^2 N1 (N2/2 + 1) complex values, tens of MB
+    in all) since the box, hence N and h, change slowly; a closed-loop DRA run: median
+    cycle 21 ms instead of 29 ms. Each entry is computed alone, so results do not depend
+    on the cache's history."""
+    dev, dt = h1.device, h1.dtype
+    keys = [(a, b, m1, m2, N1, N2, float(r), int(up), str(dev), dt) for a, b in zip(k1, k2)]
+    uniq: dict = {}
+    for i, k in enumerate(keys):
+        if k not in _DISK_SPECTRA:
+            uniq.setdefault(k, i)
+    for key, i in uniq.items():  # one at a time: a key's spectrum never depends on what else was missing
+        taps = _disk_taps(m1, m2, h1[i : i + 1], h2[i : i + 1], r, up).to(dt)  # (1, up, up, 2m1+1, 2m2+1)
+        Kc = torch.nn.functional.pad(taps.flip(-1, -2), (0, N2 - 2 * m2 - 1, 0, N1 - 2 * m1 - 1))
+        Kc = torch.roll(Kc, shifts=(-m1, -m2), dims=(-2, -1))
+        _DISK_SPECTRA[key] = torch.fft.rfft2(Kc)[0]
+    out = []
+    for key in keys:
+        _DISK_SPECTRA.move_to_end(key)
+        out.append(_DISK_SPECTRA[key])
+    while len(_DISK_SPECTRA) > _DISK_SPECTRA_MAX:
+        _DISK_SPECTRA.popitem(last=False)
+    return torch.stack(out)
 
 
 def _bilinear_sublattice(J: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor, up: int, H: int, W: int) -> torch.Tensor:
@@ -264,8 +306,14 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
     coverage, and of the coverage alone (``self`` normalisation)."""
     dev, dt = ctr.device, ctr.dtype
     Ta = ctr.shape[0]
-    h1 = 2.0 * e1 / H
-    h2 = 2.0 * e2 / W
+    if disk:  # cell sizes on a fixed ladder (the grid grows by < 9 %) so the kernels are cached
+        k1, h1 = _ladder_up(2.0 * e1 / H)
+        k2, h2 = _ladder_up(2.0 * e2 / W)
+        h1, h2 = h1.to(dt), h2.to(dt)
+        e1, e2 = 0.5 * H * h1, 0.5 * W * h2
+    else:
+        h1 = 2.0 * e1 / H
+        h2 = 2.0 * e2 / W
     ii = torch.arange(H, device=dev, dtype=dt)
     jj = torch.arange(W, device=dev, dtype=dt)
     u1 = -e1.view(-1, 1) + (ii + 0.5) * h1.view(-1, 1)  # (Ta, H) node coords in the grid frame, rel. to ctr
@@ -357,15 +405,12 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
             # disk: exact cell-area kernels for the up x up sub-cell output shifts, by FFT.
             # Circular convolution with only PAD cells of zero padding: wrap-around reaches
             # the output nodes within (kernel half-width - PAD) cells of the grid's edge, and
-            # no rollout is there (they are >= r inside B_t, which the grid fits exactly).
+            # no rollout is there (they are >= r + grid_h_max inside the grid).
             m1 = int(math.ceil(r / float(h1.min()) + 1.0))
             m2 = int(math.ceil(r / float(h2.min()) + 1.0))
             N1, N2 = _fft_size(max(H + _FFT_PAD, 2 * m1 + 1)), _fft_size(max(W + _FFT_PAD, 2 * m2 + 1))
-            taps = _disk_taps(m1, m2, h1, h2, r, up).to(dt)  # (Ta, up, up, 2m1+1, 2m2+1), offset d = index - m
-            # kernel array K[n - m'] = taps[m' - n]: flip, zero-pad, roll offset 0 to index 0
-            Kc = torch.nn.functional.pad(taps.flip(-1, -2), (0, N2 - 2 * m2 - 1, 0, N1 - 2 * m1 - 1))
-            Kc = torch.roll(Kc, shifts=(-m1, -m2), dims=(-2, -1))
-            spec = torch.fft.rfft2(fC, s=(N1, N2))[:, :, None, None] * torch.fft.rfft2(Kc).unsqueeze(1)
+            kspec = _disk_spectra(k1, k2, m1, m2, N1, N2, r, up, h1, h2)  # (Ta, up, up, N1, N2 // 2 + 1)
+            spec = torch.fft.rfft2(fC, s=(N1, N2))[:, :, None, None] * kspec.unsqueeze(1)
             Jsub = torch.fft.irfft2(spec, s=(N1, N2))  # (Ta, C, up, up, N1, N2), node n at index n
             fi = (v1 + e1.view(-1, 1)) / (h1 / up).view(-1, 1) - 0.5
             fj = (v2 + e2.view(-1, 1)) / (h2 / up).view(-1, 1) - 0.5
