@@ -26,6 +26,9 @@ cov_xx, cov_xy, cov_xyaw, cov_yy, cov_yyaw, cov_yawyaw  its covariance
 v_cmd, w_cmd            the command u*_0 applied
 p_hat                   executed-step risk eq:executed_step_risk (NaN for vanilla)
 c_t                     label: true robot-pedestrian centre distance after the step < l_combined
+p_hat_h{h}, c_t_h{h}     the same at horizon step h in episode.HORIZON_STEPS (1, 2, 5, 10, 20, 40):
+                        sum_k w_k P_hat_{k,h} of this cycle and the label h steps later (NaN where
+                        there is no risk or the episode ended first)
 min_dist                that distance [m] (inf with no pedestrians)
 n_detected              pedestrians detected this step
 n_rejected, all_rejected  rollouts rejected by the chance constraint; the fallback flag
