@@ -70,29 +70,29 @@ def completed_summary(out_dir: Path) -> dict | None:
     return summary if summary.get("outcome") in ("success", "timeout") else None
 
 
-def report_sweep_progress(sweep_dir: Path) -> None:
-    """One line after each job of a sweep: runs done / total and an ETA.
+def report_sweep_progress(sweep_dir: Path, outcome: str) -> None:
+    """One line after each job of a sweep: jobs done / total and an ETA.
 
     ``main`` counts the sweep's jobs and exports DUCCT_SWEEP_TOTAL / DUCCT_SWEEP_START;
-    launcher workers inherit the environment, and finished runs are counted on disk,
-    so this works the same for joblib, submitit_local and Slurm.
+    launcher workers inherit the environment. Each job appends its outcome (success,
+    timeout, failed, or skipped when it was complete already) to a ledger in the sweep
+    folder named by the start time, so the count is this invocation's jobs only and works
+    the same for joblib, submitit_local and Slurm. The ETA uses the jobs that really ran.
     """
     total = int(os.environ.get("DUCCT_SWEEP_TOTAL", "0") or 0)
-    start = float(os.environ.get("DUCCT_SWEEP_START", "0") or 0)
-    if total <= 0:
+    start = os.environ.get("DUCCT_SWEEP_START", "")
+    if total <= 0 or not start:
         return
-    done = failed = 0
-    for p in sweep_dir.rglob("episode.json"):
-        try:
-            outcome = json.loads(p.read_text()).get("outcome")
-        except (OSError, ValueError):
-            continue
-        done += 1
-        failed += outcome == "failed"
-    elapsed = time.time() - start
-    eta = elapsed / max(done, 1) * max(total - done, 0)
-    print(f"sweep: {done}/{total} runs done ({failed} failed), elapsed {elapsed / 60:.1f} min, "
-          f"ETA {eta / 60:.1f} min", flush=True)
+    ledger = sweep_dir / f".progress-{start}"
+    with open(ledger, "a") as fh:  # one short O_APPEND write per job: safe across processes
+        fh.write(outcome + "\n")
+    outcomes = ledger.read_text().split()
+    done, failed, skipped = len(outcomes), outcomes.count("failed"), outcomes.count("skipped")
+    elapsed = time.time() - float(start)
+    ran = done - skipped
+    eta = elapsed / max(ran, 1) * max(total - done, 0)
+    print(f"sweep: {done}/{total} runs done ({skipped} skipped as complete, {failed} failed), "
+          f"elapsed {elapsed / 60:.1f} min, ETA {eta / 60:.1f} min", flush=True)
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
@@ -108,6 +108,8 @@ def _task(dcfg: DictConfig) -> bool:
     done = completed_summary(out_dir)
     if done is not None:  # resume: this run finished in an earlier, interrupted sweep
         print(f"skip (complete): {out_dir}")
+        if not single:
+            report_sweep_progress(Path(hc.sweep.dir), "skipped")
         return bool(done["success"])
     cfg = to_config(dcfg)
     torch.set_num_threads(cfg.torch_threads)
@@ -128,11 +130,11 @@ def _task(dcfg: DictConfig) -> bool:
               file=sys.stderr)
         if single:
             sys.exit(1)
-        report_sweep_progress(Path(hc.sweep.dir))
+        report_sweep_progress(Path(hc.sweep.dir), "failed")
         return False
     print_summary(summary, out_dir)
     if not single:
-        report_sweep_progress(Path(hc.sweep.dir))
+        report_sweep_progress(Path(hc.sweep.dir), summary["outcome"])
     return bool(summary["success"])
 
 

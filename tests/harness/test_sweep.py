@@ -38,6 +38,7 @@ def test_smoke_sweep_joblib_two_workers_resume_and_report(tmp_path):
     mtimes = {p: p.stat().st_mtime_ns for p in sweep.glob("*/steps.parquet")}
     res = _run(args)
     assert (res.stdout + res.stderr).count("skip (complete)") == 4
+    assert "4/4 runs done (4 skipped as complete, 0 failed)" in res.stdout  # counts this sweep only
     assert mtimes == {p: p.stat().st_mtime_ns for p in sweep.glob("*/steps.parquet")}
 
     # an interrupted run (no episode.json) is rerun, the others still skipped
