@@ -59,10 +59,13 @@ def test_same_config_and_seed_give_identical_steps(tmp_path):
 
 
 def test_empty_corridor_reaches_the_goal():
-    ep = Episode(_cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false"]))
+    # a 14 m route (goal at x = 16) keeps the test short; the full 36 m one is the default episode
+    ep = Episode(_cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
+                       "world.goal=[16.0,3.0]", "episode.time_limit_s=30"]))
     while not ep.done:
         ep.step()
-    assert ep.success and ep.world.truth.t < 60.0
+    assert ep.success and ep.world.truth.t < 20.0
+    assert abs(ep.world.truth.robot_pose[1] - 3.0) < 0.2  # on the centre line
 
 
 def test_static_pedestrian_on_centre_line_is_passed_without_contact():
