@@ -333,12 +333,8 @@ class ReplayApp:
             self.show(self.step + delta)
 
         def rerender(_event=None) -> None:
-            self.opts.horizon = int(self.horizon.value)
-            self.opts.tube_stride = int(self.tube_stride.value)
-            self.opts.n_sigma = float(self.n_sigma.value)
-            for k, box in self.layer_boxes.items():
-                self.opts.layers[k] = bool(box.value)
-                self.nodes.layer_visible[k] = bool(box.value)
+            self.opts.read_controls(self.horizon, self.tube_stride, self.n_sigma, self.layer_boxes,
+                                    self.nodes.layer_visible)
             self.show(self.step)
 
         for handle in (self.horizon, self.tube_stride, self.n_sigma, *self.layer_boxes.values()):

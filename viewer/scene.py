@@ -125,6 +125,15 @@ class ViewOptions:
     def on(self, layer: str) -> bool:
         return bool(self.layers.get(layer, True))
 
+    def read_controls(self, horizon, tube_stride, n_sigma, layer_boxes: dict, layer_visible: dict) -> None:
+        """Take the GUI's horizon / tube-stride / n-sigma sliders and layer checkboxes
+        (viser handles with ``.value``) into these options and the nodes' visibility."""
+        self.horizon = int(horizon.value)
+        self.tube_stride = int(tube_stride.value)
+        self.n_sigma = float(n_sigma.value)
+        for k, box in layer_boxes.items():
+            self.layers[k] = layer_visible[k] = bool(box.value)
+
 
 # Node name -> (layer, kind). The viser layer creates exactly these nodes.
 NODES: dict[str, tuple[str, str]] = {

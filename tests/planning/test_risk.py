@@ -21,13 +21,6 @@ COVS = np.stack([rot_cov(0.1, 0.1, 0.0), rot_cov(0.5, 0.2, 0.7), rot_cov(0.25, 0
 POS = np.array([[10.0, 3.0], [10.3, 3.1], [9.8, 2.8], [10.6, 3.5], [9.5, 3.3]])
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Small tensors: one torch thread is faster on a shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def static_tube(means, covs, T: int = 1) -> PredictionTube:

@@ -15,12 +15,6 @@ CRITICS = {"goal": {"weight": 5.0, "threshold": 1.4}, "path_follow": {"weight": 
            "prefer_forward": {"weight": 5.0}}
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def make_controller(kind: str = "ducct", seed: int = 0, K: int = 64, T: int = 16, **risk) -> Controller:

@@ -16,12 +16,6 @@ from test_risk_reference import mc_both, rot_cov
 P_HAT = np.array([10.0, 3.0])
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def exact(region, mu_list, cov_list, robot_cov, p_hat=P_HAT, footprint="paper", dtype=torch.float64):
