@@ -20,6 +20,14 @@ def _copy(src: Path, dst: Path) -> Path:
     return dst
 
 
+def _rewrite_record(run: Path, edit) -> None:
+    """Load run/record.npz, let ``edit`` change the dict of arrays, save it back."""
+    with np.load(run / "record.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    edit(arrays)
+    np.savez_compressed(run / "record.npz", **arrays)
+
+
 def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "viewer.cli", *args], cwd=ROOT, capture_output=True, text=True,
                           timeout=120)
@@ -68,30 +76,26 @@ def test_truncated_parquet(synth_run_dir, tmp_path):
 
 def test_record_shorter_than_steps_is_a_truncated_log(synth_run_dir, tmp_path):
     run = _copy(synth_run_dir, tmp_path / "run")
-    with np.load(run / "record.npz") as z:
-        arrays = {k: z[k] for k in z.files}
-    for k in ("step_t", "robot_pose", "est_pose", "est_cov", "ped_pos"):
-        arrays[k] = arrays[k][:50]
-    np.savez_compressed(run / "record.npz", **arrays)
+
+    def cut(arrays):
+        for k in ("step_t", "robot_pose", "est_pose", "est_cov", "ped_pos"):
+            arrays[k] = arrays[k][:50]
+
+    _rewrite_record(run, cut)
     with pytest.raises(RunFolderError, match=r"truncated log \(50 steps in record.npz, 80 in steps.parquet\)"):
         load_run(run)
 
 
 def test_missing_array_is_named(synth_run_dir, tmp_path):
     run = _copy(synth_run_dir, tmp_path / "run")
-    with np.load(run / "record.npz") as z:
-        arrays = {k: z[k] for k in z.files if k not in ("tube_cov", "weights")}
-    np.savez_compressed(run / "record.npz", **arrays)
+    _rewrite_record(run, lambda arrays: [arrays.pop(k) for k in ("tube_cov", "weights")])
     with pytest.raises(RunFolderError, match="missing arrays weights, tube_cov"):
         load_run(run)
 
 
 def test_wrong_shape_is_named(synth_run_dir, tmp_path):
     run = _copy(synth_run_dir, tmp_path / "run")
-    with np.load(run / "record.npz") as z:
-        arrays = {k: z[k] for k in z.files}
-    arrays["tube_mean"] = arrays["tube_mean"][:, :, :5]
-    np.savez_compressed(run / "record.npz", **arrays)
+    _rewrite_record(run, lambda arrays: arrays.update(tube_mean=arrays["tube_mean"][:, :, :5]))
     with pytest.raises(RunFolderError, match="array tube_mean has shape"):
         load_run(run)
 
