@@ -158,20 +158,37 @@ def _csv(s: str, cast=str) -> list:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="ducct-bench", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--controllers", default="vanilla,dra,ducct")
-    ap.add_argument("--estimators", default="grid,mc")
+    ap = argparse.ArgumentParser(prog="ducct-bench", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument("--episodes", action="store_true",
+                    help="closed-loop throughput instead of cycle latency: short episodes, real-time factor and "
+                         "per-stage ms (sim/harness/bench_episodes.py)")
+    ap.add_argument("--scenarios", default="c3p3,c9p9", help="--episodes: scenarios")
+    ap.add_argument("--sim-s", type=float, default=20.0, help="--episodes: simulated seconds per episode")
+    ap.add_argument("--seed", type=int, default=0, help="--episodes: episode seed")
+    ap.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+                    help="--episodes: extra ducct-run override (repeatable)")
+    ap.add_argument("--controllers", default="vanilla,dra,ducct", help="controllers (comma-separated)")
+    ap.add_argument("--estimators", default="grid,mc", help="risk estimators of the paper model")
     ap.add_argument("--models", default="paper", help="risk.model values: paper,exact")
-    ap.add_argument("--K", default="100,400,1600")
-    ap.add_argument("--peds", default="6,12,18")
-    ap.add_argument("--cycles", type=int, default=20)
+    ap.add_argument("--K", default="100,400,1600", help="rollout counts")
+    ap.add_argument("--peds", default="6,12,18", help="pedestrian counts of the synthetic scene")
+    ap.add_argument("--cycles", type=int, default=20, help="measured cycles per row")
     ap.add_argument("--mc-cycles", type=int, default=None, help="measured cycles for estimator=mc rows (default: --cycles)")
-    ap.add_argument("--warmup", type=int, default=3)
-    ap.add_argument("--devices", default="cpu,cuda" if torch.cuda.is_available() else "cpu")
-    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    ap.add_argument("--warmup", type=int, default=3, help="unmeasured cycles before each row")
+    ap.add_argument("--devices", default="cpu,cuda" if torch.cuda.is_available() else "cpu", help="devices")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="torch threads (1, as each ducct-run worker; 0 = torch's default)")
     ap.add_argument("--no-compare", action="store_true", help="skip the grid-vs-mc accuracy column")
     ap.add_argument("--json", type=Path, default=None, help="write one record per row to FILE")
     args = ap.parse_args(argv)
+    if args.threads < 0:
+        print("ducct-bench: error: --threads must be >= 0", file=sys.stderr)
+        return 2
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    if args.episodes:
+        return _episodes(args)
     register_configs()
     try:
         controllers, estimators, models = _csv(args.controllers), _csv(args.estimators), _csv(args.models)
@@ -188,8 +205,6 @@ def main(argv: list[str] | None = None) -> int:
     if any(d.startswith("cuda") for d in devices) and not torch.cuda.is_available():
         print("ducct-bench: error: cuda requested but not available", file=sys.stderr)
         return 2
-    if args.threads:
-        torch.set_num_threads(args.threads)
     if args.mc_cycles is None:
         args.mc_cycles = args.cycles
     rows = []
@@ -216,6 +231,28 @@ def main(argv: list[str] | None = None) -> int:
     print(f"ducct-bench: controller cycle latency, torch {torch.__version__}, threads {torch.get_num_threads()}; "
           "grid_mc_z_mean = mean |grid - mc| / se_mc over the (k, t) entries of the last cycle's rollouts")
     print(format_table(rows))
+    if args.json:
+        args.json.write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    return 0
+
+
+def _episodes(args: argparse.Namespace) -> int:
+    from sim.harness import bench_episodes
+
+    register_configs()
+    controllers, scenarios = _csv(args.controllers), _csv(args.scenarios)
+    bad = [c for c in controllers if c not in ("vanilla", "dra", "ducct")]
+    if bad or not scenarios or not args.sim_s > 0:
+        print(f"ducct-bench: error: bad option value {bad[0] if bad else '(scenarios/sim-s)'}", file=sys.stderr)
+        return 2
+    rows = []
+    for scenario in scenarios:
+        for controller in controllers:
+            row = bench_episodes.episode_row(controller, scenario, args.sim_s, args.seed, args.override)
+            rows.append(row)
+            print(json.dumps(row), file=sys.stderr, flush=True)
+    print(bench_episodes.header())
+    print(bench_episodes.format_rows(rows))
     if args.json:
         args.json.write_text("\n".join(json.dumps(r) for r in rows) + "\n")
     return 0

@@ -83,16 +83,23 @@ class DiffDriveRobot:
 
     def apply_drive(self, h: float) -> None:
         """Ramp the body velocity towards the command for one sub-step of length h."""
-        v_cur = self.forward_speed()
-        w_cur = self.body.angular_velocity
+        vx, vy, w = self.drive(h, self.body.velocity, self.body.angle, self.body.angular_velocity)
+        self.body.velocity = (vx, vy)
+        self.body.angular_velocity = w
+
+    def drive(self, h: float, velocity, angle: float, angular_velocity: float) -> tuple[float, float, float]:
+        """The body velocity (vx, vy, omega) after one sub-step of length h of ramping
+        towards the command, from the body state (velocity (2,), angle, omega); the
+        caller writes it into the body (``apply_drive``, or the world's batched write)."""
+        c, s = self._drive_dir
+        v_cur = velocity[0] * c + velocity[1] * s  # forward speed along the last sub-step's wheels
         dv = self.cfg.lin_accel * h
         dw = self.cfg.ang_accel * h
         v = v_cur + min(max(self.cmd[0] - v_cur, -dv), dv)
-        w = w_cur + min(max(self.cmd[1] - w_cur, -dw), dw)
-        c, s = self.heading
+        w = angular_velocity + min(max(self.cmd[1] - angular_velocity, -dw), dw)
+        c, s = math.cos(angle), math.sin(angle)
         self._drive_dir = (c, s)
-        self.body.velocity = (v * c, v * s)
-        self.body.angular_velocity = w
+        return v * c, v * s, w
 
     @property
     def pose(self) -> np.ndarray:

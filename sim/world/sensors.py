@@ -27,8 +27,9 @@ a_ww 0.2, floors 0.002 — driving straight at 1 m/s for 36 s accumulates an alo
 std of 0.25 * 1 * sqrt(36 * 0.05) ~= 0.34 m and a heading std of 0.05 * sqrt(36 * 0.05) ~= 0.067 rad.
 
 Lidar: ``beams`` rays from the robot centre, angles ``angle_min + i * 2 pi / beams``
-relative to the heading (default angle_min = -pi), by pymunk ``segment_query_first``
-against walls and pedestrians (the robot's own shape excluded by a ShapeFilter). A hit
+relative to the heading (default angle_min = -pi), cast against the walls and the
+pedestrian circles in one batch (the geometry pymunk's ``segment_query_first`` sees;
+the robot's own body excluded). A hit
 at r in [range_min, range_max) is reported as r + N(0, range_std^2), clipped to
 [range_min, range_max]; no hit, or a hit closer than range_min, reads range_max.
 Computed every ``round(1 / (rate_hz dt))`` control steps (from step 0); None otherwise.
@@ -44,7 +45,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pymunk
 
 from ducct.messages import Detections, LaserScan, Odometry
 
@@ -115,35 +115,59 @@ class WheelOdometry:
 
 
 class Lidar:
-    """Planar lidar by pymunk segment queries."""
+    """Planar lidar: batched ray casts against the map's wall segments and the
+    pedestrian circles (the robot's own body is not seen).
 
-    def __init__(self, cfg: LidarConfig, query_filter: pymunk.ShapeFilter, rng: np.random.Generator) -> None:
+    The walls' pymunk shapes are thick segments whose inner faces are exactly the map
+    segments, and pedestrians are pymunk circles, so this is the geometry a pymunk
+    ``segment_query_first`` with the lidar's filter sees (tests/world/test_sensors.py
+    checks the two agree): a hit is the first crossing of a wall segment or the entry
+    into a circle within [0, range_max]; a beam starting inside a circle does not see
+    that circle (chipmunk's circle query reports entries only).
+    """
+
+    def __init__(self, cfg: LidarConfig, walls: np.ndarray, rng: np.random.Generator) -> None:
         self.cfg = cfg
-        self.filter = query_filter
         self.rng = rng
         self.angles = cfg.angle_min + np.arange(cfg.beams) * (2.0 * math.pi / cfg.beams)
+        w = np.asarray(walls, dtype=float).reshape(-1, 4)
+        self._wa = w[:, :2]  # (W, 2) segment starts
+        self._we = w[:, 2:] - w[:, :2]  # (W, 2) segment directions
 
-    def true_ranges(self, space: pymunk.Space, pose: np.ndarray) -> np.ndarray:
-        """Noise-free ranges (range_max for no hit / too close), (B,)."""
+    def true_ranges(self, pose: np.ndarray, circles: np.ndarray, radius: float) -> np.ndarray:
+        """Noise-free ranges (range_max for no hit / too close), (B,).
+
+        pose: (3,) sensor pose (map); circles: (N, 2) pedestrian centres; radius: theirs.
+        """
         c = self.cfg
-        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-        a = self.angles + th
-        ex = (x + c.range_max * np.cos(a)).tolist()
-        ey = (y + c.range_max * np.sin(a)).tolist()
-        q = space.segment_query_first
-        flt = self.filter
-        start = (x, y)
-        alpha = [
-            (h.alpha if h is not None else 1.0)
-            for h in (q(start, (px, py), 0.0, flt) for px, py in zip(ex, ey))
-        ]
-        r = np.asarray(alpha) * c.range_max
+        a = self.angles + float(pose[2])
+        dx, dy = np.cos(a), np.sin(a)  # (B,) unit beam directions
+        px, py = float(pose[0]), float(pose[1])
+        # walls: p + t d = a_w + s e_w, 0 <= s <= 1, t >= 0 (cross-product form)
+        rx, ry = self._wa[:, 0] - px, self._wa[:, 1] - py  # (W,)
+        ex, ey = self._we[:, 0], self._we[:, 1]
+        den = dx[:, None] * ey - dy[:, None] * ex  # (B, W)
+        safe = np.where(den != 0.0, den, 1.0)
+        t = (rx * ey - ry * ex) / safe
+        u = (rx * dy[:, None] - ry * dx[:, None]) / safe
+        t = np.where((den != 0.0) & (u >= 0.0) & (u <= 1.0) & (t >= 0.0), t, np.inf)
+        r = t.min(axis=1)
+        circles = np.asarray(circles, dtype=float).reshape(-1, 2)
+        if circles.shape[0]:
+            fx, fy = px - circles[:, 0], py - circles[:, 1]  # (N,) centre -> sensor
+            b = dx[:, None] * fx + dy[:, None] * fy  # (B, N)
+            cc = fx * fx + fy * fy - radius * radius  # (N,) > 0 outside the circle
+            disc = b * b - cc
+            tc = -b - np.sqrt(np.maximum(disc, 0.0))  # entry point
+            tc = np.where((disc >= 0.0) & (tc >= 0.0), tc, np.inf)
+            r = np.minimum(r, tc.min(axis=1))
+        r = np.minimum(r, c.range_max)
         r[r < c.range_min] = c.range_max
         return r
 
-    def scan(self, space: pymunk.Space, pose: np.ndarray, t: float) -> LaserScan:
+    def scan(self, pose: np.ndarray, t: float, circles: np.ndarray, radius: float) -> LaserScan:
         c = self.cfg
-        r = self.true_ranges(space, pose)
+        r = self.true_ranges(pose, circles, radius)
         hit = r < c.range_max
         noise = self.rng.normal(0.0, c.range_std, r.shape)
         r = np.where(hit, np.clip(r + noise, c.range_min, c.range_max), c.range_max)

@@ -91,13 +91,13 @@ def desired_force(
     """
     pos = np.asarray(pos, float).reshape(-1, 2)
     vel = np.asarray(vel, float).reshape(-1, 2)
-    goal = np.asarray(goal, float).reshape(-1, 2)
-    v0 = np.broadcast_to(np.asarray(desired_speed, float), (pos.shape[0],))
-    e, dist = _unit(goal - pos)
-    far = dist > cfg.goal_radius
-    f_go = cfg.desired_factor * (e * v0[:, None] - vel) / cfg.relaxation_time
-    f_stop = -vel / cfg.relaxation_time
-    return np.where(far[:, None], f_go, f_stop)
+    d = np.asarray(goal, float).reshape(-1, 2) - pos
+    dist = np.hypot(d[:, 0], d[:, 1])
+    far = dist > cfg.goal_radius  # far implies dist > 0
+    # e * v0 on the far rows (zero elsewhere), then one expression for both branches
+    ev0 = d * (np.asarray(desired_speed, float) * far / np.where(far, dist, 1.0))[:, None]
+    k = np.where(far, cfg.desired_factor, 1.0)[:, None]
+    return k * (ev0 - vel) / cfg.relaxation_time
 
 
 def nearest_points_on_segments(pos: np.ndarray, segments: np.ndarray) -> np.ndarray:
@@ -110,16 +110,17 @@ def nearest_points_on_segments(pos: np.ndarray, segments: np.ndarray) -> np.ndar
     a = seg[:, :2]  # (W, 2)
     ab = seg[:, 2:] - a  # (W, 2)
     ab2 = np.maximum(np.sum(ab * ab, axis=-1), 1e-12)  # (W,)
-    s = np.sum((pos[:, None, :] - a[None]) * ab[None], axis=-1) / ab2  # (N, W)
+    s = (pos @ ab.T - np.sum(a * ab, axis=-1)) / ab2  # (N, W): <pos - a, ab> / |ab|^2
     s = np.clip(s, 0.0, 1.0)
     return a[None] + s[..., None] * ab[None]
 
 
 def nearest_wall_point(pos: np.ndarray, walls: np.ndarray) -> np.ndarray:
     """The nearest point on any wall segment for each position: (N, 2)."""
+    pos = np.asarray(pos, float).reshape(-1, 2)
     pts = nearest_points_on_segments(pos, walls)  # (N, W, 2)
-    d2 = np.sum((pts - np.asarray(pos, float).reshape(-1, 1, 2)) ** 2, axis=-1)
-    idx = np.argmin(d2, axis=1)
+    diff = pts - pos[:, None, :]
+    idx = np.argmin(diff[..., 0] ** 2 + diff[..., 1] ** 2, axis=1)
     return pts[np.arange(pts.shape[0]), idx]
 
 
@@ -138,19 +139,47 @@ def obstacle_force(
     ``k_o exp(-(|p - o| - r) / sigma)`` along ``(p - o)/|p - o|``; the per-agent result is
     the mean (lightsfm) or the sum over valid points (``cfg.obstacle_aggregation``).
     """
-    pos = np.asarray(pos, float).reshape(-1, 2)
-    obs = np.asarray(obstacles, float).reshape(pos.shape[0], -1, 2)
-    if valid is None:
-        valid = np.ones(obs.shape[:2], dtype=bool)
-    away, dist = _unit(pos[:, None, :] - obs)  # (N, M, 2), (N, M)
-    mag = cfg.obstacle_factor * np.exp(-(dist - radius) / cfg.obstacle_sigma)
-    f = np.where(valid[..., None], mag[..., None] * away, 0.0).sum(axis=1)
-    if cfg.obstacle_aggregation == "mean":
-        cnt = valid.sum(axis=1)
-        f = f / np.maximum(cnt, 1)[:, None]
-    elif cfg.obstacle_aggregation != "sum":
+    if cfg.obstacle_aggregation not in ("mean", "sum"):
         raise ValueError(f"obstacle_aggregation must be mean|sum, got {cfg.obstacle_aggregation!r}")
+    pos = np.asarray(pos, float).reshape(-1, 2)
+    away = pos[:, None, :] - np.asarray(obstacles, float).reshape(pos.shape[0], -1, 2)  # (N, M, 2)
+    dist = np.hypot(away[..., 0], away[..., 1])  # (N, M)
+    # magnitude / |p - o| (a point on the obstacle pushes nowhere), masked by valid
+    w = np.exp((radius - dist) / cfg.obstacle_sigma) * (cfg.obstacle_factor * (dist > 0.0)) / np.where(dist > 0.0, dist, 1.0)
+    if valid is not None:
+        w = w * valid
+    f = np.einsum("nm,nmi->ni", w, away)
+    if cfg.obstacle_aggregation == "mean":
+        cnt = away.shape[1] if valid is None else np.maximum(valid.sum(axis=1), 1)[:, None]
+        f = f / cnt
     return f
+
+
+def _social_xy(dx, dy, rvx, rvy, factor, lambda_, gamma, n, n_prime, swap):
+    """Moussaid social force in components (the hot path: no (..., 2) stacking).
+
+    dx, dy: other - me; rvx, rvy: v_me - v_other (broadcast arrays). Returns (Fx, Fy).
+    theta = angle(e) - angle(t) wrapped to (-pi, pi] is computed as
+    atan2(t x e, t . e), one atan2 and no wrap; with ``swap`` the evaluator's
+    atan2(t_x, t_y) is the angle of the vector (t_y, t_x), which takes t's place there.
+    """
+    dist = np.hypot(dx, dy)
+    pos_d = dist > 0.0
+    inv = 1.0 / np.where(pos_d, dist, 1.0)
+    Dx = lambda_ * rvx + dx * inv  # D = lambda (v_me - v_j) + e; e = 0 for coincident agents
+    Dy = lambda_ * rvy + dy * inv
+    dlen = np.hypot(Dx, Dy)
+    ok = pos_d & (dlen > 0.0)  # B = gamma |D| > 0
+    tinv = 1.0 / np.where(ok, dlen, 1.0)
+    tx, ty = Dx * tinv, Dy * tinv
+    ax, ay = (Dy, Dx) if swap else (Dx, Dy)
+    theta = np.arctan2(ax * dy - ay * dx, ax * dx + ay * dy)  # atan2 is scale-invariant in e and t
+    Bs = np.where(ok, gamma * dlen, 1.0)
+    base = -dist / Bs
+    Bt = Bs * theta
+    f_v = np.exp(base - (n_prime * Bt) ** 2) * np.where(ok, -factor, 0.0)
+    f_th = np.exp(base - (n * Bt) ** 2) * np.where(ok, -factor * np.sign(theta), 0.0)
+    return f_v * tx - f_th * ty, f_v * ty + f_th * tx  # f_v t + f_theta leftnormal(t)
 
 
 def social_force_pair(
@@ -172,24 +201,12 @@ def social_force_pair(
     """
     me_pos, me_vel = np.asarray(me_pos, float), np.asarray(me_vel, float)
     other_pos, other_vel = np.asarray(other_pos, float), np.asarray(other_vel, float)
-    e, dist = _unit(other_pos - me_pos)
-    D = lambda_ * (me_vel - other_vel) + e
-    t, dlen = _unit(D)
-    ang_e = np.arctan2(e[..., 1], e[..., 0])
-    if evaluator_atan2_swap:
-        ang_t = np.arctan2(t[..., 0], t[..., 1])
-    else:
-        ang_t = np.arctan2(t[..., 1], t[..., 0])
-    theta = wrap_angle(ang_e - ang_t)
-    B = gamma * dlen
-    ok = (dist > 0.0) & (B > 0.0)
-    Bs = np.where(ok, B, 1.0)
-    base = -dist / Bs
-    f_v = -np.exp(base - (n_prime * Bs * theta) ** 2)
-    f_th = -np.sign(theta) * np.exp(base - (n * Bs * theta) ** 2)
-    left = np.stack([-t[..., 1], t[..., 0]], axis=-1)
-    F = factor * (f_v[..., None] * t + f_th[..., None] * left)
-    return np.where(ok[..., None], F, 0.0)
+    d = other_pos - me_pos
+    rv = me_vel - other_vel
+    d, rv = np.broadcast_arrays(d, rv)
+    Fx, Fy = _social_xy(d[..., 0], d[..., 1], rv[..., 0], rv[..., 1], factor, lambda_, gamma, n, n_prime,
+                        evaluator_atan2_swap)
+    return np.stack((Fx, Fy), axis=-1)
 
 
 def social_force(
@@ -201,21 +218,20 @@ def social_force(
     """Total social force on each agent from all others, (N, 2). factor defaults to cfg."""
     pos = np.asarray(pos, float).reshape(-1, 2)
     vel = np.asarray(vel, float).reshape(-1, 2)
-    N = pos.shape[0]
-    if N < 2:
-        return np.zeros((N, 2))
-    F = social_force_pair(
-        pos[:, None, :],
-        vel[:, None, :],
-        pos[None, :, :],
-        vel[None, :, :],
-        cfg.social_factor if factor is None else factor,
-        cfg.lambda_,
-        cfg.gamma,
-        cfg.n,
-        cfg.n_prime,
-    )  # (N me, N other, 2); the diagonal is zero (|d| = 0)
-    return F.sum(axis=1)
+    if pos.shape[0] < 2:
+        return np.zeros((pos.shape[0], 2))
+    return np.stack(_social_sum(pos, vel, cfg, factor), axis=-1)
+
+
+def _social_sum(pos: np.ndarray, vel: np.ndarray, cfg: SocialForceConfig, factor: float | None = None):
+    """Components (N,), (N,) of the social force on each agent summed over all others
+    (rows: me, columns: other; the diagonal is zero since |d| = 0)."""
+    px, py, vx, vy = pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1]
+    Fx, Fy = _social_xy(px[None, :] - px[:, None], py[None, :] - py[:, None],
+                        vx[:, None] - vx[None, :], vy[:, None] - vy[None, :],
+                        cfg.social_factor if factor is None else factor, cfg.lambda_, cfg.gamma, cfg.n,
+                        cfg.n_prime, False)
+    return Fx.sum(axis=1), Fy.sum(axis=1)
 
 
 def total_force(
@@ -240,11 +256,12 @@ def total_force(
         z = np.zeros((0, 2))
         return SFMForces(z, z, z, z)
     f_d = desired_force(pos, vel, goal, desired_speed, cfg)
-    obs = [nearest_wall_point(pos, walls)[:, None, :]]
+    obs = np.empty((N, 1 if robot_pos is None else 2, 2))
+    obs[:, 0] = nearest_wall_point(pos, walls)
     if robot_pos is not None:
-        obs.append(np.broadcast_to(np.asarray(robot_pos, float).reshape(1, 1, 2), (N, 1, 2)))
-    f_o = obstacle_force(pos, np.concatenate(obs, axis=1), radius, cfg)
-    f_s = social_force(pos, vel, cfg)
+        obs[:, 1] = robot_pos
+    f_o = obstacle_force(pos, obs, radius, cfg)
+    f_s = np.stack(_social_sum(pos, vel, cfg), axis=-1) if N > 1 else np.zeros((N, 2))
     return SFMForces(f_d, f_o, f_s, f_d + f_o + f_s)
 
 

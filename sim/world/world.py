@@ -33,6 +33,7 @@ from typing import List
 
 import numpy as np
 import pymunk
+import pymunk.batch as pb
 
 from ducct.messages import CorridorMap, PedestrianPrior, SensorFrame
 from sim.world.robot import DiffDriveRobot, RobotConfig
@@ -86,6 +87,41 @@ class Truth:
     ped_pos: np.ndarray  # (N, 2)
     ped_vel: np.ndarray  # (N, 2)
     ped_goal_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # (N,) current waypoint
+
+
+class _BodyIO:
+    """Batched reads and writes of every dynamic body's state (pymunk.batch).
+
+    One read is (B, 6) rows angle, x, y, vx, vy, omega in pymunk's native body order;
+    ``ped_rows`` / ``robot_row`` index it. Writes set velocity and angular velocity of
+    all bodies at once from a (B, 3) array in the same order. The same doubles as the
+    per-body properties, at one C call instead of 2 B Python property calls.
+    """
+
+    READ = pb.BodyFields.BODY_ID | pb.BodyFields.ANGLE | pb.BodyFields.POSITION | pb.BodyFields.VELOCITY \
+        | pb.BodyFields.ANGULAR_VELOCITY
+    WRITE = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+
+    def __init__(self, space: pymunk.Space, peds: list[pymunk.Body], robot: pymunk.Body) -> None:
+        self.space = space
+        self._buf = pb.Buffer()
+        self._out = pb.Buffer()
+        pb.get_space_bodies(space, self.READ, self._buf)
+        ids = np.frombuffer(self._buf.int_buf(), dtype=np.int64)
+        row = {int(i): k for k, i in enumerate(ids)}
+        self.ped_rows = np.array([row[b.id] for b in peds], dtype=int)
+        self.robot_row = row[robot.id]
+        self.n_bodies = len(ids)
+
+    def read(self) -> np.ndarray:
+        self._buf.clear()
+        pb.get_space_bodies(self.space, self.READ, self._buf)
+        return np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(self.n_bodies, 6).copy()
+
+    def write_velocities(self, vel: np.ndarray) -> None:
+        """vel (B, 3): vx, vy, omega per body in native order."""
+        self._out.set_float_buf(np.ascontiguousarray(vel, dtype=np.float64).reshape(-1))
+        pb.set_space_bodies(self.space, self.WRITE, self._out)
 
 
 class World:
@@ -201,11 +237,10 @@ class World:
             space, cfg.robot, np.asarray(cfg.robot_start, float), pymunk.ShapeFilter(categories=CAT_ROBOT)
         )
         self.space = space
+        self._io = _BodyIO(space, self._bodies, self.robot.body)
         s_odo, s_lid, s_det = (np.random.default_rng(s) for s in self._seeds)
         self.odometry = WheelOdometry(cfg.odometry, np.asarray(cfg.robot_start, float), s_odo)
-        self.lidar = Lidar(
-            cfg.lidar, pymunk.ShapeFilter(categories=CAT_LIDAR, mask=CAT_WALL | CAT_PED), s_lid
-        )
+        self.lidar = Lidar(cfg.lidar, self._map.walls, s_lid)
         self.detector = PedestrianDetector(cfg.detection, s_det)
         self._step_idx = 0
         self.robot_contacts: set = set()  # what the robot body touched during the last step
@@ -219,11 +254,9 @@ class World:
 
     # ------------------------------------------------------------------ stepping
     def _ped_state(self) -> tuple[np.ndarray, np.ndarray]:
-        if not self._bodies:
-            return np.zeros((0, 2)), np.zeros((0, 2))
-        pos = np.array([b.position for b in self._bodies], dtype=float)
-        vel = np.array([b.velocity for b in self._bodies], dtype=float)
-        return pos, vel
+        """Pedestrian positions and velocities (N, 2), (N, 2) from pymunk."""
+        state = self._io.read()
+        return state[self._io.ped_rows, 1:3], state[self._io.ped_rows, 3:5]
 
     def _collect_contact(self, arb: pymunk.Arbiter) -> None:
         for s in arb.shapes:
@@ -241,33 +274,34 @@ class World:
         rows = np.arange(n)
         cap = self._speed if sf.speed_cap == "desired" else sf.max_speed
         walls = self._map.walls
+        io, r = self._io, self._io.robot_row
         fwd = 0.0
-        a0 = self.robot.body.angle
         t0 = self.t
-        rb = self.robot.body
-        pos, vel = self._ped_state()
+        a0 = self.robot.body.angle
+        state = io.read()  # (B, 6): angle, x, y, vx, vy, omega per body
         for k in range(cfg.physics_substeps):
             t_sub = t0 + k * h
+            vel_out = state[:, 3:6].copy()
             if n:
+                pos, vel = state[io.ped_rows, 1:3], state[io.ped_rows, 3:5]
                 walking = t_sub >= self._phase
                 goals = self._wp[rows, self._goal_idx]
                 v0 = np.where(walking, self._speed, 0.0)
-                F = total_force(pos, vel, goals, v0, walls, np.array(rb.position), cfg.ped_radius, sf).total
-                vnew = cap_speed(vel + F * h, cap).tolist()
-                for b, v in zip(self._bodies, vnew):
-                    b.velocity = v
-            self.robot.apply_drive(h)
-            p_before = rb.position
-            ang_before = rb.angle
+                F = total_force(pos, vel, goals, v0, walls, state[r, 1:3], cfg.ped_radius, sf).total
+                vel_out[io.ped_rows, :2] = cap_speed(vel + F * h, cap)
+            vel_out[r] = self.robot.drive(h, state[r, 3:5], state[r, 0], state[r, 5])
+            io.write_velocities(vel_out)
             self.space.step(h)
-            p_after = rb.position
-            mid = 0.5 * (ang_before + rb.angle)
-            fwd += (p_after[0] - p_before[0]) * math.cos(mid) + (p_after[1] - p_before[1]) * math.sin(mid)
-            rb.each_arbiter(self._collect_contact)
+            before = state[r]
+            state = io.read()
+            mid = 0.5 * (before[0] + state[r, 0])
+            fwd += (state[r, 1] - before[1]) * math.cos(mid) + (state[r, 2] - before[2]) * math.sin(mid)
+            self.robot.body.each_arbiter(self._collect_contact)
             if n:
-                pos, vel = self._ped_state()
+                pos = state[io.ped_rows, 1:3]
                 goals = self._wp[rows, self._goal_idx]
-                reached = (np.sum((pos - goals) ** 2, axis=1) <= sf.goal_radius**2) & (t_sub + h >= self._phase)
+                d = pos - goals
+                reached = (d[:, 0] ** 2 + d[:, 1] ** 2 <= sf.goal_radius**2) & (t_sub + h >= self._phase)
                 if reached.any():
                     self._goal_idx = np.where(reached, (self._goal_idx + 1) % self._n_wp, self._goal_idx)
         self._step_idx += 1
@@ -283,10 +317,10 @@ class World:
         t = self.t
         pose = self.robot.pose
         scan = None
+        pos = self._ped_state()[0] if self._bodies else np.zeros((0, 2))
         if self._step_idx % self._lidar_period == 0:
-            scan = self.lidar.scan(self.space, pose, t)
+            scan = self.lidar.scan(pose, t, pos, self.cfg.ped_radius)
         if self._step_idx % self._det_period == 0:
-            pos, _ = self._ped_state()
             det = self.detector.detect(pose[:2], self._ids, pos, t)
         else:
             det = self.detector.empty(t)

@@ -1,0 +1,120 @@
+"""``ducct-bench --episodes``: closed-loop throughput, stage by stage.
+
+Runs short episodes (default 20 s of simulated time, no viewer record) for each
+controller x scenario in this process, one torch thread, and reports per row
+
+* ``rtf``: the real-time factor, simulated seconds / wall seconds of the loop;
+* ``ms_step``: wall milliseconds per 20 Hz step (= 50 / rtf);
+* the median milliseconds per step of every stage of the loop: ``physics`` (pymunk
+  sub-steps and the social force), ``sensors`` (odometry, lidar, detections),
+  ``localization``, ``tracking``, ``prediction``, ``consistency`` (NEES bookkeeping),
+  ``controller`` (the whole cycle), and ``other`` (the episode's own bookkeeping:
+  metrics, the logged row), plus the controller's own stages as it reports them
+  (``tube``, ``rollout`` = sampling + clamping + rollout, each critic, ``weights``);
+* ``core_Msteps``: the MPPI core's throughput in million rollout-steps per second,
+  K * T / (median of rollout + weights), i.e. sampling, clamping, the rollout, the
+  softmin and the average, without the critics.
+
+Stages are timed by wrapping the episode's components (``world.step`` /
+``world._sense``, ``localizer.update``, ``tracker.update``, ``predictor.predict``,
+``consistency.add``, ``controller.step``), so the same script times any version of
+the loop that has those components: that is how the before/after tables in
+docs/throughput.md were made, back to back on one machine.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+
+import numpy as np
+import torch
+from hydra import compose, initialize_config_dir
+
+STAGES = ("physics", "sensors", "localization", "tracking", "prediction", "consistency", "controller", "other")
+
+
+class _Timer:
+    """Accumulates wall time per stage within the current step."""
+
+    def __init__(self) -> None:
+        self.now: dict[str, float] = defaultdict(float)
+
+    def wrap(self, obj, attr: str, stage: str) -> None:
+        fn = getattr(obj, attr)
+
+        def timed(*a, **kw):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **kw)
+            finally:
+                self.now[stage] += time.perf_counter() - t0
+
+        setattr(obj, attr, timed)
+
+
+def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrides: list[str]) -> dict:
+    """Run one episode for ``sim_s`` simulated seconds and time its stages."""
+    from sim.harness.app import CONF_DIR
+    from sim.harness.episode import Episode
+    from sim.harness.schema import to_config
+
+    ovs = [f"controller={controller}", f"scenario={scenario}", f"seed={seed}", "log.cycles=false",
+           f"episode.time_limit_s={sim_s}", *overrides]
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = to_config(compose(config_name="config", overrides=ovs))
+    ep = Episode(cfg, None)
+    timer = _Timer()
+    timer.wrap(ep.world, "_sense", "sensors")
+    timer.wrap(ep.world, "step", "world")  # includes sensors; physics = world - sensors
+    if ep.localizer is not None:
+        timer.wrap(ep.localizer, "update", "localization")
+    timer.wrap(ep.tracker, "update", "tracking")
+    timer.wrap(ep.predictor, "predict", "prediction")
+    timer.wrap(ep.consistency, "add", "consistency")
+    timer.wrap(ep.controller, "step", "controller")
+    per_stage: dict[str, list[float]] = defaultdict(list)
+    ctrl_stages: dict[str, list[float]] = defaultdict(list)
+    t_start = time.perf_counter()
+    while not ep.done:
+        timer.now.clear()
+        t0 = time.perf_counter()
+        ep.step()
+        total = time.perf_counter() - t0
+        s = dict(timer.now)
+        s["physics"] = s.pop("world", 0.0) - s.get("sensors", 0.0)
+        s["other"] = total - sum(s.values())
+        for k in STAGES:
+            per_stage[k].append(s.get(k, 0.0) * 1e3)
+        for k, v in ep.last_record.timings_ms.items():
+            if k != "cycle_ms":
+                ctrl_stages[k.removesuffix("_ms")].append(v)
+    wall = time.perf_counter() - t_start
+    sim = ep.step_index * cfg.world.dt
+    K, T = cfg.controller.mppi.K, cfg.controller.mppi.T
+    core = np.median(np.add(ctrl_stages["rollout"], ctrl_stages["weights"]))
+    row = {"controller": controller, "scenario": scenario, "seed": seed, "sim_s": round(sim, 3),
+           "wall_s": wall, "rtf": sim / wall, "ms_step": wall / ep.step_index * 1e3,
+           "core_Msteps": K * T / (core * 1e-3) / 1e6, "K": K, "T": T}
+    row.update({f"{k}_ms": float(np.median(v)) for k, v in per_stage.items()})
+    row.update({f"ctrl.{k}_ms": float(np.median(v)) for k, v in ctrl_stages.items()})
+    return row
+
+
+def format_rows(rows: list[dict]) -> str:
+    """Fixed-width table: throughput, then the stage medians [ms per step] (headers
+    without the ``_ms`` suffix of the row keys)."""
+    ctrl_keys = sorted({k for r in rows for k in r if k.startswith("ctrl.")})
+    cols = [("controller", "{}"), ("scenario", "{}"), ("sim_s", "{:.0f}"), ("rtf", "{:.2f}"), ("ms_step", "{:.2f}"),
+            ("core_Msteps", "{:.2f}")] + [(f"{k}_ms", "{:.2f}") for k in STAGES] + [(k, "{:.2f}") for k in ctrl_keys]
+    body = [["" if r.get(c) is None else f.format(r[c]) for c, f in cols] for r in rows]
+    heads = [c.removesuffix("_ms") for c, _ in cols]
+    w = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(heads)]
+    line = lambda xs: "  ".join(x.rjust(w[i]) for i, x in enumerate(xs))  # noqa: E731
+    return "\n".join([line(heads), line(["-" * n for n in w])] + [line(b) for b in body])
+
+
+def header() -> str:
+    return (f"ducct-bench --episodes: closed-loop throughput, torch {torch.__version__}, "
+            f"threads {torch.get_num_threads()}; rtf = simulated s / wall s; stage columns = median ms per "
+            "20 Hz step; core_Msteps = K*T / (rollout + weights) in M rollout-steps/s")
