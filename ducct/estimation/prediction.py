@@ -63,38 +63,50 @@ class PredictorConfig:
             )
 
 
-def _segments(wp: np.ndarray, cyclic: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Start and end indices of the route's segments."""
-    M = wp.shape[0]
-    if M == 1:
-        return np.zeros(1, dtype=int), np.zeros(1, dtype=int)
-    a = np.arange(M if cyclic else M - 1)
-    return a, (a + 1) % M
+def infer_targets(p: np.ndarray, v: np.ndarray, wp: np.ndarray, M: np.ndarray, cyclic: np.ndarray, r_goal: float,
+                  min_speed: float, align_weight: float) -> np.ndarray:
+    """Index of the waypoint each pedestrian most likely heads to, (N,).
+
+    p, v: (N, 2); wp: (N, Mmax, 2) routes padded after their M (N,) waypoints; cyclic (N,).
+    Segment i runs wp[i] -> wp[(i + 1) % M] (the closing one only on a cyclic route); its
+    cost is the distance to it plus align_weight (1 - cos angle(v, segment)) when
+    |v| >= min_speed; the target is the cheapest segment's end, or the waypoint after it
+    when p is already within r_goal of that end.
+    """
+    N, Mmax = wp.shape[:2]
+    rows = np.arange(N)[:, None]
+    ia = np.arange(Mmax)[None, :]  # (1, Mmax)
+    ib = (ia + 1) % M[:, None]  # (N, Mmax)
+    valid = ia < np.where(cyclic, M, M - 1)[:, None]
+    A, B = wp[rows, ia], wp[rows, ib]
+    d = B - A
+    L2 = np.maximum(d[..., 0] ** 2 + d[..., 1] ** 2, 1e-12)
+    rel = p[:, None, :] - A
+    s = np.clip((rel[..., 0] * d[..., 0] + rel[..., 1] * d[..., 1]) / L2, 0.0, 1.0)
+    e = rel - s[..., None] * d
+    cost = np.sqrt(e[..., 0] ** 2 + e[..., 1] ** 2)
+    speed = np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2)
+    moving = speed >= min_speed
+    cosang = (d[..., 0] * v[:, None, 0] + d[..., 1] * v[:, None, 1]) / (np.sqrt(L2) * np.where(moving, speed, 1.0)[:, None])
+    cost = cost + np.where(moving[:, None], align_weight * (1.0 - cosang), 0.0)
+    cost = np.where(valid, cost, np.inf)
+    # ties (e.g. beyond the end of a back-and-forth route, both directions of one segment
+    # are equally near) go to the first segment, robustly to rounding
+    k = np.argmax(cost <= cost.min(axis=1, keepdims=True) + 1e-9, axis=1)
+    tgt = ib[np.arange(N), k]
+    # already inside the switching radius of that waypoint: it heads to the next one
+    gap = wp[np.arange(N), tgt] - p
+    inside = (np.sqrt(gap[:, 0] ** 2 + gap[:, 1] ** 2) < r_goal) & (cyclic | (tgt < M - 1))
+    tgt = np.where(inside, (tgt + 1) % M, tgt)
+    return np.where(M > 1, tgt, 0)
 
 
 def infer_target(p: np.ndarray, v: np.ndarray, wp: np.ndarray, cyclic: bool, r_goal: float,
                  min_speed: float, align_weight: float) -> int:
-    """Index of the waypoint the pedestrian at p with velocity v most likely heads to."""
-    M = wp.shape[0]
-    if M == 1:
-        return 0
-    ia, ib = _segments(wp, cyclic)
-    A, B = wp[ia], wp[ib]
-    d = B - A
-    L2 = np.maximum(np.sum(d * d, axis=1), 1e-12)
-    s = np.clip(np.sum((p - A) * d, axis=1) / L2, 0.0, 1.0)
-    dist = np.linalg.norm(p - (A + s[:, None] * d), axis=1)
-    cost = dist.copy()
-    speed = float(np.linalg.norm(v))
-    if speed >= min_speed:
-        cosang = np.sum(d * v, axis=1) / (np.sqrt(L2) * speed)
-        cost = cost + align_weight * (1.0 - cosang)
-    k = int(np.argmin(cost))
-    tgt = int(ib[k])
-    # already inside the switching radius of that waypoint: it heads to the next one
-    if np.linalg.norm(wp[tgt] - p) < r_goal and (cyclic or tgt < M - 1):
-        tgt = (tgt + 1) % M
-    return tgt
+    """``infer_targets`` for one pedestrian: p, v (2,), route wp (M, 2)."""
+    wp = np.asarray(wp, float).reshape(-1, 2)
+    return int(infer_targets(np.asarray(p, float).reshape(1, 2), np.asarray(v, float).reshape(1, 2), wp[None],
+                             np.array([wp.shape[0]]), np.array([bool(cyclic)]), r_goal, min_speed, align_weight)[0])
 
 
 class GoalDirectedPredictor:
@@ -111,7 +123,14 @@ class GoalDirectedPredictor:
         self.calib = calib
         self.device = torch.device(device)
         self.priors = {int(p.id): p for p in priors}
-        self._wp = {pid: np.asarray(p.waypoints, dtype=float).reshape(-1, 2) for pid, p in self.priors.items()}
+        # every route padded into one array, so a cycle's lookups are one fancy index
+        wps = [np.asarray(p.waypoints, dtype=float).reshape(-1, 2) for p in self.priors.values()]
+        self._route_row = {pid: k for k, pid in enumerate(self.priors)}
+        self._route_len = np.array([w.shape[0] for w in wps] or [1], dtype=int)
+        self._route_cyclic = np.array([bool(p.cyclic) for p in self.priors.values()] or [False])
+        self._routes = np.zeros((max(len(wps), 1), int(self._route_len.max()), 2))
+        for k, w in enumerate(wps):
+            self._routes[k, : w.shape[0]] = w
         T, dt = int(cfg.T), float(cfg.dt)
         self.F = cv_transition(dt)
         self.Q = cv_process_noise(dt, float(cfg.process_noise))
@@ -141,41 +160,63 @@ class GoalDirectedPredictor:
         p = x[:, :2].astype(float).copy()
         v = x[:, 2:4].astype(float)
         speed = np.minimum(np.linalg.norm(v, axis=1), float(cfg.max_speed))
-        has = np.array([int(i) in self._wp for i in ids], dtype=bool)
-        Mmax = max([self._wp[int(i)].shape[0] for i in ids if int(i) in self._wp] or [1])
-        wp = np.zeros((N, Mmax, 2))
-        M = np.ones(N, dtype=int)
-        cyc = np.zeros(N, dtype=bool)
-        tgt = np.zeros(N, dtype=int)
-        for n in np.flatnonzero(has):
-            pid = int(ids[n])
-            w = self._wp[pid]
-            wp[n, : w.shape[0]] = w
-            M[n] = w.shape[0]
-            cyc[n] = bool(self.priors[pid].cyclic)
-            tgt[n] = infer_target(p[n], v[n], w, cyc[n], cfg.r_goal, cfg.min_speed, cfg.align_weight)
-            self.last_targets[pid] = int(tgt[n])
-        step = speed * dt
-        r2 = float(cfg.r_goal) ** 2
+        row = np.array([self._route_row.get(int(i), -1) for i in ids], dtype=int)
+        has = row >= 0
+        r = np.where(has, row, 0)
+        wp, M, cyc = self._routes[r], np.where(has, self._route_len[r], 1), has & self._route_cyclic[r]
+        tgt = np.where(has, infer_targets(p, v, wp, M, cyc, cfg.r_goal, cfg.min_speed, cfg.align_weight), 0)
+        self.last_targets.update((int(i), int(k)) for i, k in zip(ids[has], tgt[has]))
+        return self._walk(p, v, has, wp, M, cyc, tgt, speed * dt, T, dt)
+
+    def _walk(self, p, v, has, wp, M, cyc, tgt, step, T: int, dt: float) -> np.ndarray:
+        """The goal-directed walk of T steps, (N, T, 2), one straight leg at a time.
+
+        Step by step the mean moves min(step, dist) towards its target waypoint and
+        switches to the next one at the start of a step when it is within r_goal (at most
+        one switch per step). On a leg towards a fixed target g from q (D = |g - q|) the
+        position after k moves is g + (q - g) max(D - k step, 0) / D, and the switch comes
+        before move k* = floor((D - r_goal) / step) + 1: so each leg is one vectorised
+        expression over (N, T) and the loop runs once per waypoint switch (a few per
+        2-s horizon) instead of once per step. Pedestrians without a prior walk CV.
+        """
+        N = p.shape[0]
         rows = np.arange(N)
-        can_switch_static = cyc | (M > 1)
-        out = np.empty((N, T, 2))
-        for t in range(T):
+        r = float(self.cfg.r_goal)
+        out = p[:, None, :] + v[:, None, :] * (dt * np.arange(1, T + 1))[None, :, None]  # CV everywhere first
+        k_grid = np.arange(1, T + 1)[None, :]  # (1, T): steps 1..T
+        done = np.where(has, 0, T)  # steps written by the walk so far
+        just = np.zeros(N, dtype=bool)  # switched at the start of step `done` (no second check before a move)
+        for _ in range(T + 2 * int(M.max(initial=1))):
+            act = done < T
+            if not act.any():
+                break
             g = wp[rows, tgt]
-            dv = g - p
-            dd = np.einsum("ni,ni->n", dv, dv)
-            sw = has & (dd < r2) & can_switch_static & (cyc | (tgt < M - 1))
-            if sw.any():
+            d = g - p
+            dd = d[:, 0] ** 2 + d[:, 1] ** 2
+            can = (M > 1) & (cyc | (tgt < M - 1))
+            sw = act & can & ~just & (dd < r * r)
+            if sw.any():  # switch at the start of step `done`, before its move
                 tgt = np.where(sw, (tgt + 1) % M, tgt)
-                g = wp[rows, tgt]
-                dv = g - p
-                dd = np.einsum("ni,ni->n", dv, dv)
-            dist = np.sqrt(dd)
-            frac = np.where(dist > 1e-9, np.minimum(step, dist) / np.maximum(dist, 1e-9), 0.0)
-            p_goal = p + dv * frac[:, None]
-            p_cv = p + v * dt
-            p = np.where(has[:, None], p_goal, p_cv)
-            out[:, t] = p
+                just = just | sw
+                continue
+            D = np.sqrt(dd)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                k_sw = np.where(can & (step > 0), np.floor((D - r) / np.where(step > 0, step, 1.0)) + 1, np.inf)
+            k_sw = np.maximum(k_sw, 1)  # at least one move on a leg
+            n_mv = np.where(act, np.minimum(k_sw, T - done), 0).astype(int)
+            k = k_grid - done[:, None]  # moves of this leg at each step index
+            on = (k >= 1) & (k <= n_mv[:, None])
+            rem = np.maximum(D[:, None] - k * step[:, None], 0.0)  # distance left after k moves
+            scale = np.where(D > 1e-9, 1.0 / np.where(D > 1e-9, D, 1.0), 0.0)
+            leg = g[:, None, :] - d[:, None, :] * (rem * scale[:, None])[..., None]
+            leg = np.where((D > 1e-9)[:, None, None], leg, p[:, None, :])  # at the target: stays
+            out = np.where(on[..., None], leg, out)
+            last = np.clip(done + n_mv - 1, 0, T - 1)
+            p = np.where((n_mv > 0)[:, None], out[rows, last], p)
+            switch = act & (n_mv == k_sw) & (done + n_mv < T)
+            done = done + n_mv
+            tgt = np.where(switch, (tgt + 1) % M, tgt)
+            just = switch
         return out
 
     # -- public -----------------------------------------------------------------------

@@ -172,16 +172,39 @@ class CostmapCritic(Critic):
     walls: torch.Tensor | None = None  # (W, 4) segments
 
     def distance_to_obstacles(self, points: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
-        """points (K, T, 2); obstacles (N, 2) -> (K, T) distance to the nearest surface."""
-        a, b = self.walls[:, :2], self.walls[:, 2:]
-        d = b - a
-        rel = points[..., None, :] - a
-        s = ((rel * d).sum(-1) / (d * d).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
-        dist = torch.linalg.norm(rel - s[..., None] * d, dim=-1).min(dim=-1).values
+        """points (K, T, 2); obstacles (N, 2) -> (K, T) distance to the nearest surface.
+
+        One wall segment at a time on (K, T) component tensors with Python-float segment
+        constants: on a CPU this is several times faster than broadcasting to
+        (K, T, W, 2) and reducing over the small W axis (per-op overhead dominates)."""
+        px, py = points[..., 0], points[..., 1]
+        d2 = None
+        for ax, ay, dx, dy, inv in self._wall_constants():
+            rx, ry = px - ax, py - ay
+            s = ((rx * dx + ry * dy) * inv).clamp_(0.0, 1.0)
+            ex, ey = rx - s * dx, ry - s * dy
+            dd = ex * ex + ey * ey
+            d2 = dd if d2 is None else torch.minimum(d2, dd)
+        dist = d2.sqrt_()
         if self.params.get("include_pedestrians", True) and obstacles.shape[0] > 0:
-            dp = torch.cdist(points.reshape(-1, 2), obstacles.to(points)).reshape(*points.shape[:-1], -1)
-            dist = torch.minimum(dist, dp.min(dim=-1).values - float(self.params.get("obstacle_radius", 0.3)))
+            # exact squared distances, one detection at a time (torch.cdist's matrix-product
+            # mode is off by millimetres at these coordinates, and no faster here)
+            dp2 = None
+            for ox, oy in obstacles.detach().cpu().double().tolist():
+                dx, dy = px - ox, py - oy
+                dd = dx * dx + dy * dy
+                dp2 = dd if dp2 is None else torch.minimum(dp2, dd)
+            dist = torch.minimum(dist, dp2.sqrt_() - float(self.params.get("obstacle_radius", 0.3)))
         return dist
+
+    def _wall_constants(self) -> list[tuple[float, float, float, float, float]]:
+        """(a_x, a_y, d_x, d_y, 1 / |d|^2) per wall segment a -> a + d, cached."""
+        if getattr(self, "_walls_key", None) is not self.walls:
+            w = self.walls.detach().cpu().double().tolist()
+            self._walls_const = [(x0, y0, x1 - x0, y1 - y0, 1.0 / max((x1 - x0) ** 2 + (y1 - y0) ** 2, 1e-12))
+                                 for x0, y0, x1, y1 in w]
+            self._walls_key = self.walls
+        return self._walls_const
 
     def cell_cost(self, dist: torch.Tensor) -> torch.Tensor:
         r_ins = float(self.params.get("inscribed_radius", 0.3))
