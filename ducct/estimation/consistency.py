@@ -28,7 +28,6 @@ id, -1 for 'loc'), ``value`` (the NEES, dof 2).
 
 from __future__ import annotations
 
-from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -71,12 +70,50 @@ def _stats(v: np.ndarray, dof: int) -> tuple[float, float]:
     return float(np.mean(v)), l2_divergence(v, dof)
 
 
+class _TubeRing:
+    """The last T + 1 prediction tubes in preallocated arrays, one slot per tube (oldest
+    overwritten), so matching the truth against every kept tube is one vectorised pass.
+
+    t0 (S,) tube times (NaN: empty slot); ids (S, Nmax) -1 padded; mean (S, Nmax, T', 2);
+    cov (S, Nmax, T', 2, 2), float64. Nmax grows with the largest tube seen.
+    """
+
+    def __init__(self, T: int) -> None:
+        self.S = int(T) + 1
+        self.t0: np.ndarray | None = None
+        self.next = 0
+        self.T_tube = 0
+
+    def add(self, t0: float, ids: np.ndarray, mean: np.ndarray, cov: np.ndarray) -> None:
+        n, T = mean.shape[:2]
+        if self.t0 is None or n > self.ids.shape[1] or T != self.T_tube:
+            self._grow(max(n, 0 if self.t0 is None else self.ids.shape[1]), T)
+        k = self.next
+        self.next = (k + 1) % self.S
+        self.t0[k] = t0
+        self.ids[k] = -1
+        self.ids[k, :n] = ids
+        self.mean[k, :n] = mean
+        self.cov[k, :n] = cov
+
+    def _grow(self, nmax: int, T: int) -> None:
+        old = None if self.t0 is None else (self.t0, self.ids, self.mean, self.cov)
+        self.T_tube = T
+        self.t0 = np.full(self.S, np.nan)
+        self.ids = np.full((self.S, nmax), -1, dtype=int)
+        self.mean = np.zeros((self.S, nmax, T, 2))
+        self.cov = np.tile(np.eye(2), (self.S, nmax, T, 1, 1))
+        if old is not None and old[2].shape[2] == T:
+            n0 = old[1].shape[1]
+            self.t0[:], self.ids[:, :n0], self.mean[:, :n0], self.cov[:, :n0] = old
+
+
 class ConsistencyAccumulator:
     """Collects localization and prediction NEES samples over one episode."""
 
     def __init__(self, T: int = 40, dt: float = 0.05, dof: int = 2) -> None:
         self.T, self.dt, self.dof = int(T), float(dt), int(dof)
-        self._tubes: deque = deque()  # (t0, ids, mean (N,T,2), cov (N,T,2,2))
+        self._tubes = _TubeRing(self.T)
         self._loc: list[tuple[float, float]] = []  # (t, value)
         self._pred: list[np.ndarray] = []  # rows (t0, h, id, value)
 
@@ -103,38 +140,38 @@ class ConsistencyAccumulator:
     def add_tube(self, t: float, tube) -> None:
         if tube is None or tube.n == 0:
             return
-        mean = tube.mean.detach().cpu().numpy().astype(float)
-        cov = tube.cov.detach().cpu().numpy().astype(float)
-        self._tubes.append((float(t), np.asarray(tube.ids, dtype=int).copy(), mean, cov))
+        self._tubes.add(float(t), np.asarray(tube.ids, dtype=int), tube.mean.detach().cpu().numpy(),
+                        tube.cov.detach().cpu().numpy())
 
     def add_truth(self, t: float, ids, pos) -> None:
         """Compare the realised positions at time t with every kept tube's matching step."""
         ids = np.asarray(ids, dtype=int).reshape(-1)
         pos = np.asarray(pos, dtype=float).reshape(-1, 2)
-        horizon = self.T * self.dt
-        while self._tubes and t - self._tubes[0][0] > horizon + 0.5 * self.dt:
-            self._tubes.popleft()
-        if ids.size == 0:
+        ring = self._tubes
+        if ids.size == 0 or ring.t0 is None:
             return
+        hf = (t - ring.t0) / self.dt  # (S,) horizon step of each kept tube now (NaN: empty slot)
+        hf = np.where(np.isfinite(hf), hf, -1.0)
+        h = np.rint(hf).astype(int)
+        live = (h >= 1) & (h <= min(self.T, ring.T_tube)) & (np.abs(hf - h) <= 0.25)
+        if not live.any():
+            return
+        s = np.flatnonzero(live)
+        hs = h[s]
+        tids = ring.ids[s]  # (S', Nmax), -1 padded
         sid = np.argsort(ids, kind="stable")
         ids_sorted = ids[sid]
-        errs, covs, metas = [], [], []
-        for t0, tids, mean, cov in self._tubes:
-            hf = (t - t0) / self.dt
-            h = int(round(hf))
-            if h < 1 or h > mean.shape[1] or abs(hf - h) > 0.25:
-                continue
-            k = np.minimum(np.searchsorted(ids_sorted, tids), ids_sorted.size - 1)
-            ok = ids_sorted[k] == tids  # tube ids still in the truth
-            if not ok.any():
-                continue
-            jt, jr = np.flatnonzero(ok), sid[k[ok]]
-            errs.append(mean[jt, h - 1] - pos[jr])
-            covs.append(cov[jt, h - 1])
-            metas.append(np.column_stack([np.full(jt.size, t0), np.full(jt.size, h), tids[jt]]))
-        if errs:
-            v = nees(np.concatenate(errs), np.concatenate(covs))
-            self._pred.append(np.column_stack([np.concatenate(metas), v]))
+        k = np.minimum(np.searchsorted(ids_sorted, tids), ids_sorted.size - 1)
+        ok = (ids_sorted[k] == tids) & (tids >= 0)  # tube ids still in the truth
+        if not ok.any():
+            return
+        si, ni = np.nonzero(ok)
+        hh = hs[si] - 1
+        err = ring.mean[s[si], ni, hh] - pos[sid[k[si, ni]]]
+        v = nees(err, ring.cov[s[si], ni, hh])
+        # rows ordered by tube age (oldest first), then by the tube's pedestrian order
+        order = np.lexsort((ni, ring.t0[s[si]]))
+        self._pred.append(np.column_stack([ring.t0[s[si]], hs[si], tids[si, ni], v])[order])
 
     # -- results --------------------------------------------------------------------
     def loc_values(self) -> np.ndarray:

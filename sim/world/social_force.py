@@ -1,4 +1,4 @@
-"""Social-force pedestrian model (lightsfm / HuNavSim flavour), pure numpy, vectorised.
+"""Social-force pedestrian model (lightsfm / HuNavSim flavour).
 
 All forces are *accelerations* [m/s^2] as in lightsfm (no mass): the simulator integrates
 ``v <- v + F * h`` and caps the speed (``SocialForceConfig.speed_cap``).
@@ -24,6 +24,16 @@ Components (DESIGN §5, §10; lightsfm ``sfm.hpp``):
   HuNavSim's evaluator (``hunav_evaluator/sfm.py``) computes the second angle as
   ``atan2(t_x, t_y)`` (arguments swapped); ``evaluator_atan2_swap=True`` reproduces it
   for comparison. The correct formula is the default.
+
+Implementation: each force is written once, as a scalar function compiled by numba
+(``_desired``, ``_nearest_wall``, ``_point_repulsion``, ``_social``); the array API
+below (``desired_force``, ``obstacle_force``, ``social_force_pair``, ``total_force``,
+...) loops over them in compiled code. The world calls ``total_force`` ten times per
+20 Hz step for up to 18 pedestrians: as numpy expressions that cost ~170 us a call
+(per-op overhead on tiny arrays), compiled a few microseconds. ``cache=True`` keeps the
+compiled code in ``__pycache__`` so sweeps and tests compile once per machine.
+theta is computed as atan2(t x e, t . e) (= angle(e) - angle(t) wrapped to (-pi, pi],
+with one atan2 and no wrap; atan2 is scale-invariant, so D and d stand for t and e).
 """
 
 from __future__ import annotations
@@ -32,6 +42,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 
 @dataclass
@@ -71,10 +82,157 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return np.where(w == -np.pi, np.pi, w)
 
 
-def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    n = np.sqrt(np.sum(v * v, axis=-1))
-    safe = np.where(n > 0.0, n, 1.0)
-    return v / safe[..., None] * (n > 0.0)[..., None], n
+_JIT = dict(cache=True, nogil=True)
+
+# ----------------------------------------------------------------------------- scalar forces
+
+
+@njit(**_JIT)
+def _desired(px, py, vx, vy, gx, gy, v0, k_d, tau, goal_radius):
+    """k_d (v0 e - v) / tau towards the goal beyond goal_radius, else -v / tau."""
+    dx, dy = gx - px, gy - py
+    dist = np.sqrt(dx * dx + dy * dy)
+    if dist > goal_radius:
+        return k_d * (dx / dist * v0 - vx) / tau, k_d * (dy / dist * v0 - vy) / tau
+    return -vx / tau, -vy / tau
+
+
+@njit(**_JIT)
+def _nearest_wall(px, py, walls):
+    """The nearest point on any segment of walls (W, 4) to (px, py)."""
+    best, bx, by = np.inf, px, py
+    for w in range(walls.shape[0]):
+        ax, ay = walls[w, 0], walls[w, 1]
+        ex, ey = walls[w, 2] - ax, walls[w, 3] - ay
+        s = ((px - ax) * ex + (py - ay) * ey) / max(ex * ex + ey * ey, 1e-12)
+        s = min(max(s, 0.0), 1.0)
+        qx, qy = ax + s * ex, ay + s * ey
+        d2 = (qx - px) ** 2 + (qy - py) ** 2
+        if d2 < best:
+            best, bx, by = d2, qx, qy
+    return bx, by
+
+
+@njit(**_JIT)
+def _point_repulsion(px, py, ox, oy, radius, k_o, sigma):
+    """k_o exp(-(|p - o| - r) / sigma) along (p - o) / |p - o|; zero at |p - o| = 0."""
+    ax, ay = px - ox, py - oy
+    dist = np.sqrt(ax * ax + ay * ay)
+    if dist <= 0.0:
+        return 0.0, 0.0
+    m = k_o * np.exp(-(dist - radius) / sigma) / dist
+    return m * ax, m * ay
+
+
+@njit(**_JIT)
+def _social(dx, dy, rvx, rvy, factor, lambda_, gamma, n, n_prime, swap):
+    """Moussaid force on me from other: d = p_other - p_me, rv = v_me - v_other."""
+    dist = np.sqrt(dx * dx + dy * dy)
+    if dist <= 0.0:
+        return 0.0, 0.0
+    Dx, Dy = lambda_ * rvx + dx / dist, lambda_ * rvy + dy / dist
+    dlen = np.sqrt(Dx * Dx + Dy * Dy)
+    B = gamma * dlen
+    if B <= 0.0:
+        return 0.0, 0.0
+    tx, ty = Dx / dlen, Dy / dlen
+    ax, ay = (Dy, Dx) if swap else (Dx, Dy)
+    theta = np.arctan2(ax * dy - ay * dx, ax * dx + ay * dy)
+    base = -dist / B
+    f_v = -factor * np.exp(base - (n_prime * B * theta) ** 2)
+    f_th = -factor * np.sign(theta) * np.exp(base - (n * B * theta) ** 2)
+    return f_v * tx - f_th * ty, f_v * ty + f_th * tx  # f_v t + f_theta leftnormal(t)
+
+
+# ----------------------------------------------------------------------------- compiled loops
+
+
+@njit(**_JIT)
+def _desired_rows(pos, vel, goal, v0, k_d, tau, goal_radius):
+    out = np.empty_like(pos)
+    for i in range(pos.shape[0]):
+        out[i, 0], out[i, 1] = _desired(pos[i, 0], pos[i, 1], vel[i, 0], vel[i, 1], goal[i, 0], goal[i, 1], v0[i],
+                                        k_d, tau, goal_radius)
+    return out
+
+
+@njit(**_JIT)
+def _nearest_wall_rows(pos, walls):
+    out = np.empty_like(pos)
+    for i in range(pos.shape[0]):
+        out[i, 0], out[i, 1] = _nearest_wall(pos[i, 0], pos[i, 1], walls)
+    return out
+
+
+@njit(**_JIT)
+def _obstacle_rows(pos, obs, valid, radius, k_o, sigma, mean):
+    out = np.zeros_like(pos)
+    for i in range(pos.shape[0]):
+        cnt = 0
+        for m in range(obs.shape[1]):
+            if valid[i, m]:
+                fx, fy = _point_repulsion(pos[i, 0], pos[i, 1], obs[i, m, 0], obs[i, m, 1], radius, k_o, sigma)
+                out[i, 0] += fx
+                out[i, 1] += fy
+                cnt += 1
+        if mean and cnt > 0:
+            out[i, 0] /= cnt
+            out[i, 1] /= cnt
+    return out
+
+
+@njit(**_JIT)
+def _social_flat(d, rv, factor, lambda_, gamma, n, n_prime, swap):
+    out = np.empty_like(d)
+    for i in range(d.shape[0]):
+        out[i, 0], out[i, 1] = _social(d[i, 0], d[i, 1], rv[i, 0], rv[i, 1], factor, lambda_, gamma, n, n_prime, swap)
+    return out
+
+
+@njit(**_JIT)
+def _social_rows(pos, vel, factor, lambda_, gamma, n, n_prime):
+    out = np.zeros_like(pos)
+    for i in range(pos.shape[0]):
+        for j in range(pos.shape[0]):
+            if i != j:
+                fx, fy = _social(pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], vel[i, 0] - vel[j, 0],
+                                 vel[i, 1] - vel[j, 1], factor, lambda_, gamma, n, n_prime, False)
+                out[i, 0] += fx
+                out[i, 1] += fy
+    return out
+
+
+@njit(**_JIT)
+def _all_forces(pos, vel, goal, v0, walls, robot, has_robot, radius, k_d, tau, goal_radius, k_o, sigma, mean,
+                factor, lambda_, gamma, n, n_prime):
+    """(desired, obstacle, social) (3, N, 2): the obstacle points are the nearest wall
+    point and (has_robot) the robot centre."""
+    out = np.zeros((3, pos.shape[0], 2))
+    out[0] = _desired_rows(pos, vel, goal, v0, k_d, tau, goal_radius)
+    for i in range(pos.shape[0]):
+        wx, wy = _nearest_wall(pos[i, 0], pos[i, 1], walls)
+        fx, fy = _point_repulsion(pos[i, 0], pos[i, 1], wx, wy, radius, k_o, sigma)
+        if has_robot:
+            rx, ry = _point_repulsion(pos[i, 0], pos[i, 1], robot[0], robot[1], radius, k_o, sigma)
+            fx, fy = fx + rx, fy + ry
+            if mean:
+                fx, fy = fx / 2.0, fy / 2.0
+        out[1, i, 0], out[1, i, 1] = fx, fy
+    out[2] = _social_rows(pos, vel, factor, lambda_, gamma, n, n_prime)
+    return out
+
+
+# ----------------------------------------------------------------------------- array API
+
+
+def _rows(x) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1, 2))
+
+
+def _mean_aggregation(cfg: SocialForceConfig) -> bool:
+    if cfg.obstacle_aggregation not in ("mean", "sum"):
+        raise ValueError(f"obstacle_aggregation must be mean|sum, got {cfg.obstacle_aggregation!r}")
+    return cfg.obstacle_aggregation == "mean"
 
 
 def desired_force(
@@ -89,39 +247,14 @@ def desired_force(
     pos, vel, goal: (N, 2); desired_speed: (N,) or scalar v0 [m/s].
     ``k_d (v0 e - v) / tau`` if ``|goal - pos| > goal_radius`` else ``-v / tau``.
     """
-    pos = np.asarray(pos, float).reshape(-1, 2)
-    vel = np.asarray(vel, float).reshape(-1, 2)
-    d = np.asarray(goal, float).reshape(-1, 2) - pos
-    dist = np.hypot(d[:, 0], d[:, 1])
-    far = dist > cfg.goal_radius  # far implies dist > 0
-    # e * v0 on the far rows (zero elsewhere), then one expression for both branches
-    ev0 = d * (np.asarray(desired_speed, float) * far / np.where(far, dist, 1.0))[:, None]
-    k = np.where(far, cfg.desired_factor, 1.0)[:, None]
-    return k * (ev0 - vel) / cfg.relaxation_time
-
-
-def nearest_points_on_segments(pos: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """Nearest point of each segment to each position: (N, W, 2).
-
-    pos: (N, 2); segments: (W, 4) rows x0, y0, x1, y1.
-    """
-    pos = np.asarray(pos, float).reshape(-1, 2)
-    seg = np.asarray(segments, float).reshape(-1, 4)
-    a = seg[:, :2]  # (W, 2)
-    ab = seg[:, 2:] - a  # (W, 2)
-    ab2 = np.maximum(np.sum(ab * ab, axis=-1), 1e-12)  # (W,)
-    s = (pos @ ab.T - np.sum(a * ab, axis=-1)) / ab2  # (N, W): <pos - a, ab> / |ab|^2
-    s = np.clip(s, 0.0, 1.0)
-    return a[None] + s[..., None] * ab[None]
+    pos = _rows(pos)
+    v0 = np.ascontiguousarray(np.broadcast_to(np.asarray(desired_speed, float), (pos.shape[0],)))
+    return _desired_rows(pos, _rows(vel), _rows(goal), v0, cfg.desired_factor, cfg.relaxation_time, cfg.goal_radius)
 
 
 def nearest_wall_point(pos: np.ndarray, walls: np.ndarray) -> np.ndarray:
-    """The nearest point on any wall segment for each position: (N, 2)."""
-    pos = np.asarray(pos, float).reshape(-1, 2)
-    pts = nearest_points_on_segments(pos, walls)  # (N, W, 2)
-    diff = pts - pos[:, None, :]
-    idx = np.argmin(diff[..., 0] ** 2 + diff[..., 1] ** 2, axis=1)
-    return pts[np.arange(pts.shape[0]), idx]
+    """The nearest point on any wall segment (W, 4) for each position: (N, 2)."""
+    return _nearest_wall_rows(_rows(pos), np.ascontiguousarray(np.asarray(walls, float).reshape(-1, 4)))
 
 
 def obstacle_force(
@@ -139,47 +272,11 @@ def obstacle_force(
     ``k_o exp(-(|p - o| - r) / sigma)`` along ``(p - o)/|p - o|``; the per-agent result is
     the mean (lightsfm) or the sum over valid points (``cfg.obstacle_aggregation``).
     """
-    if cfg.obstacle_aggregation not in ("mean", "sum"):
-        raise ValueError(f"obstacle_aggregation must be mean|sum, got {cfg.obstacle_aggregation!r}")
-    pos = np.asarray(pos, float).reshape(-1, 2)
-    away = pos[:, None, :] - np.asarray(obstacles, float).reshape(pos.shape[0], -1, 2)  # (N, M, 2)
-    dist = np.hypot(away[..., 0], away[..., 1])  # (N, M)
-    # magnitude / |p - o| (a point on the obstacle pushes nowhere), masked by valid
-    w = np.exp((radius - dist) / cfg.obstacle_sigma) * (cfg.obstacle_factor * (dist > 0.0)) / np.where(dist > 0.0, dist, 1.0)
-    if valid is not None:
-        w = w * valid
-    f = np.einsum("nm,nmi->ni", w, away)
-    if cfg.obstacle_aggregation == "mean":
-        cnt = away.shape[1] if valid is None else np.maximum(valid.sum(axis=1), 1)[:, None]
-        f = f / cnt
-    return f
-
-
-def _social_xy(dx, dy, rvx, rvy, factor, lambda_, gamma, n, n_prime, swap):
-    """Moussaid social force in components (the hot path: no (..., 2) stacking).
-
-    dx, dy: other - me; rvx, rvy: v_me - v_other (broadcast arrays). Returns (Fx, Fy).
-    theta = angle(e) - angle(t) wrapped to (-pi, pi] is computed as
-    atan2(t x e, t . e), one atan2 and no wrap; with ``swap`` the evaluator's
-    atan2(t_x, t_y) is the angle of the vector (t_y, t_x), which takes t's place there.
-    """
-    dist = np.hypot(dx, dy)
-    pos_d = dist > 0.0
-    inv = 1.0 / np.where(pos_d, dist, 1.0)
-    Dx = lambda_ * rvx + dx * inv  # D = lambda (v_me - v_j) + e; e = 0 for coincident agents
-    Dy = lambda_ * rvy + dy * inv
-    dlen = np.hypot(Dx, Dy)
-    ok = pos_d & (dlen > 0.0)  # B = gamma |D| > 0
-    tinv = 1.0 / np.where(ok, dlen, 1.0)
-    tx, ty = Dx * tinv, Dy * tinv
-    ax, ay = (Dy, Dx) if swap else (Dx, Dy)
-    theta = np.arctan2(ax * dy - ay * dx, ax * dx + ay * dy)  # atan2 is scale-invariant in e and t
-    Bs = np.where(ok, gamma * dlen, 1.0)
-    base = -dist / Bs
-    Bt = Bs * theta
-    f_v = np.exp(base - (n_prime * Bt) ** 2) * np.where(ok, -factor, 0.0)
-    f_th = np.exp(base - (n * Bt) ** 2) * np.where(ok, -factor * np.sign(theta), 0.0)
-    return f_v * tx - f_th * ty, f_v * ty + f_th * tx  # f_v t + f_theta leftnormal(t)
+    mean = _mean_aggregation(cfg)
+    pos = _rows(pos)
+    obs = np.ascontiguousarray(np.asarray(obstacles, float).reshape(pos.shape[0], -1, 2))
+    valid = np.ones(obs.shape[:2], dtype=np.bool_) if valid is None else np.ascontiguousarray(valid, dtype=np.bool_)
+    return _obstacle_rows(pos, obs, valid, float(radius), cfg.obstacle_factor, cfg.obstacle_sigma, mean)
 
 
 def social_force_pair(
@@ -199,14 +296,12 @@ def social_force_pair(
     Coincident agents (|d| = 0) or a zero interaction vector give a zero force.
     ``evaluator_atan2_swap`` reproduces HuNavSim evaluator's ``atan2(t_x, t_y)``.
     """
-    me_pos, me_vel = np.asarray(me_pos, float), np.asarray(me_vel, float)
-    other_pos, other_vel = np.asarray(other_pos, float), np.asarray(other_vel, float)
-    d = other_pos - me_pos
-    rv = me_vel - other_vel
+    d = np.asarray(other_pos, float) - np.asarray(me_pos, float)
+    rv = np.asarray(me_vel, float) - np.asarray(other_vel, float)
     d, rv = np.broadcast_arrays(d, rv)
-    Fx, Fy = _social_xy(d[..., 0], d[..., 1], rv[..., 0], rv[..., 1], factor, lambda_, gamma, n, n_prime,
-                        evaluator_atan2_swap)
-    return np.stack((Fx, Fy), axis=-1)
+    out = _social_flat(_rows(d), _rows(rv), float(factor), float(lambda_), float(gamma), float(n), float(n_prime),
+                       bool(evaluator_atan2_swap))
+    return out.reshape(d.shape)
 
 
 def social_force(
@@ -216,22 +311,8 @@ def social_force(
     factor: float | None = None,
 ) -> np.ndarray:
     """Total social force on each agent from all others, (N, 2). factor defaults to cfg."""
-    pos = np.asarray(pos, float).reshape(-1, 2)
-    vel = np.asarray(vel, float).reshape(-1, 2)
-    if pos.shape[0] < 2:
-        return np.zeros((pos.shape[0], 2))
-    return np.stack(_social_sum(pos, vel, cfg, factor), axis=-1)
-
-
-def _social_sum(pos: np.ndarray, vel: np.ndarray, cfg: SocialForceConfig, factor: float | None = None):
-    """Components (N,), (N,) of the social force on each agent summed over all others
-    (rows: me, columns: other; the diagonal is zero since |d| = 0)."""
-    px, py, vx, vy = pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1]
-    Fx, Fy = _social_xy(px[None, :] - px[:, None], py[None, :] - py[:, None],
-                        vx[:, None] - vx[None, :], vy[:, None] - vy[None, :],
-                        cfg.social_factor if factor is None else factor, cfg.lambda_, cfg.gamma, cfg.n,
-                        cfg.n_prime, False)
-    return Fx.sum(axis=1), Fy.sum(axis=1)
+    return _social_rows(_rows(pos), _rows(vel), cfg.social_factor if factor is None else float(factor), cfg.lambda_,
+                        cfg.gamma, cfg.n, cfg.n_prime)
 
 
 def total_force(
@@ -249,27 +330,21 @@ def total_force(
     walls: (W, 4) segments (the nearest point over all walls is one obstacle point);
     robot_pos: (2,) the robot centre as a second obstacle point (impassive), or None.
     """
-    pos = np.asarray(pos, float).reshape(-1, 2)
-    vel = np.asarray(vel, float).reshape(-1, 2)
+    pos = _rows(pos)
     N = pos.shape[0]
-    if N == 0:
-        z = np.zeros((0, 2))
-        return SFMForces(z, z, z, z)
-    f_d = desired_force(pos, vel, goal, desired_speed, cfg)
-    obs = np.empty((N, 1 if robot_pos is None else 2, 2))
-    obs[:, 0] = nearest_wall_point(pos, walls)
-    if robot_pos is not None:
-        obs[:, 1] = robot_pos
-    f_o = obstacle_force(pos, obs, radius, cfg)
-    f_s = np.stack(_social_sum(pos, vel, cfg), axis=-1) if N > 1 else np.zeros((N, 2))
-    return SFMForces(f_d, f_o, f_s, f_d + f_o + f_s)
+    v0 = np.ascontiguousarray(np.broadcast_to(np.asarray(desired_speed, float), (N,)))
+    robot = np.zeros(2) if robot_pos is None else np.asarray(robot_pos, float).reshape(2)
+    f = _all_forces(pos, _rows(vel), _rows(goal), v0, np.ascontiguousarray(np.asarray(walls, float).reshape(-1, 4)),
+                    robot, robot_pos is not None, float(radius), cfg.desired_factor, cfg.relaxation_time,
+                    cfg.goal_radius, cfg.obstacle_factor, cfg.obstacle_sigma, _mean_aggregation(cfg),
+                    cfg.social_factor, cfg.lambda_, cfg.gamma, cfg.n, cfg.n_prime)
+    return SFMForces(f[0], f[1], f[2], f[0] + f[1] + f[2])
 
 
 def cap_speed(vel: np.ndarray, cap: np.ndarray | float) -> np.ndarray:
     """Scale each velocity row down to at most ``cap`` (N,) or scalar."""
     vel = np.asarray(vel, float).reshape(-1, 2)
-    s = np.sqrt(np.sum(vel * vel, axis=-1))
-    cap = np.broadcast_to(np.asarray(cap, float), s.shape)
+    s = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
     scale = np.where(s > cap, cap / np.where(s > 0, s, 1.0), 1.0)
     return vel * scale[:, None]
 
@@ -296,4 +371,4 @@ def social_force_on_agents(
     sp = np.broadcast_to(np.asarray(src_pos, float).reshape(1, 2), ap.shape)
     sv = np.broadcast_to(np.asarray(src_vel, float).reshape(1, 2), ap.shape)
     F = social_force_pair(ap, av, sp, sv, factor, lambda_, gamma, n, n_prime, evaluator_atan2_swap)
-    return np.sqrt(np.sum(F * F, axis=-1))
+    return np.sqrt(F[:, 0] ** 2 + F[:, 1] ** 2)
