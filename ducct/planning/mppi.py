@@ -10,7 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
+from numba import njit
 
 from ducct.planning import dynamics
 
@@ -56,17 +58,47 @@ class MppiConfig:
 def clamp_sequences(u: torch.Tensor, u_prev: torch.Tensor, cfg: MppiConfig) -> torch.Tensor:
     """Clamp control sequences to velocity and acceleration limits, step by step.
 
-    u: (B, T, 2); u_prev: (2,) the last applied command. Returns (B, T, 2).
+    u: (B, T, 2); u_prev: (2,) the last applied command. Returns (B, T, 2):
+    u'_t = clip(clip(u_t, u'_{t-1} - du, u'_{t-1} + du), lo, hi), u'_{-1} = u_prev, as
+    Nav2's motion model applies its acceleration limits, sequentially in t.
+    On a CPU the recurrence runs compiled (``_clamp_cpu``; per-op dispatch of 40 small
+    torch steps costs more than the arithmetic); elsewhere as torch steps. Both give
+    identical results (tests/planning/test_mppi.py).
     """
-    lo = torch.tensor([cfg.v_min, -cfg.w_max], dtype=u.dtype, device=u.device)
-    hi = torch.tensor([cfg.v_max, cfg.w_max], dtype=u.dtype, device=u.device)
-    du = torch.tensor([cfg.a_max * cfg.dt, cfg.alpha_max * cfg.dt], dtype=u.dtype, device=u.device)
+    lo, hi = (cfg.v_min, -cfg.w_max), (cfg.v_max, cfg.w_max)
+    du = (cfg.a_max * cfg.dt, cfg.alpha_max * cfg.dt)
+    if u.device.type == "cpu" and u.dtype in (torch.float32, torch.float64):
+        un = u.detach().contiguous().numpy()
+        out = torch.empty_like(u)
+        _clamp_cpu(un, u_prev.detach().to(u).numpy(), *(np.array(x, dtype=un.dtype) for x in (lo, hi, du)), out.numpy())
+        return out
+    return _clamp_torch(u, u_prev, lo, hi, du)
+
+
+def _clamp_torch(u: torch.Tensor, u_prev: torch.Tensor, lo, hi, du) -> torch.Tensor:
+    lo = torch.tensor(lo, dtype=u.dtype, device=u.device)
+    hi = torch.tensor(hi, dtype=u.dtype, device=u.device)
+    du = torch.tensor(du, dtype=u.dtype, device=u.device)
     out = torch.empty_like(u)
     prev = u_prev.to(u).expand(u.shape[0], 2)
     for t in range(u.shape[1]):
         prev = torch.clamp(torch.clamp(u[:, t], prev - du, prev + du), lo, hi)
         out[:, t] = prev
     return out
+
+
+@njit(cache=True, nogil=True)
+def _clamp_cpu(u, u_prev, lo, hi, du, out):  # pragma: no cover - compiled
+    """The recurrence of ``clamp_sequences`` on arrays u, out (B, T, 2); u_prev, lo, hi,
+    du (2,), all of u's dtype (the torch path's bound tensors are rounded the same way)."""
+    for c in range(2):
+        lo_c, hi_c, du_c = lo[c], hi[c], du[c]
+        for b in range(u.shape[0]):
+            prev = u_prev[c]
+            for t in range(u.shape[1]):
+                x = min(max(u[b, t, c], prev - du_c), prev + du_c)
+                prev = min(max(x, lo_c), hi_c)
+                out[b, t, c] = prev
 
 
 def softmin_weights(cost: torch.Tensor, valid: torch.Tensor, temperature: float) -> torch.Tensor:

@@ -43,6 +43,25 @@ def test_clamps_hold_for_velocity_and_acceleration():
     assert (du[..., 1].abs() <= cfg.alpha_max * cfg.dt + 1e-5).all()
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_compiled_cpu_clamp_equals_the_torch_steps(dtype):
+    """The CPU path of clamp_sequences (compiled recurrence) and the torch path (every
+    other device) agree bitwise, including a hand-checked first step."""
+    from ducct.planning.mppi import _clamp_torch
+
+    cfg = MppiConfig(K=64, T=30)
+    raw = (torch.randn(64, 30, 2, generator=torch.Generator().manual_seed(3)) * 2.0).to(dtype)
+    u_prev = torch.tensor([0.5, -0.2], dtype=dtype)
+    got = clamp_sequences(raw, u_prev, cfg)
+    ref = _clamp_torch(raw, u_prev, (cfg.v_min, -cfg.w_max), (cfg.v_max, cfg.w_max),
+                       (cfg.a_max * cfg.dt, cfg.alpha_max * cfg.dt))
+    assert got.dtype == dtype and torch.equal(got, ref)
+    # first step by hand: v within 0.5 +- a_max dt = 0.5 +- 0.125, w within -0.2 +- 0.16
+    v0, w0 = float(raw[0, 0, 0]), float(raw[0, 0, 1])
+    assert float(got[0, 0, 0]) == pytest.approx(min(max(v0, 0.375), 0.625))
+    assert float(got[0, 0, 1]) == pytest.approx(min(max(w0, -0.36), -0.04))
+
+
 def test_softmin_weights_sum_to_one_and_ignore_rejected():
     cost = torch.tensor([3.0, 1.0, 2.0, 0.5])
     valid = torch.tensor([True, True, True, False])
