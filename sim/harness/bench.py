@@ -37,12 +37,16 @@ from sim.harness.schema import Config, register_configs, to_config
 
 def synthetic_tube(n_peds: int, T: int, dt: float, sigma_init: float, q: float, device,
                    rng: np.random.Generator) -> PredictionTube:
-    """N pedestrians around the robot's 2-s reach; half passing (along -x), half crossing."""
-    x = rng.uniform(11.0, 17.0, n_peds)
-    y = rng.uniform(0.6, 5.4, n_peds)
+    """N pedestrians within the robot's 2-s reach, off the centre line (1.3-2.4 m from
+    y = 3): half passing (along -x), half crossing slowly away from the centre, so most
+    rollouts are feasible and the row times a normal cycle, not the all-rejected
+    fallback (the row reports the rejected fraction)."""
+    x = rng.uniform(13.0, 19.0, n_peds)
+    side = np.where(np.arange(n_peds) % 4 < 2, 1.0, -1.0)
+    y = 3.0 + side * rng.uniform(1.3, 2.4, n_peds)
     crossing = np.arange(n_peds) % 2 == 0
     vx = np.where(crossing, 0.0, -1.0) + rng.normal(0, 0.1, n_peds)
-    vy = np.where(crossing, np.sign(3.0 - y), 0.0) + rng.normal(0, 0.1, n_peds)
+    vy = np.where(crossing, 0.3 * side, 0.0) + rng.normal(0, 0.05, n_peds)
     ts = dt * np.arange(1, T + 1)
     mean = np.stack((x[:, None] + vx[:, None] * ts, y[:, None] + vy[:, None] * ts), axis=-1)
     # the predictor's CV covariance recursion from Sigma_init (kappa = 1)
@@ -124,7 +128,7 @@ def bench_row(controller: str, estimator: str, model: str, K: int, n_peds: int, 
            "n_mc": cfg.controller.risk.n_mc if risky and estimator == "mc" and model == "paper" else 0,
            "device": device, "median_ms": float(np.median(times)), "p95_ms": float(np.percentile(times, 95)),
            "risk_median_ms": float(np.median(risk_ms)), "cycles": cycles,
-           "n_rejected": int(record.rejected.sum()), "max_risk": float(record.risk.max()) if record.risk is not None else 0.0}
+           "n_rejected": int(record.rejected.sum()), "rejected_frac": float(record.rejected.float().mean()), "max_risk": float(record.risk.max()) if record.risk is not None else 0.0}
     ctx = {}
     if risky:
         states = record.rollouts.to(device)
@@ -137,7 +141,7 @@ def bench_row(controller: str, estimator: str, model: str, K: int, n_peds: int, 
 
 TABLE_COLS = [("controller", "{}"), ("estimator", "{}"), ("model", "{}"), ("K", "{}"), ("T", "{}"), ("n_peds", "{}"),
               ("n_mc", "{}"), ("device", "{}"), ("cycles", "{}"), ("median_ms", "{:.1f}"), ("p95_ms", "{:.1f}"),
-              ("risk_median_ms", "{:.1f}"), ("grid_mc_z_mean", "{:.2f}"), ("grid_mc_within_3se", "{:.3f}")]
+              ("risk_median_ms", "{:.1f}"), ("rejected_frac", "{:.2f}"), ("grid_mc_z_mean", "{:.2f}"), ("grid_mc_within_3se", "{:.3f}")]
 
 
 def format_table(rows: list[dict]) -> str:
