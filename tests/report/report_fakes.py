@@ -22,15 +22,25 @@ def episode(outcome="success", td=40.0, av=0.9, cr=1.0, sf=30.0, apr=0.5, brier=
     return ep
 
 
+def _merge(dst: dict, src: dict) -> None:
+    for k, v in src.items():
+        if isinstance(v, dict) and isinstance(dst.get(k), dict):
+            _merge(dst[k], v)
+        else:
+            dst[k] = v
+
+
 def failed_episode(error="RuntimeError: boom") -> dict:
     return {"outcome": "failed", "success": False, "error": error, "package_version": "0.1.0", "git_commit": "abc"}
 
 
 def make_run(root: Path, num: int, controller="ducct", scenario="c3p3", seed=0, loc="standard", pred="standard",
              ep: dict | str | None = None, steps: pd.DataFrame | None = None, nees: pd.DataFrame | None = None,
-             risk: dict | None = None, overrides: list[str] | None = None, choices: bool = True) -> Path:
+             risk: dict | None = None, overrides: list[str] | None = None, choices: bool = True,
+             config: dict | None = None) -> Path:
     """One run folder root/num with .hydra/{config,overrides,hydra}.yaml and the files
-    given (``ep`` a dict is written as JSON, a str verbatim, None: no episode.json)."""
+    given (``ep`` a dict is written as JSON, a str verbatim, None: no episode.json);
+    ``config`` is merged into the stored config (nested dicts merged key by key)."""
     run = Path(root) / str(num)
     (run / ".hydra").mkdir(parents=True, exist_ok=True)
     rk = {"estimator": "grid", "model": "paper", "region": "box", "footprint": "paper", "normalisation": "paper",
@@ -42,6 +52,7 @@ def make_run(root: Path, num: int, controller="ducct", scenario="c3p3", seed=0, 
            "calibration": {"localization": {"alpha": [LOC_ALPHA[loc]] * 5},
                            "prediction": {"sigma_init": s_init, "kappa_pred": kappa}},
            "scenario": {"name": scenario}, "localization": {"kind": "amcl"}}
+    _merge(cfg, config or {})
     ovs = [f"controller={controller}", f"scenario={scenario}", f"seed={seed}",
            f"calibration/localization={loc}", f"calibration/prediction={pred}", *(overrides or [])]
     hyd = {"hydra": {"job": {"num": num}, "runtime": {"choices": {

@@ -46,7 +46,8 @@ def sweep(tmp_path):
 def test_collect_statuses(sweep):
     col = collect_runs([sweep])
     c = col.counts()
-    assert c == {"found": 12, "used": 10, "success": 6, "timeout": 4, "failed": 1, "incomplete": 1, "corrupt": 0}
+    assert c == {"found": 12, "used": 10, "success": 6, "timeout": 4, "failed": 1, "incomplete": 1, "corrupt": 0,
+                 "unreadable_files": 0}
     s = col.summary
     assert set(s["controller"]) == {"dra", "ducct"}
     assert s.loc[s["status"] == "failed", "error"].iloc[0] == "RuntimeError: boom"
@@ -72,7 +73,7 @@ def test_aggregate_hand_computed(sweep):
     assert duc["sr"] == pytest.approx(50.0)
     assert duc["td_s_mean"] == pytest.approx(42.5)
     assert duc["td_s_std"] == pytest.approx(math.sqrt(0.5))
-    assert duc["apr_mean"] == pytest.approx(0.3)
+    assert duc["apr_pct_mean"] == pytest.approx(0.3)
     assert duc["brier_mean"] == pytest.approx(0.02)
     assert duc["log_loss_mean"] == pytest.approx(0.2)
     one = agg.loc[("c6p6", "dra")]
@@ -158,7 +159,7 @@ def test_ablation_table(tmp_path):
     assert _cell(t, ["c9p9", "under", "under"], "TD [s] ↓").bold
     assert _cell(t, ["c9p9", "under", "under"], "TD [s] ↓").text == "41.00 (0.00)"
     assert not _cell(t, ["c9p9", "over", "over"], "TD [s] ↓").bold
-    assert _cell(t, ["c9p9", "under", "over"], "BS ↓").bold and _cell(t, ["c9p9", "under", "under"], "BS ↓").bold
+    assert _cell(t, ["c9p9", "under", "over"], "BS [1] ↓").bold and _cell(t, ["c9p9", "under", "under"], "BS [1] ↓").bold
     assert not _cell(t, ["c9p9", "over", "over"], "APR [%]").bold  # APR is not ranked
     # paper values of the ablation (DUCCT) table
     assert _cell(t, ["c9p9", "under", "over"], "paper", 0).text == "56.93 (8.17)"

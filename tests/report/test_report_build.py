@@ -16,7 +16,7 @@ ALL_FILES = [
     "baseline.md", "baseline.tex", "baseline.csv", "ablation.md", "ablation.tex", "ablation.csv",
     "baseline_boxplots.png", "nees_verification.png", "nees_summary.csv", "nees_horizon.csv",
     "reliability.png", "calibration.csv", "reliability_bins.csv",
-    "comparison.md", "comparison.tex", "comparison.csv", "comparison_reliability.png", "comparison_apr_cr.png",
+    "comparison.md", "comparison.tex", "comparison.csv", "comparison_apr_cr.png",
     "comparison_horizon.csv", "comparison_horizon.png",
 ]
 
@@ -61,8 +61,8 @@ def test_everything_written_and_counts_printed(tmp_path, capsys):
     rep = root / "report"
     for name in ALL_FILES:
         assert (rep / name).is_file() and (rep / name).stat().st_size > 0, name
-    assert "runs: 23 found, 20 used (success 18, timeout 2), 1 incomplete/skipped, 1 failed, 1 corrupt" in out
-    assert f"corrupt: {corrupt}" in out
+    assert "runs: 23 found, 20 used (success 18, timeout 2), 1 incomplete/skipped, 1 failed, 1 corrupt; 1 unreadable files" in out
+    assert f"unreadable: {corrupt}" in out
     assert str(corrupt) in (rep / "corrupt.txt").read_text()
     summary = pd.read_csv(rep / "summary.csv")
     assert len(summary) == 23 and summary["status"].value_counts().to_dict() == {

@@ -14,6 +14,27 @@ from importlib import resources
 
 import pandas as pd
 
+# The setup behind the paper's numbers (paper §V-B: corridor 40 m x 6 m, start (2, 3),
+# goal (38, 3) with a 2 m goal region, 150 s limit, MPPI K 400, T 40, dt 0.05 s,
+# l_robot 0.3 m, l_person 0.5 m, sigma 0.95, the paper's risk model and footprint).
+# ducct-report shows the paper's values only beside runs whose stored config matches.
+PAPER_SETUP = {
+    "world.corridor_length": 40.0,
+    "world.corridor_width": 6.0,
+    "world.robot_start": [2.0, 3.0, 0.0],
+    "world.goal": [38.0, 3.0],
+    "world.dt": 0.05,
+    "episode.time_limit_s": 150.0,
+    "episode.goal_radius": 2.0,
+    "controller.mppi.K": 400,
+    "controller.mppi.T": 40,
+    "controller.mppi.dt": 0.05,
+    "controller.risk.l_robot": 0.3,
+    "controller.risk.l_person": 0.5,
+    "controller.risk.sigma": 0.95,
+    "controller.risk.model": "paper",
+    "controller.risk.footprint": "paper",
+}
 BASELINE_CSV = "table_baseline.csv"
 ABLATION_CSV = "table_ablation.csv"
 

@@ -14,11 +14,10 @@ Files (each only when its data is there; ``report.md`` says why one is missing):
 ``reliability.png``            reliability diagram of P̂_t per controller / setup
 ``calibration.csv``            pooled APR, Brier (+ Murphy decomposition), log loss per group
 ``reliability_bins.csv``       the bins behind reliability.png
-``comparison.{md,tex,csv}``    issue-7 risk-variant comparison (when the risk settings vary)
-``comparison_reliability.png`` reliability diagram per variant
+``comparison.{md,tex,csv}``    risk-model variants (when a risk setting varies among one controller's runs)
 ``comparison_apr_cr.png``      APR against CR per run and variant
 ``comparison_horizon.{csv,png}`` per-horizon Brier / APR (when steps.parquet has p_hat_h*)
-``corrupt.txt``                the unparsable files, one per line (when there are any)
+``corrupt.txt``                every unreadable file, one per line with the reason (when there are any)
 ``report.md``                  counts, notes and every table in one page
 =============================  ==============================================================
 """
@@ -48,6 +47,15 @@ class Report:
     files: list[Path] = field(default_factory=list)
     skipped: dict[str, str] = field(default_factory=dict)  # output -> why not written
     notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # every table's warnings, printed loudly
+
+    @property
+    def corrupt(self) -> list[tuple[str, str]]:
+        """Every unreadable file (collection and the readers below), once each (first reason)."""
+        first: dict[str, str] = {}
+        for f, why in self.collection.corrupt:
+            first.setdefault(f, why)
+        return list(first.items())
 
 
 def default_out(dirs: list[Path]) -> Path:
@@ -56,9 +64,11 @@ def default_out(dirs: list[Path]) -> Path:
 
 def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", n_bins: int = 12,
                  paper: bool = True, make_figures: bool = True, compare: str = "auto",
-                 nees_scenario: str | None = None) -> Report:
+                 nees_scenario: str | None = None, over: str = "success") -> Report:
     """Collect the runs below ``dirs`` and write the report into ``out``
-    (default ``dirs[0]/report``). ``compare``: auto (when the risk settings vary), yes, no."""
+    (default ``dirs[0]/report``). ``compare``: auto (when a risk setting varies among
+    one controller's runs), yes, no. ``over``: the runs the means are over (success |
+    all)."""
     if bins not in BIN_SCHEMES:
         raise ValueError(f"unknown binning {bins!r}")
     dirs = [Path(d) for d in dirs]
@@ -75,19 +85,17 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
 
     summary.to_csv(out / "summary.csv", index=False)
     wrote(out / "summary.csv")
-    if col.corrupt:
-        (out / "corrupt.txt").write_text("".join(f"{f}\t{why}\n" for f, why in col.corrupt))
-        wrote(out / "corrupt.txt")
 
     # ---- tables
     for name, fn, ref in (("baseline", baseline_table, reference.baseline()),
                           ("ablation", ablation_table, reference.ablation())):
-        t = fn(summary, ref, paper=paper) if len(summary) else None
+        t = fn(summary, ref, paper=paper, over=over) if len(summary) else None
         if t is None:
             rep.skipped[f"{name}.md"] = ("no runs with a non-standard calibration setup" if name == "ablation"
                                          else "no complete runs with scenario and controller")
             continue
         rep.tables[name] = t
+        rep.warnings += [f"{name}: {w}" for w in t.warnings]
         (out / f"{name}.md").write_text(t.to_markdown())
         (out / f"{name}.tex").write_text(t.to_latex())
         t.frame.to_csv(out / f"{name}.csv", index=False)
@@ -116,7 +124,7 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
     if nees_scenario is not None and "scenario" in complete:
         nees_runs = complete[complete["scenario"] == nees_scenario]
     for _, r in nees_runs.iterrows():
-        pool.add(read_nees(Path(r["run_dir"])), str(r.get("loc_setup") or "unknown"),
+        pool.add(read_nees(Path(r["run_dir"]), col.corrupt), str(r.get("loc_setup") or "unknown"),
                  str(r.get("pred_setup") or "unknown"))
     if pool.hists:
         pool.summary().to_csv(out / "nees_summary.csv", index=False)
@@ -134,7 +142,7 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
                                                 + (f" of scenario {nees_scenario}" if nees_scenario else ""))
 
     # ---- reliability / calibration
-    cache = cmp.StepCache()
+    cache = cmp.StepCache(corrupt=col.corrupt)
     groups = cmp.calibration_groups(summary) if len(summary) else []
     cal = cmp.pooled_calibration(summary, groups, cache, bins, n_bins) if len(summary) else None
     if cal is not None:
@@ -150,12 +158,12 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
     else:
         rep.skipped["reliability.png"] = "no complete run of a risk-aware controller with p_hat in steps.parquet"
 
-    # ---- issue-7 comparison
+    # ---- risk-model variants
     if compare != "no" and len(summary):
         c = cmp.comparison(summary, cache, bins, n_bins, force=compare == "yes")
         if c is None:
-            rep.skipped["comparison.md"] = ("the risk settings (controller.risk.*) do not vary among the risk runs"
-                                            if compare == "auto" else "no risk runs with p_hat")
+            rep.skipped["comparison.md"] = ("no risk setting (controller.risk.*) varies among the runs of one "
+                                            "controller" if compare == "auto" else "no risk runs with p_hat")
         else:
             rep.tables["comparison"] = c.table
             (out / "comparison.md").write_text(c.table.to_markdown())
@@ -163,9 +171,7 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
             c.calibration.scores.to_csv(out / "comparison.csv", index=False)
             for ext in ("md", "tex", "csv"):
                 wrote(out / f"comparison.{ext}")
-            if make_figures:
-                wrote(figures.reliability_figure(c.calibration.panels, out / "comparison_reliability.png",
-                                                 f"Reliability per variant; bins {c.calibration.binning}"))
+            if make_figures:  # the variants' reliability is in reliability.png (its curves include them)
                 wrote(figures.apr_vs_cr_figure(c.runs, "variant", out / "comparison_apr_cr.png",
                                                facet_cols=c.facet_cols))
             if len(c.calibration.horizon):
@@ -176,9 +182,13 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
             else:
                 rep.skipped["comparison_horizon.csv"] = "steps.parquet has no per-horizon p_hat_h*/c_t_h* columns"
     if cache.notes:
-        rep.notes.append(f"steps.parquet unusable in {len(cache.notes)} runs (e.g. "
+        rep.notes.append(f"steps.parquet without usable p_hat / c_t in {len(cache.notes)} runs (e.g. "
                          f"{next(iter(cache.notes.values()))})")
-    rep.notes.append(f"means and stds over successful runs, std with ddof={DDOF}; SR over success + timeout")
+    rep.notes.append(f"means and stds over {'successful runs' if over == 'success' else 'all finished runs'}, "
+                     f"std with ddof={DDOF}; SR over success + timeout")
+    if rep.corrupt:
+        (out / "corrupt.txt").write_text("".join(f"{f}\t{why}\n" for f, why in rep.corrupt))
+        wrote(out / "corrupt.txt")
     write_index(rep)
     return rep
 
@@ -190,8 +200,10 @@ def write_index(rep: Report) -> None:
              f"- used: {c['used']} (success {c['success']}, timeout {c['timeout']})",
              f"- incomplete/skipped (no episode.json): {c['incomplete']}",
              f"- failed (crashed; excluded from SR and means): {c['failed']}",
-             f"- corrupt (skipped): {c['corrupt']}"]
-    lines += [f"  - `{f}`: {why}" for f, why in rep.collection.corrupt]
+             f"- corrupt runs (episode.json or config unreadable; skipped): {c['corrupt']}",
+             f"- unreadable files: {len(rep.corrupt)}"]
+    lines += [f"  - `{f}`: {why}" for f, why in rep.corrupt]
+    lines += [""] + [f"> **WARNING:** {w}" for w in rep.warnings]
     lines += [""] + [f"- {n}" for n in rep.notes] + [""]
     for t in rep.tables.values():
         lines += [t.to_markdown(), ""]

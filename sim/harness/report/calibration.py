@@ -156,11 +156,13 @@ def horizon_steps(columns: Iterable[str]) -> list[int]:
     return sorted(int(m.group(1)) for c in cols if (m := _H_COL.match(c)) and f"c_t_h{m.group(1)}" in cols)
 
 
-def read_step_predictions(run_dir: Path) -> tuple[pd.DataFrame | None, pd.DataFrame | None, str | None]:
+def read_step_predictions(run_dir: Path, corrupt: list | None = None
+                          ) -> tuple[pd.DataFrame | None, pd.DataFrame | None, str | None]:
     """(executed-step frame [p_hat, c_t], per-horizon frame [h, p_hat, c_t] or None, note).
 
     Only the needed columns are read. Rows with NaN P̂ are dropped; ``None`` with a note
-    when the file is missing, unreadable, or has no P̂ column."""
+    when the file is missing, unreadable, or has no P̂ column. An unreadable file is
+    also appended to ``corrupt`` as (path, reason)."""
     import pyarrow.parquet as pq
 
     path = Path(run_dir) / "steps.parquet"
@@ -174,7 +176,9 @@ def read_step_predictions(run_dir: Path) -> tuple[pd.DataFrame | None, pd.DataFr
         if "p_hat" not in names or "c_t" not in names:
             return None, None, "steps.parquet has no p_hat/c_t columns"
         tab = pq.read_table(path, columns=want).to_pandas()
-    except Exception as exc:  # corrupt parquet: skip this run's steps
+    except Exception as exc:  # corrupt parquet: skip this run's steps, and name the file
+        if corrupt is not None:
+            corrupt.append((str(path), " ".join(f"{type(exc).__name__}: {exc}".split())[:200]))
         return None, None, f"unreadable steps.parquet ({type(exc).__name__})"
     ex = pd.DataFrame({"p_hat": pd.to_numeric(tab["p_hat"], errors="coerce").astype("float64"),
                        "c_t": tab["c_t"].astype(float)})

@@ -29,6 +29,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--n-bins", type=int, default=12, help="number of bins (log: between 1e-6 and 1; default 12)")
     p.add_argument("--compare", choices=("auto", "yes", "no"), default="auto",
                    help="risk-variant comparison: auto = when controller.risk.* varies (default)")
+    p.add_argument("--over", choices=("success", "all"), default="success",
+                   help="runs the metric means are over: success = successful runs only (the paper's, default), "
+                        "all = every finished run (success + timeout); SR is always over success + timeout")
     p.add_argument("--nees-scenario", help="pool NEES only over this scenario (the paper used c9p9)")
     p.add_argument("--no-paper", action="store_true", help="leave out the paper's values")
     p.add_argument("--no-figures", action="store_true", help="tables and CSVs only")
@@ -49,7 +52,8 @@ def main(argv: list[str] | None = None) -> int:
     from sim.harness.report.build import build_report
 
     rep = build_report(args.dirs, args.out, bins=args.bins, n_bins=args.n_bins, paper=not args.no_paper,
-                       make_figures=not args.no_figures, compare=args.compare, nees_scenario=args.nees_scenario)
+                       make_figures=not args.no_figures, compare=args.compare, nees_scenario=args.nees_scenario,
+                       over=args.over)
     con = Console(highlight=False)
     # wide tables are printed whole (wider than the terminal if need be), never truncated
     need = max([len(line) for t in rep.tables.values() for line in t.to_markdown().splitlines()] or [0])
@@ -64,18 +68,25 @@ def main(argv: list[str] | None = None) -> int:
         for t in rep.tables.values():
             con.print(t.to_rich())
             for n in t.notes:
-                con.print(f"  [dim]{n}[/dim]")
+                con.print(f"  [dim]{_esc(n)}[/dim]")
             con.print()
         for n in rep.notes:
-            con.print(f"[dim]{n}[/dim]")
+            con.print(f"[dim]{_esc(n)}[/dim]")
         for k, why in rep.skipped.items():
-            con.print(f"[dim]not produced: {k} ({why})[/dim]")
+            con.print(f"[dim]not produced: {k} ({_esc(why)})[/dim]")
+    for w in rep.warnings:
+        con.print(f"[bold red]WARNING:[/bold red] {_esc(w)}")
     con.print(f"runs: {c['found']} found, {c['used']} used (success {c['success']}, timeout {c['timeout']}), "
-              f"{c['incomplete']} incomplete/skipped, {c['failed']} failed, {c['corrupt']} corrupt")
-    for f, why in rep.collection.corrupt:
-        con.print(f"corrupt: {f} ({why})", markup=False)
+              f"{c['incomplete']} incomplete/skipped, {c['failed']} failed, {c['corrupt']} corrupt; "
+              f"{len(rep.corrupt)} unreadable files")
+    for f, why in rep.corrupt:
+        con.print(f"unreadable: {f} ({why})", markup=False)
     con.print(f"report: {rep.out} ({len(rep.files)} files)", markup=False)
     return 0
+
+
+def _esc(s: str) -> str:
+    return s.replace("[", "\\[")
 
 
 if __name__ == "__main__":  # pragma: no cover

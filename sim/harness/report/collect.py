@@ -11,6 +11,15 @@ A run folder is any folder below DIR (DIR itself included) that holds
 - ``corrupt``: ``episode.json`` (or ``.hydra/config.yaml``) exists but cannot be parsed,
   is not a mapping, or has no valid ``outcome``. Reported by file name and skipped.
 
+Every other file of a run that the report reads (``.hydra/hydra.yaml``,
+``.hydra/overrides.yaml``, ``steps.parquet``, ``nees*.parquet``, ``record.npz``) is
+checked too (the parquet footer, the zip directory): an unreadable one is named in
+``Collection.corrupt`` (the run keeps its status; what needs the file is left out).
+
+``paper_diff``: the setup keys of :data:`sim.harness.reference.PAPER_SETUP` in which the
+run's stored config differs from the paper's, as ``key=value (paper: value)`` joined by
+"; " (empty: the paper's setup; keys missing from the stored config are not compared).
+
 Column names of the frame: the config columns of :data:`CONFIG_COLUMNS` (setup labels
 from ``hydra.runtime.choices``, falling back to the overrides, then to the numbers of
 paper tab:calib_setups), ``overrides`` (the run's overrides joined by a space), one
@@ -30,6 +39,8 @@ from typing import Any, Iterable
 
 import pandas as pd
 import yaml
+
+from sim.harness.reference import PAPER_SETUP
 
 OUTCOMES = ("success", "timeout", "failed")
 COMPLETE = ("success", "timeout")  # statuses that count for SR and the metric means
@@ -79,6 +90,7 @@ class Collection:
     def counts(self) -> dict[str, int]:
         s = self.summary["status"] if len(self.summary) else pd.Series([], dtype=str)
         return {
+            "unreadable_files": len(self.corrupt),
             "found": int(len(s)),
             "used": int(s.isin(COMPLETE).sum()),
             "success": int((s == "success").sum()),
@@ -178,6 +190,58 @@ def parse_overrides(overrides) -> dict[str, str]:
     return out
 
 
+def _same(a, b) -> bool:
+    if isinstance(b, (list, tuple)):
+        return isinstance(a, (list, tuple)) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(b, str):
+        return str(a) == b
+    return _close(a, b)
+
+
+def setup_diff(cfg: dict, reference: dict = PAPER_SETUP) -> str:
+    """"key=value (paper: value)" for each reference key the stored config sets to
+    something else, joined by "; "; "" when it matches (missing keys not compared)."""
+    out = []
+    for key, ref in reference.items():
+        v = get_dotted(cfg, key, _MISSING)
+        if v is _MISSING or _same(v, ref):
+            continue
+        out.append(f"{key}={_short(v)} (paper: {_short(ref)})")
+    return "; ".join(out)
+
+
+_MISSING = object()
+
+
+def _short(v) -> str:
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_short(x) for x in v) + "]"
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def check_files(run_dir: Path) -> list[tuple[str, str]]:
+    """(file, reason) for each data file of the run that exists but cannot be read:
+    parquet files whose footer does not parse, a record.npz whose zip directory does not."""
+    import zipfile
+
+    import pyarrow.parquet as pq
+
+    bad = []
+    for f in sorted(run_dir.glob("*.parquet")):
+        try:
+            pq.read_metadata(f)
+        except Exception as exc:  # ArrowInvalid, OSError
+            bad.append((str(f), _reason(exc)))
+    rec = run_dir / "record.npz"
+    if rec.exists():
+        try:
+            with zipfile.ZipFile(rec) as z:
+                z.namelist()
+        except Exception as exc:  # BadZipFile, OSError
+            bad.append((str(rec), _reason(exc)))
+    return bad
+
+
 def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[str, str]]]:
     """One run folder -> (row of the summary, [(corrupt file, reason)])."""
     run_dir = Path(run_dir)
@@ -193,6 +257,7 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
         corrupt.append((str(hyd / "config.yaml"), _reason(exc)))
         row["status"] = "corrupt"
         return row, corrupt
+    row["paper_diff"] = setup_diff(cfg)
     choices: dict = {}
     job_num = None
     if (hyd / "hydra.yaml").is_file():
@@ -200,15 +265,17 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
             hcfg = _load_yaml(hyd / "hydra.yaml") or {}
             choices = get_dotted(hcfg, "hydra.runtime.choices", {}) or {}
             job_num = get_dotted(hcfg, "hydra.job.num")
-        except Exception:  # a broken hydra.yaml only costs the labels; fall back below
+        except Exception as exc:  # a broken hydra.yaml only costs the labels; fall back below, and say so
             choices = {}
+            corrupt.append((str(hyd / "hydra.yaml"), _reason(exc)))
     overrides: dict[str, str] = {}
     if (hyd / "overrides.yaml").is_file():
         try:
             ov_list = _load_yaml(hyd / "overrides.yaml") or []
             overrides = parse_overrides(ov_list if isinstance(ov_list, list) else [])
-        except Exception:
+        except Exception as exc:
             overrides = {}
+            corrupt.append((str(hyd / "overrides.yaml"), _reason(exc)))
     for col, key in CONFIG_KEYS.items():
         row[col] = _scalar(get_dotted(cfg, key))
     for col, (group, fallback) in CHOICE_COLUMNS.items():
@@ -228,6 +295,7 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
     for k, v in overrides.items():
         row[f"ov:{k}"] = v
 
+    corrupt.extend(check_files(run_dir))
     ep_path = run_dir / "episode.json"
     if not ep_path.exists():
         return row, corrupt
@@ -249,6 +317,8 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
         if isinstance(v, (list, dict)):
             continue
         row[k] = v
+    if "apr" in row and "apr_pct" not in row:  # episode.json's apr is in percent; name it so
+        row["apr_pct"] = row["apr"]
     row["status"] = outcome
     row["error"] = str(ep.get("error", "") or "")
     return row, corrupt

@@ -1,4 +1,4 @@
-"""Calibration of the executed-step risk per group of runs, and the issue-7 comparison of
+"""Calibration of the executed-step risk per group of runs, and the comparison of
 risk-model variants (``controller.risk.model`` / ``region`` / ``footprint`` /
 ``estimator`` / ``normalisation``).
 
@@ -35,10 +35,11 @@ class StepCache:
 
     data: dict[str, tuple[pd.DataFrame | None, pd.DataFrame | None]] = field(default_factory=dict)
     notes: dict[str, str] = field(default_factory=dict)
+    corrupt: list = field(default_factory=list)  # (file, reason) of unreadable files, appended to
 
     def get(self, run_dir: str):
         if run_dir not in self.data:
-            ex, hor, note = read_step_predictions(Path(run_dir))
+            ex, hor, note = read_step_predictions(Path(run_dir), self.corrupt)
             self.data[run_dir] = (ex, hor)
             if note:
                 self.notes[run_dir] = note
@@ -63,8 +64,9 @@ def _pool(runs: pd.DataFrame, cache: StepCache) -> tuple[pd.DataFrame, pd.DataFr
 def risk_runs(runs: pd.DataFrame) -> pd.DataFrame:
     """Complete runs of risk-aware controllers (finite APR, or use_risk when APR is absent)."""
     ok = runs[runs["status"].isin(("success", "timeout"))]
-    if "apr" in ok:
-        return ok[np.isfinite(pd.to_numeric(ok["apr"], errors="coerce").to_numpy(float))]
+    col = "apr_pct" if "apr_pct" in ok else "apr"
+    if col in ok:
+        return ok[np.isfinite(pd.to_numeric(ok[col], errors="coerce").to_numpy(float))]
     if "use_risk" in ok:
         return ok[ok["use_risk"].astype(bool)]
     return ok
@@ -132,7 +134,8 @@ def pooled_calibration(runs: pd.DataFrame, group_cols: list[str], cache: StepCac
         succ = g[g["status"] == "success"]
         score_rows.append({**rec, **labels, "n_runs": len(g), "n_success": len(succ),
                            **{f"pooled_{k}": v for k, v in dec.items()},
-                           "run_cr_mean": _mean(succ, "cr_pct"), "run_apr_mean": _mean(succ, "apr"),
+                           "run_cr_mean": _mean(succ, "cr_pct"),
+                           "run_apr_pct_mean": _mean(succ, "apr_pct" if "apr_pct" in succ else "apr"),
                            "run_brier_mean": _mean(succ, "brier"), "run_log_loss_mean": _mean(succ, "log_loss")})
         t = reliability_table(p, y, edges if edges is not None else make_edges(p, "unique"))
         panels.setdefault(facet, {})[curve] = t
@@ -157,19 +160,32 @@ def _mean(frame: pd.DataFrame, col: str) -> float:
 
 def calibration_groups(runs: pd.DataFrame) -> list[str]:
     """Default grouping of the reliability diagram: controller, then each calibration
-    setup and risk variant that varies among the risk runs."""
+    setup that varies among the risk runs, then each risk setting that varies among the
+    runs of one controller (DRA and DUCCT differ in their kernel and normalisation by
+    design: that is the controller, not a variant)."""
     pop = risk_runs(runs)
-    cols = [c for c in ("controller", "pred_setup", "loc_setup", *RISK_COLUMNS)
+    cols = [c for c in ("controller", "pred_setup", "loc_setup")
             if _has(pop, c) and pop[c].astype(str).nunique() > 1]
+    cols += risk_variants_vary(runs)
     return cols or [c for c in ("controller",) if _has(pop, c)]
 
 
 def risk_variants_vary(runs: pd.DataFrame) -> list[str]:
+    """The risk settings (controller.risk.*) that take more than one value among the
+    complete risk runs of one controller."""
     pop = risk_runs(runs)
-    return [c for c in RISK_COLUMNS if _has(pop, c) and pop[c].astype(str).nunique() > 1]
+    out = []
+    for c in RISK_COLUMNS:
+        if not _has(pop, c):
+            continue
+        vals = pop[c].astype(str)
+        n = vals.groupby(pop["controller"].astype(str)).nunique() if _has(pop, "controller") else vals.nunique()
+        if int(np.max(n)) > 1:
+            out.append(c)
+    return out
 
 
-# ----------------------------------------------------------------------------- issue 7
+# ----------------------------------------------------------------------------- risk-model variants
 
 @dataclass
 class Comparison:
@@ -186,15 +202,15 @@ class Comparison:
 COMPARISON_COLUMNS = (
     # (score column, label, LaTeX label, direction, format)
     ("run_cr_mean", "CR [%] ↓", r"CR [\%] $\downarrow$", -1, "{:.2f}"),
-    ("run_apr_mean", "APR [%]", r"APR [\%]", 0, "{:.3f}"),
+    ("run_apr_pct_mean", "APR [%]", r"APR [\%]", 0, "{:.3f}"),
     ("pooled_apr", "APR pooled [%]", r"APR$_{\text{pool}}$ [\%]", 0, "{:.3f}"),
     ("pooled_base_rate", "C_t freq [%]", r"$\bar C_t$ [\%]", 0, "{:.3f}"),
-    ("pooled_brier", "BS ↓", r"BS $\downarrow$", -1, "{:.5f}"),
+    ("pooled_brier", "BS [1] ↓", r"BS [1] $\downarrow$", -1, "{:.5f}"),
     ("pooled_reliability", "REL ↓", r"REL $\downarrow$", -1, "{:.2e}"),
     ("pooled_resolution", "RES ↑", r"RES $\uparrow$", +1, "{:.2e}"),
     ("pooled_uncertainty", "UNC", "UNC", 0, "{:.2e}"),
     ("pooled_residual", "BS−(REL−RES+UNC)", r"BS$-$(REL$-$RES$+$UNC)", 0, "{:.1e}"),
-    ("pooled_log_loss", "LL ↓", r"LL $\downarrow$", -1, "{:.4f}"),
+    ("pooled_log_loss", "LL [nats] ↓", r"LL [nats] $\downarrow$", -1, "{:.4f}"),
 )
 
 
@@ -220,6 +236,8 @@ def comparison(runs: pd.DataFrame, cache: StepCache, scheme: str = "log", n_bins
     keys = [c for c in ("scenario", "pred_setup", "loc_setup") if _has(pop, c) and
             (c == "pred_setup" or pop[c].astype(str).nunique() > 1)]
     vcols = variant_columns(pop, keys, extra=("controller",))
+    varying = set(risk_variants_vary(runs))  # a risk.* column that only differs between controllers is the controller
+    vcols = [c for c in vcols if not c.startswith("risk.") or c in varying]
     if "ov:risk_variant" in vcols:  # a conf/risk_variant preset names its risk.* settings: label by it alone
         vcols = [c for c in vcols if not c.startswith("risk.")]
     if "controller" not in vcols and _has(pop, "controller") and pop["controller"].nunique() > 1:
@@ -259,6 +277,6 @@ def comparison(runs: pd.DataFrame, cache: StepCache, scheme: str = "log", n_bins
         + ("scenario" if block else "table") + " (BS↓ REL↓ RES↑ LL↓ CR↓).",
         "runs = successful/complete.",
     ]
-    table = TableData("comparison", "Risk-model variants (issue 7): calibration of P̂_t", columns, rows,
+    table = TableData("comparison", "Risk-model variants: calibration of P̂_t", columns, rows,
                       len(order), scores, notes)
     return Comparison(table, cal, vcols, pop, [k for k in order if k != "variant"])

@@ -35,19 +35,22 @@ def _norm_kind(v) -> str | None:
     return KIND_ALIASES.get(str(v).strip().lower())
 
 
-def read_nees(run_dir: Path) -> pd.DataFrame | None:
+def read_nees(run_dir: Path, corrupt: list | None = None) -> pd.DataFrame | None:
     """The run's NEES samples as a long frame [kind ∈ {loc, pred}, h (NaN for loc), value],
-    or None if the run has none (or they are unreadable)."""
+    or None if the run has none or they are unreadable (then (file, reason) is appended
+    to ``corrupt``)."""
     run_dir = Path(run_dir)
-    try:
-        if (run_dir / "nees.parquet").is_file():
-            return _normalise(pd.read_parquet(run_dir / "nees.parquet"), None)
-        parts = [_normalise(pd.read_parquet(run_dir / f"nees_{k}.parquet"), k)
-                 for k in ("loc", "pred") if (run_dir / f"nees_{k}.parquet").is_file()]
-        parts = [p for p in parts if p is not None]
-        return pd.concat(parts, ignore_index=True) if parts else None
-    except Exception:  # unreadable parquet: treat as absent
-        return None
+    files = [(run_dir / "nees.parquet", None)] if (run_dir / "nees.parquet").is_file() else \
+        [(run_dir / f"nees_{k}.parquet", k) for k in ("loc", "pred") if (run_dir / f"nees_{k}.parquet").is_file()]
+    parts = []
+    for path, kind in files:
+        try:
+            parts.append(_normalise(pd.read_parquet(path), kind))
+        except Exception as exc:  # unreadable parquet: leave it out, and name it
+            if corrupt is not None:
+                corrupt.append((str(path), " ".join(f"{type(exc).__name__}: {exc}".split())[:200]))
+    parts = [p for p in parts if p is not None]
+    return pd.concat(parts, ignore_index=True) if parts else None
 
 
 def _normalise(df: pd.DataFrame, kind: str | None) -> pd.DataFrame | None:

@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from sim.harness.report.aggregate import ABLATION_METRICS, BASELINE_METRICS, METRICS, aggregate, best_rows
+from sim.harness.report.aggregate import (ABLATION_METRICS, BASELINE_METRICS, METRICS, UNIT_NOTES, aggregate,
+                                          best_rows)
 from sim.harness.report.collect import RISK_COLUMNS
 
 DASH = "—"
@@ -61,11 +62,13 @@ class TableData:
     n_keys: int
     frame: pd.DataFrame  # the aggregated numbers (+ paper_* columns) behind the cells
     notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # printed loudly (every run of a row timed out, ...)
 
     def to_markdown(self) -> str:
         head = "| " + " | ".join(c[0] for c in self.columns) + " |"
         align = "|" + "|".join(":--" if i < self.n_keys else "--:" for i in range(len(self.columns))) + "|"
-        lines = [f"**{self.title}**", "", head, align]
+        lines = [f"**{self.title}**", ""] + [f"> **WARNING:** {w}" for w in self.warnings]
+        lines += ([""] if self.warnings else []) + [head, align]
         prev = [None] * self.n_keys
         for row in self.rows:
             cells = []
@@ -106,15 +109,15 @@ class TableData:
                     cells.append(f"\\textbf{{{text}}}" if c.bold else text)
             out.append(" & ".join(cells) + " \\\\")
         out += ["\\bottomrule", "\\end{tabular}"]
-        out += [f"% {n}" for n in self.notes]
+        out += [f"% WARNING: {w}" for w in self.warnings] + [f"% {n}" for n in self.notes]
         return "\n".join(out) + "\n"
 
     def to_rich(self):
         from rich.table import Table
 
-        t = Table(title=self.title, show_lines=False)
+        t = Table(title=_rich_escape(self.title), show_lines=False)
         for i, c in enumerate(self.columns):
-            t.add_column(c[0], justify="left" if i < self.n_keys else "right",
+            t.add_column(_rich_escape(c[0]), justify="left" if i < self.n_keys else "right",
                          style="dim" if c[0] == "paper" else None)
         prev = [None] * self.n_keys
         for row in self.rows:
@@ -239,14 +242,29 @@ def _cell(mean, std, m) -> str:
     return f"{m.fmt.format(mean)} ({_fmt(std, m.fmt)})"
 
 
+NO_RISK = DASH + "†"
+NOT_PAPER = DASH + "‡"
+NO_RISK_NOTE = "—†: the controller has no risk model (Vanilla-MPPI), so it has no P̂_t to score."
+OVER_NOTES = {
+    "success": "mean (std) over successful runs (the paper's convention), std with ddof=1; SR over all "
+               "non-failed runs (success + timeout); n = successful/non-failed runs; crashed runs excluded.",
+    "all": "mean (std) over ALL finished runs (success + timeout; --over all), std with ddof=1; SR over the "
+           "same runs; n = successful/non-failed runs; crashed runs excluded.",
+}
+
+
 def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metrics: tuple[str, ...],
                 reference: pd.DataFrame | None, ref_keys: dict[str, str] | None, ref_filter=None,
-                paper: bool = True, notes: list[str] | None = None, variant_extra: tuple[str, ...] = ()) -> TableData:
+                paper: bool = True, notes: list[str] | None = None, variant_extra: tuple[str, ...] = (),
+                over: str = "success") -> TableData:
     """Aggregate ``runs`` by ``keys`` (+ a variant column if needed) and lay out the cells.
 
     ``reference``: the paper's frame; ``ref_keys`` maps our key column -> its column;
-    ``ref_filter(row) -> bool`` says whether a row may carry the paper's value."""
+    ``ref_filter(row) -> bool`` says whether a row may carry the paper's value; a row
+    whose runs' setup differs from the paper's (``paper_diff``) never does.
+    ``over``: "success" (paper) or "all" — the runs the means are over."""
     notes = list(notes or [])
+    warnings: list[str] = []
     runs = runs.copy()
     vcols = variant_columns(runs, keys, variant_extra)
     keys = list(keys)
@@ -256,20 +274,26 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
         notes.append("variant: factors that vary inside a group (" + ", ".join(
             c.removeprefix("ov:") for c in vcols) + ")")
     metrics = tuple(m for m in metrics if m == "sr" or METRICS[m].column in runs.columns)
-    agg = sort_groups(aggregate(runs, keys, metrics), keys)
+    agg = sort_groups(aggregate(runs, keys, metrics, over=over), keys)
+    agg["paper_diff"] = _group_diffs(runs, keys, agg)
     # the paper's numbers
-    if reference is not None and ref_keys and paper:
+    show_paper = paper and reference is not None and ref_keys is not None
+    differs = pd.Series(False, index=agg.index)
+    if show_paper:
         ref = reference.rename(columns={v: k for k, v in ref_keys.items()})
         ref = ref.rename(columns={c: f"paper_{c}" for c in ref.columns if c not in ref_keys})
         for k in ref_keys:
             ref[k] = ref[k].astype(str)
             agg[k] = agg[k].astype(object)
         agg = agg.merge(ref, how="left", on=list(ref_keys), sort=False)
-        if ref_filter is not None:
-            ok = agg.apply(ref_filter, axis=1) if len(agg) else pd.Series([], dtype=bool)
-            for c in [c for c in agg.columns if c.startswith("paper_")]:
-                agg[c] = agg[c].where(ok, np.nan)
-    show_paper = paper and reference is not None and ref_keys is not None
+        ok = agg.apply(ref_filter, axis=1) if ref_filter is not None and len(agg) else pd.Series(True, index=agg.index)
+        differs = agg["paper_diff"].astype(str) != ""
+        for c in [c for c in agg.columns if c.startswith("paper_") and c != "paper_diff"]:
+            agg[c] = agg[c].where(ok.astype(bool) & ~differs, np.nan)
+        if differs.any():
+            diffs = sorted({d for v in agg.loc[differs, "paper_diff"] for d in str(v).split("; ") if d})
+            notes.append(f"—‡: the paper's value is left out for {int(differs.sum())} of {len(agg)} rows because "
+                         "their setup is not the paper's: " + "; ".join(diffs))
     columns = [KEY_LABELS.get(k, (k, latex_escape(k))) for k in keys]
     for m in metrics:
         md = METRICS[m]
@@ -277,15 +301,19 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
         if show_paper:
             columns.append(("paper", r"\textit{paper}"))
     columns.append(("n", "$n$"))
-    # bold: best per block (first key)
+    # bold: best per block (first key), never an empty cell, an SR of 0 or a cell without successes
     bold = pd.DataFrame(False, index=agg.index, columns=list(metrics))
     if len(agg):
         for _, blk in agg.groupby(keys[0], dropna=False, sort=False):
             for m in metrics:
                 md = METRICS[m]
                 col = "sr" if m == "sr" else f"{md.column}_mean"
-                bold.loc[blk.index, m] = best_rows(blk[col], md.direction).to_numpy()
+                vals = pd.to_numeric(blk[col], errors="coerce").where(blk["n_runs"] > 0)
+                if m == "sr":
+                    vals = vals.where(vals > 0)
+                bold.loc[blk.index, m] = best_rows(vals, md.direction).to_numpy()
     rows = []
+    no_risk_used = False
     for i, r in agg.iterrows():
         row = []
         for k in keys:
@@ -296,11 +324,17 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
             row.append(Cell(text))
         for m in metrics:
             md = METRICS[m]
-            if m == "sr":
+            if md.risk and not r["has_risk"]:
+                row.append(Cell(NO_RISK))
+                no_risk_used = True
+            elif m == "sr":
                 row.append(Cell(_cell(r["sr"], None, md), bool(bold.at[i, m])))
             else:
                 row.append(Cell(_cell(r[f"{md.column}_mean"], r[f"{md.column}_std"], md), bool(bold.at[i, m])))
             if show_paper:
+                if differs.at[i]:
+                    row.append(Cell(NOT_PAPER))
+                    continue
                 pm = r.get(f"paper_{md.paper}" if m == "sr" else f"paper_{md.paper}_mean", np.nan)
                 ps = np.nan if m == "sr" else r.get(f"paper_{md.paper}_std", np.nan)
                 row.append(Cell(_cell(_num(pm), _num(ps), md)))
@@ -309,11 +343,37 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
             n += f" (+{int(r['n_failed'])} failed)"
         row.append(Cell(n))
         rows.append(row)
-    notes.append("mean (std) over successful runs, std with ddof=1; SR over all non-failed runs "
-                 "(success + timeout); n = successful/non-failed runs; crashed runs excluded.")
+        label = " / ".join(c.text for c in row[:len(keys)])
+        if r["n_runs"] > 0 and r["n_success"] == 0:
+            warnings.append(f"every run of {label} timed out ({int(r['n_runs'])} of {int(r['n_runs'])}): "
+                            + ("its means are over these timed-out runs (--over all)" if over == "all" else
+                               "no metric mean (—); the route may be longer than episode.time_limit_s allows"))
+        elif r["n_runs"] == 0 and r["n_failed"] > 0:
+            warnings.append(f"every run of {label} crashed ({int(r['n_failed'])} failed): no values")
+    notes.append(OVER_NOTES[over])
     notes.append("bold: best per " + KEY_LABELS.get(keys[0], (keys[0],))[0].lower()
-                 + " on the unrounded means (TD↓ AV↑ CR↓ SF↓ SR↑ BS↓ LL↓; APR not ranked).")
-    return TableData(name, title, columns, rows, len(keys), agg, notes)
+                 + " on the unrounded means (TD↓ AV↑ CR↓ SF↓ SR↑ BS↓ LL↓; APR not ranked); "
+                   "never an empty cell or an SR of 0.")
+    if no_risk_used:
+        notes.append(NO_RISK_NOTE)
+    notes += [UNIT_NOTES[m] for m in metrics if m in UNIT_NOTES]
+    return TableData(name, title, columns, rows, len(keys), agg, notes, warnings)
+
+
+def _group_diffs(runs: pd.DataFrame, keys: list[str], agg: pd.DataFrame) -> list[str]:
+    """Per row of ``agg``: the union of its runs' ``paper_diff`` entries ("" = paper's setup)."""
+    if "paper_diff" not in runs or not len(agg):
+        return [""] * len(agg)
+    pop = runs[runs["status"].isin(("success", "timeout", "failed"))]
+    found: dict[tuple, set] = {}
+    for key, g in pop.groupby(keys, dropna=False, sort=False):
+        key = key if isinstance(key, tuple) else (key,)
+        found[tuple(_norm(k) for k in key)] = {d for v in g["paper_diff"].fillna("") for d in str(v).split("; ") if d}
+    return ["; ".join(sorted(found.get(tuple(_norm(r[k]) for k in keys), set()))) for _, r in agg.iterrows()]
+
+
+def _norm(v):
+    return None if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
 
 
 def _num(x) -> float:
@@ -341,7 +401,8 @@ def baseline_population(runs: pd.DataFrame) -> tuple[pd.DataFrame, str | None]:
     return runs, None
 
 
-def baseline_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True) -> TableData | None:
+def baseline_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True,
+                   over: str = "success") -> TableData | None:
     """Scenario × controller table of :func:`baseline_population`, or None without
     scenario/controller columns."""
     runs = _counted(runs)
@@ -351,10 +412,11 @@ def baseline_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, pa
     return build_table("baseline", "Baseline comparison (paper tab:experiment_metrics)", runs,
                        ["scenario", "controller"], BASELINE_METRICS, reference,
                        {"scenario": "scenario", "controller": "controller"}, paper=paper,
-                       notes=[note] if note else [], variant_extra=("loc_setup", "pred_setup"))
+                       notes=[note] if note else [], variant_extra=("loc_setup", "pred_setup"), over=over)
 
 
-def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True) -> TableData | None:
+def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True,
+                   over: str = "success") -> TableData | None:
     """Scenario × C_pred × C_loc (× controller when several) table of the runs whose
     calibration is not standard/standard, plus standard/standard runs of the same
     controllers and scenarios as reference rows; None when no run has a non-standard setup or the
@@ -387,4 +449,4 @@ def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, pa
 
     return build_table("ablation", "Confidence ablation (paper §V-C-3)", runs, keys, ABLATION_METRICS,
                        reference, {"scenario": "scenario", "pred_setup": "pred", "loc_setup": "loc"},
-                       ref_filter=is_ducct, paper=paper)
+                       ref_filter=is_ducct, paper=paper, over=over)

@@ -1,0 +1,114 @@
+"""What the tables must not claim: bold on SR 0 or empty cells, the paper's numbers beside
+runs of another setup, ``nan`` for a controller without a risk model; and the loud
+warning when every run of a row timed out, ``--over all``, every unreadable file named."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from report_fakes import episode, fake_nees, fake_steps, make_run
+
+from sim.harness import reference
+from sim.harness.report.aggregate import aggregate
+from sim.harness.report.build import build_report
+from sim.harness.report.cli import main
+from sim.harness.report.collect import collect_runs, setup_diff
+from sim.harness.report.tables import NO_RISK, NOT_PAPER, ablation_table, baseline_table
+
+SHORT = {"world": {"goal": [7.0, 3.0]}, "episode": {"time_limit_s": 8.0}}
+PAPER = {"world": {"goal": [38.0, 3.0]}, "episode": {"time_limit_s": 150.0}, "controller": {"mppi": {"K": 400}}}
+
+
+def _cell(table, row_keys, col_label, nth=0):
+    cols = [i for i, c in enumerate(table.columns) if c[0] == col_label]
+    for row in table.rows:
+        if [c.text for c in row[:len(row_keys)]] == list(row_keys):
+            return row[cols[nth]]
+    raise KeyError(row_keys)
+
+
+@pytest.fixture
+def timed_out(tmp_path):
+    """c3p3: Vanilla and DUCCT 2 timeouts each (TD 8, AV 0.5 / 0.7); c6p6: DUCCT 1 success."""
+    root = tmp_path / "short"
+    n = 0
+    for ctl in ("vanilla", "ducct"):
+        for av in (0.5, 0.7):
+            make_run(root, n, ctl, "c3p3", n, config=SHORT, ep=episode("timeout", td=8.0, av=av))
+            n += 1
+    make_run(root, n, "ducct", "c6p6", n, config=PAPER, ep=episode("success", td=50.0))
+    return root
+
+
+def test_all_timed_out_row_warned_and_never_bold(timed_out):
+    runs = collect_runs([timed_out]).summary
+    t = baseline_table(runs, reference.baseline())
+    for ctl in ("Vanilla-MPPI", "DUCCT-MPPI"):
+        sr = _cell(t, ["c3p3", ctl], "SR [%] ↑")
+        assert sr.text == "0.00" and not sr.bold  # SR 0 of both: a tie, but not "best"
+        assert _cell(t, ["c3p3", ctl], "TD [s] ↓").text == "—" and not _cell(t, ["c3p3", ctl], "TD [s] ↓").bold
+    assert _cell(t, ["c6p6", "DUCCT-MPPI"], "SR [%] ↑").bold
+    assert any("every run of c3p3 / Vanilla-MPPI timed out (2 of 2)" in w for w in t.warnings)
+    assert len(t.warnings) == 2
+    assert "WARNING" in t.to_markdown() and "WARNING" in t.to_latex()
+
+
+def test_over_all_averages_the_timeouts(timed_out):
+    runs = collect_runs([timed_out]).summary
+    agg = aggregate(runs, ["scenario", "controller"], over="all").set_index(["scenario", "controller"])
+    assert agg.loc[("c3p3", "vanilla"), "av_mps_mean"] == pytest.approx(0.6)
+    assert agg.loc[("c3p3", "vanilla"), "av_mps_std"] == pytest.approx(np.sqrt(0.02))  # ddof 1
+    assert agg.loc[("c3p3", "vanilla"), "sr"] == 0.0
+    t = baseline_table(runs, reference.baseline(), over="all")
+    assert _cell(t, ["c3p3", "Vanilla-MPPI"], "AV [m/s] ↑").text == "0.60 (0.14)"
+    assert any("ALL finished runs" in n for n in t.notes)
+    with pytest.raises(ValueError):
+        aggregate(runs, ["scenario"], over="some")
+
+
+def test_paper_values_only_beside_the_papers_setup(timed_out):
+    runs = collect_runs([timed_out]).summary
+    t = baseline_table(runs, reference.baseline())
+    assert _cell(t, ["c3p3", "DUCCT-MPPI"], "paper", 0).text == NOT_PAPER
+    assert _cell(t, ["c6p6", "DUCCT-MPPI"], "paper", 0).text != NOT_PAPER  # the paper's c6p6 TD
+    note = next(n for n in t.notes if n.startswith("—‡"))
+    assert "world.goal=[7, 3] (paper: [38, 3])" in note and "episode.time_limit_s=8 (paper: 150)" in note
+    assert "1 of 3 rows" not in note and "2 of 3 rows" in note
+
+
+def test_setup_diff_hand_checked():
+    assert setup_diff({"world": {"goal": [38.0, 3.0]}, "controller": {"mppi": {"K": 400, "T": 40}}}) == ""
+    assert setup_diff({"controller": {"mppi": {"K": 800}}}) == "controller.mppi.K=800 (paper: 400)"
+    assert setup_diff({"controller": {"risk": {"model": "exact"}}}) == "controller.risk.model=exact (paper: paper)"
+    assert setup_diff({"world": {"goal": [38.0]}}) == "world.goal=[38] (paper: [38, 3])"
+
+
+def test_no_risk_model_is_a_footnoted_dash(tmp_path):
+    root = tmp_path / "abl"
+    for n, (ctl, pred) in enumerate((("vanilla", "over"), ("ducct", "over"), ("vanilla", "standard"))):
+        make_run(root, n, ctl, "c9p9", n, pred=pred,
+                 ep=episode(apr=np.nan if ctl == "vanilla" else 0.3, brier=np.nan if ctl == "vanilla" else 0.01,
+                            ll=np.nan if ctl == "vanilla" else 0.05))
+    t = ablation_table(collect_runs([root]).summary, reference.ablation())
+    assert _cell(t, ["c9p9", "Vanilla-MPPI", "over", "standard"], "APR [%]").text == NO_RISK
+    assert _cell(t, ["c9p9", "Vanilla-MPPI", "over", "standard"], "LL [nats] ↓").text == NO_RISK
+    assert _cell(t, ["c9p9", "DUCCT-MPPI", "over", "standard"], "APR [%]").text == "0.30 (—)"
+    assert any(n.startswith("—†") for n in t.notes) and "nan" not in t.to_markdown()
+
+
+def test_truncated_parquet_files_are_named(tmp_path, capsys):
+    rng = np.random.default_rng(3)
+    root = tmp_path / "sweep"
+    runs = [make_run(root, n, "ducct", "c3p3", n, ep=episode(), steps=fake_steps(rng, 80), nees=fake_nees(rng))
+            for n in range(3)]
+    for name in ("steps.parquet", "nees.parquet"):
+        f = runs[1] / name
+        f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    (runs[2] / "record.npz").write_bytes(b"PK\x03\x04 not a zip")
+    rep = build_report([root], tmp_path / "out", make_figures=False)
+    bad = {f for f, _ in rep.corrupt}
+    assert bad == {str(runs[1] / "steps.parquet"), str(runs[1] / "nees.parquet"), str(runs[2] / "record.npz")}
+    assert (tmp_path / "out" / "corrupt.txt").read_text().count("\n") == 3
+    assert main([str(root), "--out", str(tmp_path / "o2"), "--no-figures", "-q"]) == 0
+    out = capsys.readouterr().out
+    assert "3 unreadable files" in out and f"unreadable: {runs[1] / 'nees.parquet'}" in out
