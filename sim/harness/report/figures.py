@@ -8,7 +8,7 @@ global backend switch, so importing this module never touches an interactive ses
   mean prediction NEES per horizon step when the samples carry h).
 - :func:`reliability_figure` — P̂ against the observed frequency of C_t per bin,
   log–log, Wilson 95 % bars, counts per bin underneath.
-- :func:`apr_vs_cr_figure`, :func:`horizon_figure` — the issue-7 comparison.
+- :func:`apr_vs_cr_figure`, :func:`horizon_figure` — the risk-model variants.
 """
 
 from __future__ import annotations
@@ -19,12 +19,13 @@ import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 from scipy import stats
 
 from sim.harness.report.nees import NeesPool
 from sim.harness.report.tables import CONTROLLER_NAMES, sort_groups
 
-BOX_METRICS = (("td_s", "TD [s]"), ("av_mps", "AV [m/s]"), ("cr_pct", "CR [%]"), ("sf", "SF [m/s²]"))
+BOX_METRICS = (("td_s", "TD [s]"), ("av_mps", "AV [m/s]"), ("cr_pct", "CR [%]"), ("sf", "SF [per-sample sum]"))
 
 
 def _new(w: float, h: float, nrows=1, ncols=1, **kw):
@@ -108,29 +109,34 @@ def nees_figure(pool: NeesPool, path: Path, x_max: float = 15.0, bin_w: float = 
     edges = np.arange(0.0, x_max + 1e-9, bin_w)
     xs = np.linspace(0.0, x_max, 400)
     summary = pool.summary()
+    setup_colors = _setup_colors([*summary["setup"], *horizon["setup"]])
     for ax, kind, title in ((axes[0][0], "loc", "Localization NEES (position)"),
                             (axes[0][1], "pred", "Prediction NEES (all horizon steps)")):
         ax.plot(xs, stats.chi2.pdf(xs, 2), color="black", lw=2, label=r"$\chi^2_2$ pdf")
         rows = summary[summary["kind"] == kind]
-        colors = _colors(len(rows))
-        for c, (_, r) in zip(colors, rows.iterrows()):
+        for _, r in rows.iterrows():
             h = pool.hists[(kind, r["setup"])]
             dens = h.density(edges)
-            ax.stairs(dens, edges, color=c, lw=1.5,
-                      label=f"{r['setup']}: mean {r['nees_mean']:.3g}, D={r['l2']:.3g}, "
-                            f"{100 * h.share_above(x_max):.0f}% > {x_max:g} (n={h.n})")
+            ax.stairs(dens, edges, color=setup_colors[str(r["setup"])], lw=1.5,
+                      label=f"{r['setup']}: mean NEES {r['nees_mean']:.3g}, L2 divergence D = {r['l2']:.3g}\n"
+                            f"{100 * h.share_above(x_max):.0f}% of samples > {x_max:g} (n = {h.n})")
         ax.set_xlim(0, x_max)
-        ax.set_xlabel("NEES")
-        ax.set_ylabel("density")
+        ax.set_xlabel("NEES [1]")
+        ax.set_ylabel("density [1/NEES]")
         ax.set_title(title if len(rows) else title + " — no samples")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     if ncols == 3:
         ax = axes[0][2]
-        for c, (setup, g) in zip(_colors(horizon["setup"].nunique()), horizon.groupby("setup")):
-            ax.plot(g["h"], g["nees_mean"], marker=".", color=c, label=str(setup))
+        for setup, g in horizon.groupby("setup"):
+            ax.plot(g["h"], g["nees_mean"], marker=".", color=setup_colors[str(setup)], label=str(setup))
         ax.axhline(2.0, color="black", lw=1, ls="--", label="E[χ²₂] = 2")
-        ax.set_yscale("log")
+        v = horizon["nees_mean"].to_numpy(float)
+        v = v[np.isfinite(v) & (v > 0)]
+        if len(v) and max(v.max(), 2.0) / min(v.min(), 2.0) > 10:  # log only where it spans a decade
+            ax.set_yscale("log")
+            ax.yaxis.set_major_formatter(ScalarFormatter())
+            ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("horizon step h")
         ax.set_ylabel("mean prediction NEES")
         ax.set_title("Prediction NEES per horizon step")
@@ -140,6 +146,15 @@ def nees_figure(pool: NeesPool, path: Path, x_max: float = 15.0, bin_w: float = 
 
 
 MAX_FACETS = 12
+SETUP_ORDER = ("standard", "under", "over")
+
+
+def _setup_colors(setups) -> dict:
+    """One colour per calibration setup, the same in every panel and figure
+    (standard, under, over first; others after)."""
+    rest = sorted({str(s) for s in setups} - set(SETUP_ORDER))
+    names = [*SETUP_ORDER, *rest]
+    return dict(zip(names, _colors(len(names))))
 
 
 def _facet_layout(n: int, max_cols: int = 3) -> tuple[int, int]:
@@ -169,12 +184,36 @@ def _sparse_log_ticks(ax, *which) -> None:
         axis.set_minor_locator(NullLocator())
 
 
+def _wrap_title(fig: Figure, text: str, fontsize: float = 9) -> None:
+    """A suptitle wrapped to the figure's width (about 0.55 em per character), so a
+    single narrow panel's title is never clipped on either side."""
+    import textwrap
+
+    width = max(int(fig.get_figwidth() * 72 / (0.55 * fontsize)) - 4, 30)
+    fig.suptitle("\n".join(textwrap.wrap(text, width)), fontsize=fontsize)
+
+
+def _log_ticks_with_zero(axis, floor: float, zero_at: float, hi_exp: int = 0, max_ticks: int = 5) -> None:
+    """Decade ticks from above ``floor`` to 10^hi_exp plus a tick "0" at ``zero_at``
+    (where the values that are exactly 0 are drawn), no minor ticks."""
+    from matplotlib.ticker import FixedLocator, NullLocator
+
+    lo_exp = int(np.ceil(np.log10(zero_at * 3.0)))
+    step = max(1, int(np.ceil((hi_exp - lo_exp + 1) / max_ticks)))
+    exps = list(range(hi_exp, lo_exp - 1, -step))[::-1]
+    axis.set_major_locator(FixedLocator([zero_at] + [10.0 ** e for e in exps]))
+    axis.set_ticklabels(["0"] + [f"$10^{{{e}}}$" for e in exps])
+    axis.set_minor_locator(NullLocator())
+
+
 def reliability_figure(panels: dict, path: Path, title: str) -> Path | None:
     """``panels``: facet label -> {curve label -> :func:`calibration.reliability_table`}
     (a flat {curve -> table} is one unnamed facet). Per facet, top: observed frequency
-    against mean P̂ per non-empty bin (log–log; bins without a collision drawn as open
-    markers at the bottom edge), Wilson 95 % bars, the diagonal; bottom: steps per bin.
-    At most ``MAX_FACETS`` facets are drawn (the title says so)."""
+    of C_t against mean P̂ per non-empty bin (log–log), Wilson 95 % bars, the diagonal;
+    bins without a collision are open markers on the row labelled "0" under the dotted
+    line; bottom: steps per bin as bars over the bin's extent (side by side per curve;
+    the bin [0, p_min) starts at the axis' "0"). At most ``MAX_FACETS`` facets are
+    drawn (the title says so)."""
     if panels and all(isinstance(v, pd.DataFrame) for v in panels.values()):
         panels = {"": panels}
     panels = {f: {k: t for k, t in cur.items() if t is not None and int(t["n"].sum()) > 0}
@@ -188,9 +227,14 @@ def reliability_figure(panels: dict, path: Path, title: str) -> Path | None:
     colors = _color_map(k for f in names for k in panels[f])
     pm = pd.concat([t.loc[t["n"] > 0, "p_mean"] for f in names for t in panels[f].values()])
     pm = pm[pm > 0]
-    floor = max(min(pm.min() if len(pm) else 1e-6, 1e-6) / 2, 1e-9)
+    pos_obs = pd.concat([t.loc[t["n_pos"] > 0, "obs_lo"] for f in names for t in panels[f].values()])
+    pos_obs = pos_obs[pos_obs > 0]
+    low = min([1e-6] + ([float(pm.min())] if len(pm) else []) + ([float(pos_obs.min())] if len(pos_obs) else []))
+    floor = max(low / 10, 1e-12)
+    zero_at = floor * 1.8  # where "no collision in this bin" / "P̂ = 0" is drawn
+    sep = floor * 5.0  # dotted line between the zero row and the log scale
     nrows, ncols = _facet_layout(len(names))
-    fig = Figure(figsize=(5.2 * ncols, 5.2 * nrows + 0.3 * len(colors) / 3 + 0.6), layout="constrained")
+    fig = Figure(figsize=(max(5.2 * ncols, 6.0), 5.4 * nrows + 0.3 * len(colors) / 3 + 0.9), layout="constrained")
     FigureCanvasAgg(fig)
     gs = fig.add_gridspec(2 * nrows, ncols, height_ratios=[3, 1] * nrows)
     handles = {}
@@ -202,56 +246,72 @@ def reliability_figure(panels: dict, path: Path, title: str) -> Path | None:
             a.set_xscale("log")
             a.set_yscale("log")
             a.grid(alpha=0.3)
-        ax.plot([floor, 1], [floor, 1], color="black", lw=1, ls="--")
+        ax.plot([sep, 1], [sep, 1], color="black", lw=1, ls="--")
+        ax.axhline(sep, color="grey", lw=0.8, ls=":")
+        ax.axvline(sep, color="grey", lw=0.8, ls=":")
+        axc.axvline(sep, color="grey", lw=0.8, ls=":")
+        curves = list(panels[facet].items())
         n_max = 1
-        for label, t in panels[facet].items():
+        for j, (label, t) in enumerate(curves):
             c = colors[label]
             t = t[t["n"] > 0]
-            x = np.maximum(t["p_mean"].to_numpy(float), floor)
+            x = t["p_mean"].to_numpy(float)
+            x = np.where(x > 0, np.maximum(x, sep), zero_at)
             y = t["obs_freq"].to_numpy(float)
             ylo, yhi = t["obs_lo"].to_numpy(float), t["obs_hi"].to_numpy(float)
             hit = y > 0
             yerr = np.vstack([np.clip(y - ylo, 0, None), np.clip(yhi - y, 0, None)])
             h = ax.errorbar(x[hit], y[hit], yerr=yerr[:, hit], color=c, marker="o", ms=4, lw=1.2, capsize=2)
             handles.setdefault(label, h)
-            ax.scatter(x[~hit], np.full(int((~hit).sum()), floor * 1.5), facecolors="none", edgecolors=c, s=25)
+            ax.scatter(x[~hit], np.full(int((~hit).sum()), zero_at), facecolors="none", edgecolors=c, s=28)
+            # count bars: the bin's log extent split among the curves
+            lo = np.log10(np.maximum(t["lo"].to_numpy(float), floor * 1.2))
+            hi = np.log10(np.minimum(np.maximum(t["hi"].to_numpy(float), floor * 1.5), 1.0))
+            w = (hi - lo) / len(curves)
+            left = 10.0 ** (lo + j * w)
+            right = 10.0 ** (lo + (j + 1) * w)
             n = t["n"].to_numpy(float)
             n_max = max(n_max, float(n.max()))
-            axc.step(x, n, where="mid", color=c)
-            axc.scatter(x, n, color=c, s=8)
-        _sparse_log_ticks(ax, "x", "y")
-        _sparse_log_ticks(axc, "x", "y")
+            axc.bar(left, n, width=right - left, align="edge", color=c, alpha=0.8, edgecolor="white", lw=0.3)
+        _log_ticks_with_zero(ax.yaxis, floor, zero_at)
+        _log_ticks_with_zero(ax.xaxis, floor, zero_at)
+        axc.yaxis.set_major_locator(LogLocator(numticks=4))
         ax.set_ylim(floor, 1.5)
         ax.set_xlim(floor, 1.5)
         axc.set_ylim(0.7, n_max * 2.0)
         ax.set_ylabel("observed frequency of C_t")
         ax.set_title(facet or "all runs", fontsize=9)
-        axc.set_xlabel("mean predicted risk P̂ in bin")
+        ax.tick_params(labelbottom=False)
+        axc.set_xlabel("mean predicted risk P̂_t in bin")
         axc.set_ylabel("steps per bin")
-    import textwrap
-
-    fig.suptitle("\n".join(textwrap.wrap(title + " — dashed: perfect calibration; open circles: bins "
-                                          "without a collision", 140)), fontsize=9)
+    _wrap_title(fig, title + " — dashed: perfect calibration; open circles on the row \"0\": bins without a "
+                     "collision; bars: steps per bin")
     _legend_below(fig, list(handles.values()), list(handles))
     return _save(fig, path)
 
 
 def apr_vs_cr_figure(runs: pd.DataFrame, curve: str, path: Path, facet_cols=("scenario", "pred_setup")) -> Path | None:
     """APR [%] against CR [%] per run (dots) and per ``curve`` group mean (diamonds), one
-    panel per facet; the diagonal is calibration-in-the-large (mean P̂ = collision
+    panel per facet, on symmetric-log axes (linear below the smallest non-zero value,
+    logarithmic above, so APR near 1e-3 % and CR of several % are both readable and 0
+    stays visible); the diagonal is calibration-in-the-large (mean P̂ = collision
     frequency: C_t and CR share the 0.8 m threshold)."""
+    apr = "apr_pct" if "apr_pct" in runs else "apr"
     ok = runs[runs["status"].isin(("success", "timeout"))]
-    if ok.empty or "apr" not in ok or "cr_pct" not in ok:
+    if ok.empty or apr not in ok or "cr_pct" not in ok:
         return None
-    ok = ok[np.isfinite(pd.to_numeric(ok["apr"], errors="coerce").to_numpy(float))].copy()
+    ok = ok[np.isfinite(pd.to_numeric(ok[apr], errors="coerce").to_numpy(float))].copy()
     if ok.empty:
         return None
     fcols = [c for c in facet_cols if c in ok and ok[c].notna().any()]
     ok["_facet"] = ok[fcols].astype(str).agg(" / ".join, axis=1) if fcols else ""
     facets = sorted(ok["_facet"].unique())[:MAX_FACETS]
     colors = _color_map(sorted(ok[curve].astype(str).unique()))
+    vals = np.concatenate([ok[apr].to_numpy(float), pd.to_numeric(ok["cr_pct"], errors="coerce").to_numpy(float)])
+    pos = vals[np.isfinite(vals) & (vals > 0)]
+    lin = float(10.0 ** np.floor(np.log10(pos.min()))) if len(pos) else 1e-3
     nrows, ncols = _facet_layout(len(facets))
-    fig, axes = _new(4.8 * ncols, 4.2 * nrows + 0.6, nrows, ncols)
+    fig, axes = _new(max(4.8 * ncols, 5.5), 4.4 * nrows + 0.8, nrows, ncols)
     handles = {}
     for ax, facet in zip(axes.ravel(), facets):
         sub = ok[ok["_facet"] == facet]
@@ -260,20 +320,24 @@ def apr_vs_cr_figure(runs: pd.DataFrame, curve: str, path: Path, facet_cols=("sc
             g = sub[sub[curve].astype(str) == lab]
             if g.empty:
                 continue
-            x, y = g["apr"].astype(float), g["cr_pct"].astype(float)
-            ax.scatter(x, y, color=c, s=10, alpha=0.5)
+            x, y = g[apr].astype(float), g["cr_pct"].astype(float)
+            ax.scatter(x, y, color=c, s=12, alpha=0.5)
             handles[lab] = ax.scatter([x.mean()], [y.mean()], color=c, s=70, marker="D", edgecolors="black")
             hi = max(hi, float(x.max()), float(y.max()))
-        hi = hi * 1.05 if hi > 0 else 1.0
+        hi = hi * 2 if hi > 0 else 1.0
+        ax.set_xscale("symlog", linthresh=lin)
+        ax.set_yscale("symlog", linthresh=lin)
         ax.plot([0, hi], [0, hi], color="black", ls="--", lw=1)
-        ax.set_xlabel("APR [%] (mean executed-step risk)")
-        ax.set_ylabel("CR [%] (steps in collision)")
+        ax.set_xlim(0, hi)
+        ax.set_ylim(0, hi)
+        ax.set_xlabel(f"APR [%] (mean executed-step risk; linear below {lin:g})", fontsize=8)
+        ax.set_ylabel("CR [%] (steps closer than 0.8 m)", fontsize=8)
         ax.set_title(facet or "all runs", fontsize=9)
         ax.grid(alpha=0.3)
     for ax in axes.ravel()[len(facets):]:
         ax.set_visible(False)
-    fig.suptitle("Predicted against realised collision rate (dots: runs; diamonds: means; dashed: APR = CR)",
-                 fontsize=9)
+    _wrap_title(fig, "Predicted against realised collision rate (dots: runs; diamonds: means; dashed: APR = CR); "
+                     "symmetric-log axes")
     _legend_below(fig, list(handles.values()), list(handles))
     return _save(fig, path)
 
