@@ -119,3 +119,26 @@ def test_no_runs_and_bad_dir(tmp_path, capsys):
     assert main([str(tmp_path / "nope")]) == 2
     with pytest.raises(SystemExit):
         main([str(tmp_path / "empty"), "--bins", "bogus"])
+
+
+def test_variants_only_within_one_controller_and_no_internal_wording(tmp_path):
+    """DRA (normalisation self) and DUCCT (paper) pooled: their risk settings differ by
+    design, so no variant section; a second DUCCT risk model makes one."""
+    rng = np.random.default_rng(5)
+    root = tmp_path / "pooled"
+    for n, ctl in enumerate(("dra", "dra", "ducct", "ducct")):
+        make_run(root, n, ctl, "c3p3", n, risk={"normalisation": "self" if ctl == "dra" else "paper"},
+                 ep=episode(apr=0.2), steps=fake_steps(rng, 60))
+    rep = build_report([root], tmp_path / "r1", make_figures=False)
+    assert "comparison" not in rep.tables and "comparison.md" in rep.skipped
+    assert "normalisation" not in (tmp_path / "r1" / "calibration.csv").read_text()
+    make_run(root, 4, "ducct", "c3p3", 4, risk={"model": "exact"}, overrides=["controller.risk.model=exact"],
+             ep=episode(apr=0.1), steps=fake_steps(rng, 60))
+    rep = build_report([root], tmp_path / "r2", make_figures=True)
+    comp = pd.read_csv(tmp_path / "r2" / "comparison.csv")
+    assert set(comp["variant"]) == {"DRA-MPPI, risk.model=paper", "DUCCT-MPPI, risk.model=paper",
+                                   "DUCCT-MPPI, risk.model=exact"}
+    assert not (tmp_path / "r2" / "comparison_reliability.png").exists()  # reliability.png has these curves
+    for f in (tmp_path / "r2").iterdir():
+        if f.suffix in (".md", ".tex", ".csv"):
+            assert "issue" not in f.read_text().lower(), f.name
