@@ -112,3 +112,40 @@ def test_truncated_parquet_files_are_named(tmp_path, capsys):
     assert main([str(root), "--out", str(tmp_path / "o2"), "--no-figures", "-q"]) == 0
     out = capsys.readouterr().out
     assert "3 unreadable files" in out and f"unreadable: {runs[1] / 'nees.parquet'}" in out
+
+
+def test_two_sweeps_side_by_side(tmp_path, capsys):
+    """A: DUCCT c3p3 TD 40, 42 (paper setup); B: TD 4, 4.2 and one timeout (goal at 7 m)."""
+    a, b = tmp_path / "sweepA", tmp_path / "smoke"
+    make_run(a, 0, "ducct", "c3p3", 0, config=PAPER, ep=episode(td=40.0, av=0.9))
+    make_run(a, 1, "ducct", "c3p3", 1, config=PAPER, ep=episode(td=42.0, av=0.9))
+    make_run(b, 0, "ducct", "c3p3", 0, config=SHORT, ep=episode(td=4.0, av=0.7))
+    make_run(b, 1, "ducct", "c3p3", 1, config=SHORT, ep=episode(td=4.2, av=0.7))
+    make_run(b, 2, "ducct", "c3p3", 2, config=SHORT, ep=episode("timeout", td=8.0))
+    make_run(b, 3, "vanilla", "c3p3", 0, config=SHORT, ep=episode("timeout", td=8.0))
+    rep = build_report([a, b], tmp_path / "out", by="sweep")
+    t = rep.tables["sweeps"]
+    assert list(rep.tables) == ["sweeps"] and not list((tmp_path / "out").glob("*.png"))
+    assert _cell(t, ["c3p3", "DUCCT-MPPI"], "A: TD [s]").text == "41.00 (1.41)"
+    assert _cell(t, ["c3p3", "DUCCT-MPPI"], "B: TD [s]").text == "4.10 (0.14)"
+    assert _cell(t, ["c3p3", "DUCCT-MPPI"], "B−A: TD [s]").text == "−36.90"
+    assert _cell(t, ["c3p3", "DUCCT-MPPI"], "B−A: SR [%]").text == "−33.33"  # 66.67 − 100 points
+    assert _cell(t, ["c3p3", "Vanilla-MPPI"], "A: TD [s]").text == "—"  # not in A
+    assert _cell(t, ["c3p3", "Vanilla-MPPI"], "B−A: TD [s]").text == "—"
+    assert any("Vanilla-MPPI in B = smoke timed out" in w for w in t.warnings)
+    assert f"A = sweepA ({a}): the paper's setup" in t.notes
+    assert any(n.startswith("B = smoke") and "world.goal=[7, 3] (paper: [38, 3])" in n for n in t.notes)
+    assert main([str(a), str(b), "--by", "sweep", "--out", str(tmp_path / "o2")]) == 0
+    assert "Sweeps side by side" in capsys.readouterr().out
+    assert main([str(a), "--by", "sweep", "--out", str(tmp_path / "o3")]) == 2
+    assert "--by sweep needs two or more DIRs" in capsys.readouterr().err
+
+
+def test_pooled_sweeps_of_two_setups_are_not_averaged(tmp_path):
+    a, b = tmp_path / "sweepA", tmp_path / "smoke"
+    make_run(a, 0, "ducct", "c3p3", 0, config=PAPER, ep=episode(td=40.0))
+    make_run(b, 0, "ducct", "c3p3", 0, config=SHORT, ep=episode(td=4.0))
+    t = baseline_table(collect_runs([a, b]).summary, reference.baseline())
+    assert [c.text for c in t.rows[0][:3]] == ["c3p3", "DUCCT-MPPI", "setup=goal=[7, 3], time_limit_s=8"]
+    assert [c.text for c in t.rows[1][:3]] == ["c3p3", "DUCCT-MPPI", "setup=paper"]
+    assert _cell(t, ["c3p3", "DUCCT-MPPI", "setup=paper"], "paper", 0).text != NOT_PAPER

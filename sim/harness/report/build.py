@@ -6,6 +6,7 @@ Files (each only when its data is there; ``report.md`` says why one is missing):
 =============================  ==============================================================
 ``summary.csv``                one row per run folder: status, config columns, metrics, run_dir
 ``baseline.{md,tex,csv}``      scenario × controller (paper tab:experiment_metrics)
+``sweeps.{md,tex,csv}``        ``--by sweep``: the DIRs side by side with their differences (replaces the rest)
 ``ablation.{md,tex,csv}``      scenario × C_pred × C_loc (paper's confidence ablation)
 ``baseline_boxplots.png``      TD, AV, CR, SF per controller and scenario (fig:baseline_boxplots)
 ``nees_verification.png``      NEES densities vs χ²(2) per setup (fig:L2_verification)
@@ -35,8 +36,8 @@ from sim.harness.report.aggregate import DDOF
 from sim.harness.report.calibration import BIN_SCHEMES
 from sim.harness.report.collect import Collection, collect_runs
 from sim.harness.report.nees import NeesPool, read_nees
-from sim.harness.report.tables import (TableData, ablation_table, baseline_population, baseline_table, variant_columns,
-                                       variant_label)
+from sim.harness.report.tables import (TableData, ablation_table, baseline_population, baseline_table, sweep_table,
+                                       variant_columns, variant_label)
 
 
 @dataclass
@@ -64,11 +65,12 @@ def default_out(dirs: list[Path]) -> Path:
 
 def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", n_bins: int = 12,
                  paper: bool = True, make_figures: bool = True, compare: str = "auto",
-                 nees_scenario: str | None = None, over: str = "success") -> Report:
+                 nees_scenario: str | None = None, over: str = "success", by: str | None = None) -> Report:
     """Collect the runs below ``dirs`` and write the report into ``out``
     (default ``dirs[0]/report``). ``compare``: auto (when a risk setting varies among
     one controller's runs), yes, no. ``over``: the runs the means are over (success |
-    all)."""
+    all). ``by="sweep"``: only the side-by-side table of the DIRs (``sweeps.{md,tex,csv}``)
+    — pooling sweeps of different setups into one table or figure would mix them."""
     if bins not in BIN_SCHEMES:
         raise ValueError(f"unknown binning {bins!r}")
     dirs = [Path(d) for d in dirs]
@@ -85,6 +87,16 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
 
     summary.to_csv(out / "summary.csv", index=False)
     wrote(out / "summary.csv")
+    if by == "sweep":
+        t = sweep_table(summary, over=over, roots=[str(r) for r in col.roots]) if len(summary) else None
+        if t is None:
+            rep.skipped["sweeps.md"] = "fewer than two sweeps with complete runs"
+        else:
+            _write_table(rep, t)
+        rep.skipped["baseline.md and the figures"] = "--by sweep: the side-by-side table replaces the pooled ones"
+        _write_corrupt(rep)
+        write_index(rep)
+        return rep
 
     # ---- tables
     for name, fn, ref in (("baseline", baseline_table, reference.baseline()),
@@ -94,13 +106,7 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
             rep.skipped[f"{name}.md"] = ("no runs with a non-standard calibration setup" if name == "ablation"
                                          else "no complete runs with scenario and controller")
             continue
-        rep.tables[name] = t
-        rep.warnings += [f"{name}: {w}" for w in t.warnings]
-        (out / f"{name}.md").write_text(t.to_markdown())
-        (out / f"{name}.tex").write_text(t.to_latex())
-        t.frame.to_csv(out / f"{name}.csv", index=False)
-        for ext in ("md", "tex", "csv"):
-            wrote(out / f"{name}.{ext}")
+        _write_table(rep, t)
 
     # ---- boxplots
     if make_figures:
@@ -186,11 +192,24 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
                          f"{next(iter(cache.notes.values()))})")
     rep.notes.append(f"means and stds over {'successful runs' if over == 'success' else 'all finished runs'}, "
                      f"std with ddof={DDOF}; SR over success + timeout")
-    if rep.corrupt:
-        (out / "corrupt.txt").write_text("".join(f"{f}\t{why}\n" for f, why in rep.corrupt))
-        wrote(out / "corrupt.txt")
+    _write_corrupt(rep)
     write_index(rep)
     return rep
+
+
+def _write_table(rep: Report, t: TableData) -> None:
+    rep.tables[t.name] = t
+    rep.warnings += [f"{t.name}: {w}" for w in t.warnings]
+    (rep.out / f"{t.name}.md").write_text(t.to_markdown())
+    (rep.out / f"{t.name}.tex").write_text(t.to_latex())
+    t.frame.to_csv(rep.out / f"{t.name}.csv", index=False)
+    rep.files += [rep.out / f"{t.name}.{ext}" for ext in ("md", "tex", "csv")]
+
+
+def _write_corrupt(rep: Report) -> None:
+    if rep.corrupt:
+        (rep.out / "corrupt.txt").write_text("".join(f"{f}\t{why}\n" for f, why in rep.corrupt))
+        rep.files.append(rep.out / "corrupt.txt")
 
 
 def write_index(rep: Report) -> None:

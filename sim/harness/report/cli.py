@@ -32,6 +32,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--over", choices=("success", "all"), default="success",
                    help="runs the metric means are over: success = successful runs only (the paper's, default), "
                         "all = every finished run (success + timeout); SR is always over success + timeout")
+    p.add_argument("--by", choices=("sweep",), default=None,
+                   help="sweep: one table with a column group per DIR and the differences to the first DIR "
+                        "(instead of pooling the DIRs)")
     p.add_argument("--nees-scenario", help="pool NEES only over this scenario (the paper used c9p9)")
     p.add_argument("--no-paper", action="store_true", help="leave out the paper's values")
     p.add_argument("--no-figures", action="store_true", help="tables and CSVs only")
@@ -53,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
 
     rep = build_report(args.dirs, args.out, bins=args.bins, n_bins=args.n_bins, paper=not args.no_paper,
                        make_figures=not args.no_figures, compare=args.compare, nees_scenario=args.nees_scenario,
-                       over=args.over)
+                       over=args.over, by=args.by)
     con = Console(highlight=False)
     # wide tables are printed whole (wider than the terminal if need be), never truncated
     need = max([len(line) for t in rep.tables.values() for line in t.to_markdown().splitlines()] or [0])
@@ -64,6 +67,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ducct-report: error: no run folders (with .hydra/config.yaml) below {', '.join(args.dirs)}",
               file=sys.stderr)
         return 1
+    if args.by == "sweep" and "sweeps" not in rep.tables:
+        print("ducct-report: error: --by sweep needs two or more DIRs with complete runs "
+              f"(found runs below {len({str(r) for r in rep.collection.summary.get('sweep_dir', [])})})",
+              file=sys.stderr)
+        return 2
     if not args.quiet:
         for t in rep.tables.values():
             con.print(t.to_rich())

@@ -16,7 +16,8 @@ Every other file of a run that the report reads (``.hydra/hydra.yaml``,
 checked too (the parquet footer, the zip directory): an unreadable one is named in
 ``Collection.corrupt`` (the run keeps its status; what needs the file is left out).
 
-``paper_diff``: the setup keys of :data:`sim.harness.reference.PAPER_SETUP` in which the
+``setup``: "paper" or the short form of ``paper_diff`` (a table splits its rows by it
+when runs of different setups are pooled). ``paper_diff``: the setup keys of :data:`sim.harness.reference.PAPER_SETUP` in which the
 run's stored config differs from the paper's, as ``key=value (paper: value)`` joined by
 "; " (empty: the paper's setup; keys missing from the stored config are not compared).
 
@@ -213,6 +214,14 @@ def setup_diff(cfg: dict, reference: dict = PAPER_SETUP) -> str:
 _MISSING = object()
 
 
+def setup_label(diff: str) -> str:
+    """Short name of a setup from :func:`setup_diff`: "paper", or the differing keys'
+    last parts with their values ("goal=[7, 3], time_limit_s=8")."""
+    if not diff:
+        return "paper"
+    return ", ".join(d.split(" (paper:")[0].rsplit(".", 1)[-1] for d in diff.split("; "))
+
+
 def _short(v) -> str:
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_short(x) for x in v) + "]"
@@ -258,6 +267,7 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
         row["status"] = "corrupt"
         return row, corrupt
     row["paper_diff"] = setup_diff(cfg)
+    row["setup"] = setup_label(row["paper_diff"])
     choices: dict = {}
     job_num = None
     if (hyd / "hydra.yaml").is_file():

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -412,7 +413,7 @@ def baseline_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, pa
     return build_table("baseline", "Baseline comparison (paper tab:experiment_metrics)", runs,
                        ["scenario", "controller"], BASELINE_METRICS, reference,
                        {"scenario": "scenario", "controller": "controller"}, paper=paper,
-                       notes=[note] if note else [], variant_extra=("loc_setup", "pred_setup"), over=over)
+                       notes=[note] if note else [], variant_extra=("setup", "loc_setup", "pred_setup"), over=over)
 
 
 def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True,
@@ -449,4 +450,112 @@ def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, pa
 
     return build_table("ablation", "Confidence ablation (paper §V-C-3)", runs, keys, ABLATION_METRICS,
                        reference, {"scenario": "scenario", "pred_setup": "pred", "loc_setup": "loc"},
-                       ref_filter=is_ducct, paper=paper, over=over)
+                       ref_filter=is_ducct, paper=paper, over=over, variant_extra=("setup",))
+
+
+# ----------------------------------------------------------------------------- sweeps side by side
+
+def sweep_labels(runs: pd.DataFrame) -> pd.Series:
+    """Per run: the name of its sweep folder (the DIR it was found under); the full
+    path where two DIRs share a name."""
+    root = runs["sweep_dir"].astype(str)
+    names = {r: Path(r).name or r for r in root.unique()}
+    if len(set(names.values())) < len(names):
+        names = {r: r for r in names}
+    return root.map(names)
+
+
+def sweep_table(runs: pd.DataFrame, metrics: tuple[str, ...] = BASELINE_METRICS, over: str = "success",
+                roots: list[str] | None = None) -> TableData | None:
+    """``ducct-report A B --by sweep``: one row per scenario × controller (× variant), a
+    column group per sweep (mean (std), SR, n) and one per later sweep's difference to
+    the first (mean B − mean A; SR in points). No bold (the sweeps may differ in setup:
+    the notes say how). Sweeps in the order of ``roots`` (the DIRs as given). None with
+    fewer than two sweeps."""
+    runs = _counted(runs).copy()
+    if runs.empty or "sweep_dir" not in runs:
+        return None
+    runs["sweep"] = sweep_labels(runs)
+    rank = {r: i for i, r in enumerate(roots or [])}
+    order = sorted(dict.fromkeys(runs["sweep_dir"].astype(str)), key=lambda r: rank.get(r, len(rank)))
+    sweeps = list(dict.fromkeys(runs.set_index(runs["sweep_dir"].astype(str))["sweep"].loc[order]))
+    if len(sweeps) < 2:
+        return None
+    keys = [k for k in ("scenario", "controller") if _has(runs, k)]
+    vcols = variant_columns(runs, keys + ["sweep"], ("loc_setup", "pred_setup"))
+    notes, warnings = [], []
+    if vcols:
+        runs["variant"] = variant_label(runs, vcols)
+        keys.append("variant")
+        notes.append("variant: factors that vary inside a sweep's group (" + ", ".join(
+            c.removeprefix("ov:") for c in vcols) + ")")
+    metrics = tuple(m for m in metrics if m == "sr" or METRICS[m].column in runs.columns)
+    aggs = {sw: aggregate(runs[runs["sweep"] == sw], keys, metrics, over=over) for sw in sweeps}
+    frame = None
+    for sw, a in aggs.items():
+        a = a.copy()
+        for k in keys:
+            a[k] = a[k].map(_norm)
+        a = a.rename(columns={c: f"{sw}:{c}" for c in a.columns if c not in keys})
+        frame = a if frame is None else frame.merge(a, how="outer", on=keys)
+    frame = sort_groups(frame, keys)
+
+    def col(m: str) -> str:
+        return "sr" if m == "sr" else f"{METRICS[m].column}_mean"
+
+    first = sweeps[0]
+    for sw in sweeps[1:]:
+        for m in metrics:
+            frame[f"{sw}-{first}:{col(m)}"] = frame[f"{sw}:{col(m)}"] - frame[f"{first}:{col(m)}"]
+    tag = {sw: chr(ord("A") + i) if i < 26 else f"S{i}" for i, sw in enumerate(sweeps)}  # short column tags
+
+    def unit(m: str) -> tuple[str, str]:  # header without the direction arrow
+        md = METRICS[m]
+        return md.label.rstrip(" ↑↓"), md.latex.split(" $\\")[0]
+
+    columns = [KEY_LABELS.get(k, (k, latex_escape(k))) for k in keys]
+    for sw in sweeps:
+        columns += [(f"{tag[sw]}: {unit(m)[0]}", f"{tag[sw]}: {unit(m)[1]}") for m in metrics]
+        columns.append((f"{tag[sw]}: n", f"{tag[sw]}: $n$"))
+    for sw in sweeps[1:]:
+        columns += [(f"{tag[sw]}−{tag[first]}: {unit(m)[0]}", f"{tag[sw]}$-${tag[first]}: {unit(m)[1]}")
+                    for m in metrics]
+    rows = []
+    for _, r in frame.iterrows():
+        row = [Cell(DASH if r[k] is None else CONTROLLER_NAMES.get(str(r[k]), str(r[k])) if k == "controller"
+                    else str(r[k])) for k in keys]
+        label = " / ".join(c.text for c in row)
+        for sw in sweeps:
+            n_runs = r.get(f"{sw}:n_runs")
+            present = n_runs is not None and np.isfinite(_num(n_runs))
+            for m in metrics:
+                md = METRICS[m]
+                if not present:
+                    row.append(Cell(DASH))
+                elif m == "sr":
+                    row.append(Cell(_cell(_num(r[f"{sw}:sr"]), None, md)))
+                else:
+                    row.append(Cell(_cell(_num(r[f"{sw}:{md.column}_mean"]), _num(r[f"{sw}:{md.column}_std"]), md)))
+            if present:
+                row.append(Cell(f"{int(r[f'{sw}:n_success'])}/{int(n_runs)}"))
+                if int(n_runs) > 0 and int(r[f"{sw}:n_success"]) == 0:
+                    warnings.append(f"every run of {label} in {tag[sw]} = {sw} timed out ({int(n_runs)} of {int(n_runs)})")
+            else:
+                row.append(Cell("0"))
+        for sw in sweeps[1:]:
+            for m in metrics:
+                d = _num(r[f"{sw}-{first}:{col(m)}"])
+                row.append(Cell(DASH if not np.isfinite(d) else ("+" if d >= 0 else "−") + METRICS[m].fmt.format(abs(d))))
+        rows.append(row)
+    for sw in sweeps:
+        diffs = sorted({d for v in runs.loc[runs["sweep"] == sw, "paper_diff"].fillna("") if "paper_diff" in runs
+                        for d in str(v).split("; ") if d}) if "paper_diff" in runs else []
+        src = runs.loc[runs["sweep"] == sw, "sweep_dir"].iloc[0]
+        notes.append(f"{tag[sw]} = {sw} ({src}): " + ("the paper's setup" if not diffs else
+                                                      "setup differs from the paper's: " + "; ".join(diffs)))
+    notes.append(OVER_NOTES[over])
+    notes.append(f"difference columns: mean of the later sweep minus mean of {tag[first]} (SR in percentage points); "
+                 "— where either side has no value. No bold: the sweeps are compared, not ranked.")
+    notes += [UNIT_NOTES[m] for m in metrics if m in UNIT_NOTES]
+    return TableData("sweeps", "Sweeps side by side: " + " | ".join(sweeps), columns, rows, len(keys), frame,
+                     notes, warnings)
