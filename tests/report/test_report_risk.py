@@ -92,3 +92,17 @@ def test_rescore_evaluates_models_on_the_logged_cycles(tmp_path):
     s = scores(f[f["h"] == 1], ["exact_disk", "logged"]).set_index(["h", "model"])
     assert s.loc[(1, "exact_disk"), "brier"] == 0.0
     assert s.loc[(1, "logged"), "brier"] == pytest.approx((0.75 ** 2 + 0.25 ** 2) / 2)
+
+
+def test_rescore_every_is_a_multiple_of_record_every(tmp_path):
+    from sim.harness.report.rescore import check_every, describe_every, main
+
+    (tmp_path / ".hydra").mkdir()
+    (tmp_path / ".hydra" / "config.yaml").write_text("log:\n  record_every: 2\n")
+    assert check_every(tmp_path, None) == (2, 2)
+    assert check_every(tmp_path, 6) == (6, 2)
+    with pytest.raises(ValueError, match="not a multiple of the run's log.record_every=2"):
+        check_every(tmp_path, 3)
+    assert describe_every(4, 2, 10) == ("re-scored 10 cycles: every 4th control cycle "
+                                        "(the run recorded every 2nd, log.record_every=2)")
+    assert main([str(tmp_path)]) == 2  # no record.npz: one-line error

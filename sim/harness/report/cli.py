@@ -1,5 +1,7 @@
 """``ducct-report DIR... [--out OUT]``: tables and figures of one or more Hydra
 multirun folders (DESIGN.md §8). See :mod:`sim.harness.report` for what is written.
+``ducct-report RUN`` (one run folder): the one-run report of :mod:`.run`;
+``ducct-report A B --by sweep``: the sweeps side by side.
 
 Exit status: 0 when a report was written (corrupt files are reported, not fatal),
 1 when no run folder was found below any DIR, 2 for bad arguments.
@@ -35,6 +37,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--by", choices=("sweep",), default=None,
                    help="sweep: one table with a column group per DIR and the differences to the first DIR "
                         "(instead of pooling the DIRs)")
+    p.add_argument("--record-every", type=int, default=None, metavar="N",
+                   help="one run folder: re-score every N-th control cycle of record.npz (a multiple of the "
+                        "run's log.record_every; default: every recorded cycle)")
     p.add_argument("--nees-scenario", help="pool NEES only over this scenario (the paper used c9p9)")
     p.add_argument("--no-paper", action="store_true", help="leave out the paper's values")
     p.add_argument("--no-figures", action="store_true", help="tables and CSVs only")
@@ -53,6 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     from rich.console import Console
 
     from sim.harness.report.build import build_report
+    from sim.harness.report.run import is_run_dir
+
+    if len(args.dirs) == 1 and is_run_dir(Path(args.dirs[0])) and args.by is None:
+        return _run_main(args)
 
     rep = build_report(args.dirs, args.out, bins=args.bins, n_bins=args.n_bins, paper=not args.no_paper,
                        make_figures=not args.no_figures, compare=args.compare, nees_scenario=args.nees_scenario,
@@ -90,6 +99,24 @@ def main(argv: list[str] | None = None) -> int:
     for f, why in rep.corrupt:
         con.print(f"unreadable: {f} ({why})", markup=False)
     con.print(f"report: {rep.out} ({len(rep.files)} files)", markup=False)
+    return 0
+
+
+def _run_main(args) -> int:
+    """``ducct-report RUN``: the one-run report (:mod:`.run`)."""
+    from sim.harness.report.run import run_report
+
+    try:
+        rep = run_report(args.dirs[0], args.out, bins=args.bins, n_bins=args.n_bins,
+                         make_figures=not args.no_figures, record_every=args.record_every)
+    except ValueError as exc:
+        print(f"ducct-report: error: {exc}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        print((rep.out / "run.md").read_text())
+    for f, why in rep.corrupt:
+        print(f"unreadable: {f} ({why})")
+    print(f"report: {rep.out} ({len(rep.files)} files)")
     return 0
 
 

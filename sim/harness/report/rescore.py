@@ -16,7 +16,11 @@ clipping / square-footprint bias from the rollout-box factor). The run's own log
 ``p_hat_h{h}`` (weighted over all K rollouts, the estimator it ran with) is kept as
 ``logged``.
 
-    python -m sim.harness.report.rescore RUN_DIR [RUN_DIR ...] [--csv FILE]
+Which cycles: ``record.npz`` holds every ``log.record_every``-th control cycle (2 by
+default: every second one); ``--record-every N`` re-scores every N-th cycle (a multiple
+of the run's record_every). The output states both. ``ducct-report RUN`` runs this too.
+
+    python -m sim.harness.report.rescore RUN_DIR [RUN_DIR ...] [--csv FILE] [--record-every N]
 """
 
 from __future__ import annotations
@@ -41,11 +45,53 @@ MODELS = {
 P_CLIP = 1e-6
 
 
-def rescore_run(run_dir: Path, models: dict[str, RiskConfig] | None = None) -> pd.DataFrame:
+def run_record_every(run_dir: Path) -> int:
+    """The run's ``log.record_every``: from .hydra/config.yaml, else the gcd of the
+    recorded cycle steps (1 when neither says)."""
+    import math
+
+    import yaml
+
+    try:
+        cfg = yaml.safe_load((Path(run_dir) / ".hydra" / "config.yaml").read_text()) or {}
+        return int(cfg["log"]["record_every"])
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+        pass
+    try:
+        steps = np.load(Path(run_dir) / "record.npz")["cycle_step"].astype(int)
+        return max(1, math.gcd(*steps.tolist())) if len(steps) > 1 else 1
+    except (OSError, KeyError, ValueError):
+        return 1
+
+
+def _nth(n: int) -> str:
+    return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
+
+
+def check_every(run_dir: Path, every: int | None) -> tuple[int, int]:
+    """(every, the run's record_every); ``every`` None -> every recorded cycle. ValueError
+    when ``every`` is not a positive multiple of record_every (those cycles were not recorded)."""
+    rec_every = run_record_every(run_dir)
+    every = rec_every if every is None else int(every)
+    if every < 1 or every % rec_every:
+        raise ValueError(f"--record-every {every} is not a multiple of the run's log.record_every={rec_every} "
+                         f"(only every {rec_every}-th cycle was recorded; rerun with log.record_every=1 for all)")
+    return every, rec_every
+
+
+def describe_every(every: int, rec_every: int, n_cycles: int) -> str:
+    which = "every control cycle" if every == 1 else f"every {_nth(every)} control cycle"
+    return (f"re-scored {n_cycles} cycles: {which} (the run recorded "
+            + ("every cycle" if rec_every == 1 else f"every {_nth(rec_every)}") + f", log.record_every={rec_every})")
+
+
+def rescore_run(run_dir: Path, models: dict[str, RiskConfig] | None = None, every: int | None = None) -> pd.DataFrame:
     """One row per (logged cycle, h in HORIZON_STEPS): step, h, label c, logged P_hat
-    and each model's P_hat at the nominal trajectory's step h."""
+    and each model's P_hat at the nominal trajectory's step h. ``every``: use the cycles
+    whose step is a multiple of it (see :func:`check_every`; default all recorded)."""
     models = MODELS if models is None else models
     run_dir = Path(run_dir)
+    every, _ = check_every(run_dir, every)
     rec = np.load(run_dir / "record.npz")
     steps = pd.read_parquet(run_dir / "steps.parquet")
     T = rec["nominal"].shape[1] - 1
@@ -54,6 +100,8 @@ def rescore_run(run_dir: Path, models: dict[str, RiskConfig] | None = None) -> p
     sel = np.array(hs) - 1  # only the scored horizon steps (each step is an independent integral)
     for c, s in enumerate(rec["cycle_step"]):
         s = int(s)
+        if s % every:
+            continue
         ok = rec["tube_ids"][c] >= 0
         pos = torch.as_tensor(rec["nominal"][c, 1:, :2][sel], dtype=torch.float32).unsqueeze(0)  # (1, H, 2)
         rc = rec["robot_tube_cov"][c, 1:, :2, :2][sel]
@@ -91,13 +139,23 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.harness.report.rescore", description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="run folders with record.npz (log.record_every=1)")
     ap.add_argument("--csv", type=Path, default=None, help="write the per-(cycle, h) frame here")
+    ap.add_argument("--record-every", type=int, default=None, metavar="N",
+                    help="re-score every N-th control cycle (a multiple of the run's log.record_every; "
+                         "default: every recorded cycle)")
     args = ap.parse_args(argv)
     frames = []
     for rd in args.runs:
         if not (rd / "record.npz").is_file():
-            print(f"rescore: {rd}: no record.npz (run with log.cycles=true)", file=sys.stderr)
+            print(f"rescore: error: {rd}: no record.npz (run with log.cycles=true)", file=sys.stderr)
             return 2
-        frames.append(rescore_run(rd).assign(run=str(rd)))
+        try:
+            every, rec_every = check_every(rd, args.record_every)
+        except ValueError as exc:
+            print(f"rescore: error: {rd}: {exc}", file=sys.stderr)
+            return 2
+        f = rescore_run(rd, every=every).assign(run=str(rd))
+        print(f"{rd}: {describe_every(every, rec_every, f['step'].nunique() if len(f) else 0)}")
+        frames.append(f)
     frame = pd.concat(frames, ignore_index=True)
     if args.csv:
         frame.to_csv(args.csv, index=False)
