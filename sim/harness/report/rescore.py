@@ -1,4 +1,4 @@
-"""Offline re-scoring of logged cycles with other risk models (issue 7).
+"""Offline re-scoring of logged cycles with other risk models.
 
 The closed-loop comparison of risk variants confounds two effects: a variant changes
 the predicted risk *and* the robot's behaviour (hence the collisions that label it).
