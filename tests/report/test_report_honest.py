@@ -149,3 +149,20 @@ def test_pooled_sweeps_of_two_setups_are_not_averaged(tmp_path):
     assert [c.text for c in t.rows[0][:3]] == ["c3p3", "DUCCT-MPPI", "setup=goal=[7, 3], time_limit_s=8"]
     assert [c.text for c in t.rows[1][:3]] == ["c3p3", "DUCCT-MPPI", "setup=paper"]
     assert _cell(t, ["c3p3", "DUCCT-MPPI", "setup=paper"], "paper", 0).text != NOT_PAPER
+
+
+def test_aborted_counts_for_sr_and_is_warned(tmp_path):
+    """An aborted run (Nav2's abort after the failure tolerance) is a navigation outcome:
+    in SR's denominator, not in the success means; a row without a success is warned."""
+    root = tmp_path / "ab"
+    make_run(root, 0, "ducct", "c3p3", 0, ep=episode("success", td=40.0))
+    make_run(root, 1, "ducct", "c3p3", 1, ep=episode("aborted", td=20.0))
+    make_run(root, 2, "dra", "c3p3", 0, ep=episode("aborted", td=20.0))
+    make_run(root, 3, "dra", "c3p3", 1, ep=episode("timeout", td=150.0))
+    col = collect_runs([root])
+    assert col.counts()["aborted"] == 2 and col.counts()["corrupt"] == 0
+    t = baseline_table(col.summary, reference.baseline())
+    assert _cell(t, ["c3p3", "DUCCT-MPPI"], "SR [%] ↑").text == "50.00"
+    assert _cell(t, ["c3p3", "DUCCT-MPPI"], "TD [s] ↓").text == "40.00 (—)"
+    assert t.warnings == ["every run of c3p3 / DRA-MPPI did not succeed (1 timeout, 1 aborted of 2): no metric "
+                          "mean (—)"]

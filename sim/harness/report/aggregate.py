@@ -2,8 +2,8 @@
 
 Paper §V-B-4 / DESIGN.md §9: each metric's mean and standard deviation are over the
 **successful** runs of a group only (``over="success"``, the default; ``over="all"``
-averages over every finished run, success + timeout); SR is over **all non-failed**
-runs of the group (outcome success or timeout). Runs whose outcome is ``failed`` (crashed) and runs
+averages over every finished run); SR is over **all non-failed** runs of the group
+(outcome success, timeout or aborted). Runs whose outcome is ``failed`` (crashed) and runs
 without an ``episode.json`` are not navigation outcomes and count nowhere.
 Standard deviations are the sample std, ``ddof = 1`` (pandas' default); a group with
 one successful run has std NaN (printed "—").
@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+
+from sim.harness.report.collect import COMPLETE, COUNTED
 
 DDOF = 1
 
@@ -59,31 +61,33 @@ ABLATION_METRICS = ("td", "av", "cr", "sf", "sr", "apr", "brier", "ll")
 
 
 def aggregate(runs: pd.DataFrame, by: list[str], metrics=ABLATION_METRICS, over: str = "success") -> pd.DataFrame:
-    """Per group of ``by``: ``n_runs`` (success + timeout), ``n_success``, ``n_timeout``,
+    """Per group of ``by``: ``n_runs`` (success + timeout + aborted), ``n_success``,
+    ``n_timeout``, ``n_aborted``,
     ``n_failed`` (crashed, excluded), ``sr`` [%] = 100 n_success / n_runs, ``has_risk``
     (some run has ``use_risk``; True when the column is absent), and for every metric
     column present ``<col>_mean`` / ``<col>_std`` (ddof = 1) over the successful runs
-    (``over="success"``, the paper's) or over success + timeout (``over="all"``).
+    (``over="success"``, the paper's) or over every complete run (``over="all"``).
 
     ``runs`` is the summary frame (column ``status``; rows of any status — only
     success/timeout/failed are looked at). Groups are sorted by ``by``; NaN keys kept.
     """
     if over not in OVER:
         raise ValueError(f"over must be one of {', '.join(OVER)}, got {over!r}")
-    runs = runs[runs["status"].isin(("success", "timeout", "failed"))]
+    runs = runs[runs["status"].isin(COUNTED)]
     cols = [METRICS[m].column for m in metrics if METRICS[m].std and METRICS[m].column in runs.columns]
     out = []
     if runs.empty:
-        return pd.DataFrame(columns=[*by, "n_runs", "n_success", "n_timeout", "n_failed", "sr", "has_risk",
+        return pd.DataFrame(columns=[*by, "n_runs", "n_success", "n_timeout", "n_aborted", "n_failed", "sr", "has_risk",
                                      *[f"{c}_{s}" for c in cols for s in ("mean", "std")]])
     for key, grp in runs.groupby(by, dropna=False, sort=True):
         key = key if isinstance(key, tuple) else (key,)
         rec = dict(zip(by, key))
-        counted = grp[grp["status"].isin(("success", "timeout"))]
+        counted = grp[grp["status"].isin(COMPLETE)]
         succ = counted[counted["status"] == "success"]
         rec["n_runs"] = len(counted)
         rec["n_success"] = len(succ)
-        rec["n_timeout"] = len(counted) - len(succ)
+        rec["n_timeout"] = int((counted["status"] == "timeout").sum())
+        rec["n_aborted"] = int((counted["status"] == "aborted").sum())
         rec["n_failed"] = int((grp["status"] == "failed").sum())
         rec["sr"] = 100.0 * len(succ) / len(counted) if len(counted) else np.nan
         rec["has_risk"] = bool(grp["use_risk"].map(_truthy).any()) if "use_risk" in grp else True

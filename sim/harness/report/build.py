@@ -160,7 +160,7 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
             wrote(figures.reliability_figure(cal.panels, out / "reliability.png",
                                              f"Reliability of P̂_t per {' / '.join(groups) or 'run set'}; "
                                              f"bins {cal.binning}"))
-        rep.notes.append(f"calibration: {cal.binning}; pooled over the steps of complete runs (success + timeout)")
+        rep.notes.append(f"calibration: {cal.binning}; pooled over the steps of complete runs (success + timeout + aborted)")
     else:
         rep.skipped["reliability.png"] = "no complete run of a risk-aware controller with p_hat in steps.parquet"
 
@@ -191,7 +191,7 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
         rep.notes.append(f"steps.parquet without usable p_hat / c_t in {len(cache.notes)} runs (e.g. "
                          f"{next(iter(cache.notes.values()))})")
     rep.notes.append(f"means and stds over {'successful runs' if over == 'success' else 'all finished runs'}, "
-                     f"std with ddof={DDOF}; SR over success + timeout")
+                     f"std with ddof={DDOF}; SR over success + timeout + aborted")
     _write_corrupt(rep)
     write_index(rep)
     return rep
@@ -216,7 +216,7 @@ def write_index(rep: Report) -> None:
     c = rep.collection.counts()
     lines = ["# ducct-report", "", "Sources: " + ", ".join(str(r) for r in rep.collection.roots), "",
              f"- run folders found: {c['found']}",
-             f"- used: {c['used']} (success {c['success']}, timeout {c['timeout']})",
+             f"- used: {c['used']} (success {c['success']}, timeout {c['timeout']}, aborted {c['aborted']})",
              f"- incomplete/skipped (no episode.json): {c['incomplete']}",
              f"- failed (crashed; excluded from SR and means): {c['failed']}",
              f"- corrupt runs (episode.json or config unreadable; skipped): {c['corrupt']}",

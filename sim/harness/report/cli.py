@@ -33,7 +33,7 @@ def parser() -> argparse.ArgumentParser:
                    help="risk-variant comparison: auto = when controller.risk.* varies (default)")
     p.add_argument("--over", choices=("success", "all"), default="success",
                    help="runs the metric means are over: success = successful runs only (the paper's, default), "
-                        "all = every finished run (success + timeout); SR is always over success + timeout")
+                        "all = every finished run (success + timeout + aborted); SR is always over those")
     p.add_argument("--by", choices=("sweep",), default=None,
                    help="sweep: one table with a column group per DIR and the differences to the first DIR "
                         "(instead of pooling the DIRs)")
@@ -93,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
             con.print(f"[dim]not produced: {k} ({_esc(why)})[/dim]")
     for w in rep.warnings:
         con.print(f"[bold red]WARNING:[/bold red] {_esc(w)}")
-    con.print(f"runs: {c['found']} found, {c['used']} used (success {c['success']}, timeout {c['timeout']}), "
+    con.print(f"runs: {c['found']} found, {c['used']} used (success {c['success']}, timeout {c['timeout']}"
+              + (f", aborted {c['aborted']}" if c["aborted"] else "") + "), "
               f"{c['incomplete']} incomplete/skipped, {c['failed']} failed, {c['corrupt']} corrupt; "
               f"{len(rep.corrupt)} unreadable files")
     for f, why in rep.corrupt:

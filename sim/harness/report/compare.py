@@ -26,7 +26,7 @@ import pandas as pd
 from sim.harness.report.calibration import brier_decomposition, make_edges, read_step_predictions, reliability_table
 from sim.harness.report.tables import (CONTROLLER_NAMES, DASH, KEY_LABELS, Cell, TableData, _has, best_rows,
                                        sort_groups, variant_columns, variant_label)
-from sim.harness.report.collect import RISK_COLUMNS
+from sim.harness.report.collect import COMPLETE, RISK_COLUMNS
 
 
 @dataclass
@@ -63,7 +63,7 @@ def _pool(runs: pd.DataFrame, cache: StepCache) -> tuple[pd.DataFrame, pd.DataFr
 
 def risk_runs(runs: pd.DataFrame) -> pd.DataFrame:
     """Complete runs of risk-aware controllers (finite APR, or use_risk when APR is absent)."""
-    ok = runs[runs["status"].isin(("success", "timeout"))]
+    ok = runs[runs["status"].isin(COMPLETE)]
     col = "apr_pct" if "apr_pct" in ok else "apr"
     if col in ok:
         return ok[np.isfinite(pd.to_numeric(ok[col], errors="coerce").to_numpy(float))]
@@ -270,7 +270,7 @@ def comparison(runs: pd.DataFrame, cache: StepCache, scheme: str = "log", n_bins
     notes = [
         "variant: " + (", ".join(c.removeprefix("ov:") for c in vcols) if vcols else "none varies"),
         "CR, APR: per-run means over successful runs (paper convention); pooled columns: every step with a "
-        "finite P̂ of every complete run (success + timeout).",
+        "finite P̂ of every complete run (success + timeout + aborted).",
         f"Brier decomposition BS = REL − RES + UNC + WBV − 2·WBC over bins: {cal.binning}; "
         "the residual column is BS − (REL − RES + UNC) = WBV − 2·WBC (the within-bin terms).",
         "log loss with P̂ clipped to [1e-6, 1 − 1e-6]; bold: best per "

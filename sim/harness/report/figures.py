@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 from scipy import stats
 
+from sim.harness.report.collect import COMPLETE
 from sim.harness.report.nees import NeesPool
 from sim.harness.report.tables import CONTROLLER_NAMES, sort_groups
 
@@ -297,7 +298,7 @@ def apr_vs_cr_figure(runs: pd.DataFrame, curve: str, path: Path, facet_cols=("sc
     stays visible); the diagonal is calibration-in-the-large (mean P̂ = collision
     frequency: C_t and CR share the 0.8 m threshold)."""
     apr = "apr_pct" if "apr_pct" in runs else "apr"
-    ok = runs[runs["status"].isin(("success", "timeout"))]
+    ok = runs[runs["status"].isin(COMPLETE)]
     if ok.empty or apr not in ok or "cr_pct" not in ok:
         return None
     ok = ok[np.isfinite(pd.to_numeric(ok[apr], errors="coerce").to_numpy(float))].copy()

@@ -25,7 +25,7 @@ import pandas as pd
 
 from sim.harness.report.aggregate import (ABLATION_METRICS, BASELINE_METRICS, METRICS, UNIT_NOTES, aggregate,
                                           best_rows)
-from sim.harness.report.collect import RISK_COLUMNS
+from sim.harness.report.collect import COUNTED, RISK_COLUMNS
 
 DASH = "—"
 CONTROLLER_NAMES = {"vanilla": "Vanilla-MPPI", "dra": "DRA-MPPI", "ducct": "DUCCT-MPPI"}
@@ -248,9 +248,10 @@ NOT_PAPER = DASH + "‡"
 NO_RISK_NOTE = "—†: the controller has no risk model (Vanilla-MPPI), so it has no P̂_t to score."
 OVER_NOTES = {
     "success": "mean (std) over successful runs (the paper's convention), std with ddof=1; SR over all "
-               "non-failed runs (success + timeout); n = successful/non-failed runs; crashed runs excluded.",
-    "all": "mean (std) over ALL finished runs (success + timeout; --over all), std with ddof=1; SR over the "
-           "same runs; n = successful/non-failed runs; crashed runs excluded.",
+               "non-failed runs (success + timeout + aborted); n = successful/non-failed runs; crashed runs "
+               "excluded.",
+    "all": "mean (std) over ALL finished runs (success + timeout + aborted; --over all), std with ddof=1; SR "
+           "over the same runs; n = successful/non-failed runs; crashed runs excluded.",
 }
 
 
@@ -346,9 +347,11 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
         rows.append(row)
         label = " / ".join(c.text for c in row[:len(keys)])
         if r["n_runs"] > 0 and r["n_success"] == 0:
-            warnings.append(f"every run of {label} timed out ({int(r['n_runs'])} of {int(r['n_runs'])}): "
-                            + ("its means are over these timed-out runs (--over all)" if over == "all" else
-                               "no metric mean (—); the route may be longer than episode.time_limit_s allows"))
+            why = _no_success(r)
+            hint = "; the route may be longer than episode.time_limit_s allows" if why.startswith("timed") else ""
+            warnings.append(f"every run of {label} {why}: "
+                            + ("its means are over these unsuccessful runs (--over all)" if over == "all" else
+                               "no metric mean (—)" + hint))
         elif r["n_runs"] == 0 and r["n_failed"] > 0:
             warnings.append(f"every run of {label} crashed ({int(r['n_failed'])} failed): no values")
     notes.append(OVER_NOTES[over])
@@ -361,11 +364,19 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
     return TableData(name, title, columns, rows, len(keys), agg, notes, warnings)
 
 
+def _no_success(r, prefix: str = "") -> str:
+    """"timed out (2 of 2)" or "did not succeed (1 timeout, 1 aborted of 2)"."""
+    n, to, ab = (int(r[f"{prefix}{k}"]) for k in ("n_runs", "n_timeout", "n_aborted"))
+    if to == n:
+        return f"timed out ({n} of {n})"
+    return f"did not succeed ({to} timeout, {ab} aborted of {n})"
+
+
 def _group_diffs(runs: pd.DataFrame, keys: list[str], agg: pd.DataFrame) -> list[str]:
     """Per row of ``agg``: the union of its runs' ``paper_diff`` entries ("" = paper's setup)."""
     if "paper_diff" not in runs or not len(agg):
         return [""] * len(agg)
-    pop = runs[runs["status"].isin(("success", "timeout", "failed"))]
+    pop = runs[runs["status"].isin(COUNTED)]
     found: dict[tuple, set] = {}
     for key, g in pop.groupby(keys, dropna=False, sort=False):
         key = key if isinstance(key, tuple) else (key,)
@@ -387,7 +398,7 @@ def _num(x) -> float:
 # ----------------------------------------------------------------------------- the two tables
 
 def _counted(runs: pd.DataFrame) -> pd.DataFrame:
-    return runs[runs["status"].isin(("success", "timeout", "failed"))]
+    return runs[runs["status"].isin(COUNTED)]
 
 
 def baseline_population(runs: pd.DataFrame) -> tuple[pd.DataFrame, str | None]:
@@ -539,7 +550,8 @@ def sweep_table(runs: pd.DataFrame, metrics: tuple[str, ...] = BASELINE_METRICS,
             if present:
                 row.append(Cell(f"{int(r[f'{sw}:n_success'])}/{int(n_runs)}"))
                 if int(n_runs) > 0 and int(r[f"{sw}:n_success"]) == 0:
-                    warnings.append(f"every run of {label} in {tag[sw]} = {sw} timed out ({int(n_runs)} of {int(n_runs)})")
+                    warnings.append(f"every run of {label} in {tag[sw]} = {sw} "
+                                    f"{_no_success(r, prefix=f'{sw}:')}")
             else:
                 row.append(Cell("0"))
         for sw in sweeps[1:]:
