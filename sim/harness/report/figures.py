@@ -215,6 +215,12 @@ def reliability_figure(panels: dict, path: Path, title: str) -> Path | None:
     line; bottom: steps per bin as bars over the bin's extent (side by side per curve;
     the bin [0, p_min) starts at the axis' "0"). At most ``MAX_FACETS`` facets are
     drawn (the title says so)."""
+    fig = reliability_fig(panels, title)
+    return None if fig is None else _save(fig, path)
+
+
+def reliability_fig(panels: dict, title: str) -> Figure | None:
+    """The figure of :func:`reliability_figure` (None without a non-empty bin)."""
     if panels and all(isinstance(v, pd.DataFrame) for v in panels.values()):
         panels = {"": panels}
     panels = {f: {k: t for k, t in cur.items() if t is not None and int(t["n"].sum()) > 0}
@@ -288,7 +294,7 @@ def reliability_figure(panels: dict, path: Path, title: str) -> Path | None:
     _wrap_title(fig, title + " — dashed: perfect calibration; open circles on the row \"0\": bins without a "
                      "collision; bars: steps per bin")
     _legend_below(fig, list(handles.values()), list(handles))
-    return _save(fig, path)
+    return fig
 
 
 def apr_vs_cr_figure(runs: pd.DataFrame, curve: str, path: Path, facet_cols=("scenario", "pred_setup")) -> Path | None:

@@ -1,0 +1,44 @@
+"""The reliability figure as a reader sees it: the title inside the figure, bins without
+a collision on a row labelled 0, steps per bin as bars (one per non-empty bin and curve)."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
+
+from sim.harness.report.calibration import make_edges, reliability_table
+from sim.harness.report.figures import _wrap_title, reliability_fig
+
+
+def _inside(fig, text) -> bool:
+    r = fig.canvas.get_renderer()
+    bb = text.get_window_extent(r)
+    return bb.x0 >= 0 and bb.x1 <= fig.bbox.width
+
+
+def test_long_title_wrapped_inside_a_narrow_figure():
+    fig = Figure(figsize=(5.2, 4))
+    FigureCanvasAgg(fig)
+    _wrap_title(fig, "Reliability of P̂_t per controller / risk.model; bins log-spaced: [0, 1e-06) plus 12 "
+                     "log-spaced bins from 1e-06 to 1 (2 per decade) — dashed: perfect calibration")
+    fig.canvas.draw()
+    assert _inside(fig, fig._suptitle) and fig._suptitle.get_text().count("\n") >= 1
+
+
+def test_single_panel_reliability_figure():
+    rng = np.random.default_rng(0)
+    p = np.r_[np.zeros(50), rng.uniform(1e-4, 0.5, 400)]
+    y = rng.random(len(p)) < p
+    tabs = {"A": reliability_table(p, y, make_edges(p, "log", 12)),
+            "B": reliability_table(p[::2], y[::2], make_edges(p, "log", 12))}
+    fig = reliability_fig({"": tabs}, "Reliability of P̂_t per controller; bins log-spaced: [0, 1e-06) plus 12 "
+                                      "log-spaced bins from 1e-06 to 1 (2 per decade)")
+    fig.canvas.draw()
+    assert _inside(fig, fig._suptitle)
+    ax, axc = fig.axes[0], fig.axes[1]
+    assert ax.get_yticklabels()[0].get_text() == "0"  # the row of bins without a collision
+    n_bins = sum(int((t["n"] > 0).sum()) for t in tabs.values())
+    bars = [a for a in axc.patches if isinstance(a, Rectangle)]
+    assert len(bars) == n_bins and not axc.lines[1:]  # bars, no step line
