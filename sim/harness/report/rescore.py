@@ -75,7 +75,7 @@ def check_every(run_dir: Path, every: int | None) -> tuple[int, int]:
     every = rec_every if every is None else int(every)
     if every < 1 or every % rec_every:
         raise ValueError(f"--record-every {every} is not a multiple of the run's log.record_every={rec_every} "
-                         f"(only every {rec_every}-th cycle was recorded; rerun with log.record_every=1 for all)")
+                         f"(only every {_nth(rec_every)} cycle was recorded; rerun with log.record_every=1 for all)")
     return every, rec_every
 
 
