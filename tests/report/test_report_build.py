@@ -61,7 +61,7 @@ def test_everything_written_and_counts_printed(tmp_path, capsys):
     rep = root / "report"
     for name in ALL_FILES:
         assert (rep / name).is_file() and (rep / name).stat().st_size > 0, name
-    assert "runs: 23 found, 20 used (success 18, timeout 2), 1 incomplete/skipped, 1 failed, 1 corrupt; 1 unreadable files" in out
+    assert "runs: 23 found, 20 used (success 18, timeout 2), 1 incomplete/skipped, 1 failed, 1 corrupt; 1 unreadable file (named below)" in out
     assert f"unreadable: {corrupt}" in out
     assert str(corrupt) in (rep / "corrupt.txt").read_text()
     summary = pd.read_csv(rep / "summary.csv")

@@ -73,3 +73,24 @@ def test_nan_metrics_and_failed(tmp_path):
     assert s.loc[0, "status"] == "timeout" and np.isnan(s.loc[0, "apr"])
     assert s.loc[1, "status"] == "failed" and s.loc[1, "error"] == "ValueError: x"
     assert col.counts()["failed"] == 1 and col.counts()["used"] == 1
+
+
+def test_extra_and_missing_episode_keys_are_tolerated(tmp_path):
+    """Keys other helpers add (sf_1hz, n_nonfinite_*, a config hash, nested dicts) become
+    columns or are skipped; a run without cr_pct gives NaN there, not an error."""
+    from sim.harness import reference
+    from sim.harness.report.tables import baseline_table
+
+    root = tmp_path / "m"
+    make_run(root, 0, "ducct", "c3p3", 0, ep=episode(sf_1hz=1.5, n_nonfinite_cmd=0, config_hash="ab12",
+                                                     realism={"jerk_s": 0.1}, path_s=[1, 2]))
+    ep = episode(td=44.0)
+    del ep["cr_pct"]
+    make_run(root, 1, "ducct", "c3p3", 1, ep=ep)
+    s = collect_runs([root]).summary
+    assert (s["status"] == "success").all()
+    assert s.loc[0, "sf_1hz"] == 1.5 and s.loc[0, "config_hash"] == "ab12" and "realism" not in s
+    assert np.isnan(s.loc[1, "cr_pct"])
+    t = baseline_table(s, reference.baseline())
+    cr = [c[0] for c in t.columns].index("CR [%] ↓")
+    assert t.rows[0][cr].text == "1.00 (—)"  # the one run that has it

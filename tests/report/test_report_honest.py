@@ -111,7 +111,7 @@ def test_truncated_parquet_files_are_named(tmp_path, capsys):
     assert (tmp_path / "out" / "corrupt.txt").read_text().count("\n") == 3
     assert main([str(root), "--out", str(tmp_path / "o2"), "--no-figures", "-q"]) == 0
     out = capsys.readouterr().out
-    assert "3 unreadable files" in out and f"unreadable: {runs[1] / 'nees.parquet'}" in out
+    assert "3 unreadable files (named below)" in out and f"unreadable: {runs[1] / 'nees.parquet'}" in out
 
 
 def test_two_sweeps_side_by_side(tmp_path, capsys):

@@ -96,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     con.print(f"runs: {c['found']} found, {c['used']} used (success {c['success']}, timeout {c['timeout']}"
               + (f", aborted {c['aborted']}" if c["aborted"] else "") + "), "
               f"{c['incomplete']} incomplete/skipped, {c['failed']} failed, {c['corrupt']} corrupt; "
-              f"{len(rep.corrupt)} unreadable files")
+              f"{len(rep.corrupt)} unreadable file{'' if len(rep.corrupt) == 1 else 's'}"
+              + (" (named below)" if rep.corrupt else ""))
     for f, why in rep.corrupt:
         con.print(f"unreadable: {f} ({why})", markup=False)
     con.print(f"report: {rep.out} ({len(rep.files)} files)", markup=False)
