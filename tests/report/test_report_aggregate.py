@@ -170,4 +170,5 @@ def test_ablation_table(tmp_path):
 
 def test_latex_escape():
     assert latex_escape("a_b 5% & #") == r"a\_b 5\% \& \#"
+    assert latex_escape("—† −1.5") == r"---\textsuperscript{\dag} $-$1.5"
     assert latex_escape("—") == "---"

@@ -158,7 +158,8 @@ def _spans(rows: list[list[Cell]], n_keys: int) -> list[list[int]]:
 
 _LATEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
                   "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
-                  "—": "---", "²": "$^2$", "↓": r"$\downarrow$", "↑": r"$\uparrow$"}
+                  "—": "---", "²": "$^2$", "↓": r"$\downarrow$", "↑": r"$\uparrow$",
+                  "†": r"\textsuperscript{\dag}", "‡": r"\textsuperscript{\ddag}", "−": "$-$", "·": r"$\cdot$"}
 
 
 def latex_escape(s: str) -> str:
