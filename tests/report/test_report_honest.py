@@ -146,8 +146,10 @@ def test_pooled_sweeps_of_two_setups_are_not_averaged(tmp_path):
     make_run(a, 0, "ducct", "c3p3", 0, config=PAPER, ep=episode(td=40.0))
     make_run(b, 0, "ducct", "c3p3", 0, config=SHORT, ep=episode(td=4.0))
     t = baseline_table(collect_runs([a, b]).summary, reference.baseline())
-    assert [c.text for c in t.rows[0][:3]] == ["c3p3", "DUCCT-MPPI", "setup=goal=[7, 3], time_limit_s=8"]
-    assert [c.text for c in t.rows[1][:3]] == ["c3p3", "DUCCT-MPPI", "setup=paper"]
+    short = "setup=world.goal=[7, 3], episode.time_limit_s=8"
+    assert sorted(c.text for c in (r[2] for r in t.rows)) == ["setup=paper", short]
+    assert _cell(t, ["c3p3", "DUCCT-MPPI", short], "TD [s] ↓").text == "4.00 (—)"
+    assert _cell(t, ["c3p3", "DUCCT-MPPI", short], "paper", 0).text == NOT_PAPER
     assert _cell(t, ["c3p3", "DUCCT-MPPI", "setup=paper"], "paper", 0).text != NOT_PAPER
 
 

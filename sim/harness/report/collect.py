@@ -218,11 +218,12 @@ _MISSING = object()
 
 
 def setup_label(diff: str) -> str:
-    """Short name of a setup from :func:`setup_diff`: "paper", or the differing keys'
-    last parts with their values ("goal=[7, 3], time_limit_s=8")."""
+    """Short name of a setup from :func:`setup_diff`: "paper", or the differing keys
+    (without a leading ``controller.``) with their values ("world.goal=[7, 3],
+    episode.time_limit_s=8")."""
     if not diff:
         return "paper"
-    return ", ".join(d.split(" (paper:")[0].rsplit(".", 1)[-1] for d in diff.split("; "))
+    return ", ".join(d.split(" (paper:")[0].removeprefix("controller.") for d in diff.split("; "))
 
 
 def _short(v) -> str:

@@ -213,6 +213,16 @@ def variant_columns(runs: pd.DataFrame, keys: list[str], extra: tuple[str, ...] 
     return out
 
 
+def _drop_explained_setup(runs: pd.DataFrame, keys: list[str], vcols: list[str]) -> list[str]:
+    """Leave out the ``setup`` variant when the other varying columns already separate
+    its values (a swept ``controller.risk.model`` is both a variant and a setup difference)."""
+    if "setup" not in vcols or len(vcols) == 1:
+        return vcols
+    rest = [c for c in vcols if c != "setup"]
+    g = runs.assign(**{c: runs[c].astype(str) for c in rest}).groupby(list(keys) + rest, dropna=False)["setup"]
+    return rest if int(g.nunique().max()) <= 1 else vcols
+
+
 def variant_label(runs: pd.DataFrame, cols: list[str]) -> pd.Series:
     """"risk.model=exact, K=800"-style label per run from the varying ``cols``."""
     if not cols:
@@ -269,7 +279,7 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
     notes = list(notes or [])
     warnings: list[str] = []
     runs = runs.copy()
-    vcols = variant_columns(runs, keys, variant_extra)
+    vcols = _drop_explained_setup(runs, keys, variant_columns(runs, keys, variant_extra))
     keys = list(keys)
     if vcols:
         runs["variant"] = variant_label(runs, vcols)
