@@ -20,17 +20,19 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ducct-report",
         description="Tables (Markdown + LaTeX) and figures (PNG) of ducct-run sweeps: the paper's baseline and "
-                    "confidence-ablation tables with the paper's values beside the measured ones, boxplots, "
-                    "NEES vs chi2(2), reliability diagrams of the executed-step risk, and the risk-variant "
-                    "comparison.")
+                    "confidence-ablation tables (the paper's values beside runs of the paper's setup only), "
+                    "boxplots, NEES vs chi2(2), reliability diagrams of the executed-step risk, and the risk-model "
+                    "variants. Given one run folder: its P-hat / min_dist / C_t time series, reliability and "
+                    "re-scoring. Every unreadable file is named.")
     p.add_argument("dirs", nargs="+", metavar="DIR", help="Hydra multirun folder(s) (searched recursively for "
-                                                          "run folders holding .hydra/config.yaml)")
+                                                          "run folders holding .hydra/config.yaml), or one run folder")
     p.add_argument("--out", help="output folder (default: the first DIR's report/)")
     p.add_argument("--bins", choices=BIN_SCHEMES, default="log",
                    help="reliability / Brier-decomposition binning (default: log)")
     p.add_argument("--n-bins", type=int, default=12, help="number of bins (log: between 1e-6 and 1; default 12)")
     p.add_argument("--compare", choices=("auto", "yes", "no"), default="auto",
-                   help="risk-variant comparison: auto = when controller.risk.* varies (default)")
+                   help="risk-model variant comparison: auto = when a controller.risk.* setting varies among the "
+                        "runs of one controller (default)")
     p.add_argument("--over", choices=("success", "all"), default="success",
                    help="runs the metric means are over: success = successful runs only (the paper's, default), "
                         "all = every finished run (success + timeout + aborted); SR is always over those")
