@@ -16,7 +16,7 @@ ALL_FILES = [
     "baseline.md", "baseline.tex", "baseline.csv", "ablation.md", "ablation.tex", "ablation.csv",
     "baseline_boxplots.png", "nees_verification.png", "nees_summary.csv", "nees_horizon.csv",
     "reliability.png", "calibration.csv", "reliability_bins.csv",
-    "comparison.md", "comparison.tex", "comparison.csv", "comparison_reliability.png", "comparison_apr_cr.png",
+    "comparison.md", "comparison.tex", "comparison.csv", "comparison_apr_cr.png",
     "comparison_horizon.csv", "comparison_horizon.png",
 ]
 
@@ -61,8 +61,8 @@ def test_everything_written_and_counts_printed(tmp_path, capsys):
     rep = root / "report"
     for name in ALL_FILES:
         assert (rep / name).is_file() and (rep / name).stat().st_size > 0, name
-    assert "runs: 23 found, 20 used (success 18, timeout 2), 1 incomplete/skipped, 1 failed, 1 corrupt" in out
-    assert f"corrupt: {corrupt}" in out
+    assert "runs: 23 found, 20 used (success 18, timeout 2), 1 incomplete/skipped, 1 failed, 1 corrupt; 1 unreadable file (named below)" in out
+    assert f"unreadable: {corrupt}" in out
     assert str(corrupt) in (rep / "corrupt.txt").read_text()
     summary = pd.read_csv(rep / "summary.csv")
     assert len(summary) == 23 and summary["status"].value_counts().to_dict() == {
@@ -119,3 +119,26 @@ def test_no_runs_and_bad_dir(tmp_path, capsys):
     assert main([str(tmp_path / "nope")]) == 2
     with pytest.raises(SystemExit):
         main([str(tmp_path / "empty"), "--bins", "bogus"])
+
+
+def test_variants_only_within_one_controller_and_no_internal_wording(tmp_path):
+    """DRA (normalisation self) and DUCCT (paper) pooled: their risk settings differ by
+    design, so no variant section; a second DUCCT risk model makes one."""
+    rng = np.random.default_rng(5)
+    root = tmp_path / "pooled"
+    for n, ctl in enumerate(("dra", "dra", "ducct", "ducct")):
+        make_run(root, n, ctl, "c3p3", n, risk={"normalisation": "self" if ctl == "dra" else "paper"},
+                 ep=episode(apr=0.2), steps=fake_steps(rng, 60))
+    rep = build_report([root], tmp_path / "r1", make_figures=False)
+    assert "comparison" not in rep.tables and "comparison.md" in rep.skipped
+    assert "normalisation" not in (tmp_path / "r1" / "calibration.csv").read_text()
+    make_run(root, 4, "ducct", "c3p3", 4, risk={"model": "exact"}, overrides=["controller.risk.model=exact"],
+             ep=episode(apr=0.1), steps=fake_steps(rng, 60))
+    rep = build_report([root], tmp_path / "r2", make_figures=True)
+    comp = pd.read_csv(tmp_path / "r2" / "comparison.csv")
+    assert set(comp["variant"]) == {"DRA-MPPI, risk.model=paper", "DUCCT-MPPI, risk.model=paper",
+                                   "DUCCT-MPPI, risk.model=exact"}
+    assert not (tmp_path / "r2" / "comparison_reliability.png").exists()  # reliability.png has these curves
+    for f in (tmp_path / "r2").iterdir():
+        if f.suffix in (".md", ".tex", ".csv"):
+            assert "issue" not in f.read_text().lower(), f.name

@@ -1,5 +1,7 @@
 """``ducct-report DIR... [--out OUT]``: tables and figures of one or more Hydra
 multirun folders (DESIGN.md §8). See :mod:`sim.harness.report` for what is written.
+``ducct-report RUN`` (one run folder): the one-run report of :mod:`.run`;
+``ducct-report A B --by sweep``: the sweeps side by side.
 
 Exit status: 0 when a report was written (corrupt files are reported, not fatal),
 1 when no run folder was found below any DIR, 2 for bad arguments.
@@ -18,17 +20,28 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="ducct-report",
         description="Tables (Markdown + LaTeX) and figures (PNG) of ducct-run sweeps: the paper's baseline and "
-                    "confidence-ablation tables with the paper's values beside the measured ones, boxplots, "
-                    "NEES vs chi2(2), reliability diagrams of the executed-step risk, and the risk-variant "
-                    "comparison.")
+                    "confidence-ablation tables (the paper's values beside runs of the paper's setup only), "
+                    "boxplots, NEES vs chi2(2), reliability diagrams of the executed-step risk, and the risk-model "
+                    "variants. Given one run folder: its P-hat / min_dist / C_t time series, reliability and "
+                    "re-scoring. Every unreadable file is named.")
     p.add_argument("dirs", nargs="+", metavar="DIR", help="Hydra multirun folder(s) (searched recursively for "
-                                                          "run folders holding .hydra/config.yaml)")
+                                                          "run folders holding .hydra/config.yaml), or one run folder")
     p.add_argument("--out", help="output folder (default: the first DIR's report/)")
     p.add_argument("--bins", choices=BIN_SCHEMES, default="log",
                    help="reliability / Brier-decomposition binning (default: log)")
     p.add_argument("--n-bins", type=int, default=12, help="number of bins (log: between 1e-6 and 1; default 12)")
     p.add_argument("--compare", choices=("auto", "yes", "no"), default="auto",
-                   help="risk-variant comparison: auto = when controller.risk.* varies (default)")
+                   help="risk-model variant comparison: auto = when a controller.risk.* setting varies among the "
+                        "runs of one controller (default)")
+    p.add_argument("--over", choices=("success", "all"), default="success",
+                   help="runs the metric means are over: success = successful runs only (the paper's, default), "
+                        "all = every finished run (success + timeout + aborted); SR is always over those")
+    p.add_argument("--by", choices=("sweep",), default=None,
+                   help="sweep: one table with a column group per DIR and the differences to the first DIR "
+                        "(instead of pooling the DIRs)")
+    p.add_argument("--record-every", type=int, default=None, metavar="N",
+                   help="one run folder: re-score every N-th control cycle of record.npz (a multiple of the "
+                        "run's log.record_every; default: every recorded cycle)")
     p.add_argument("--nees-scenario", help="pool NEES only over this scenario (the paper used c9p9)")
     p.add_argument("--no-paper", action="store_true", help="leave out the paper's values")
     p.add_argument("--no-figures", action="store_true", help="tables and CSVs only")
@@ -47,9 +60,14 @@ def main(argv: list[str] | None = None) -> int:
     from rich.console import Console
 
     from sim.harness.report.build import build_report
+    from sim.harness.report.run import is_run_dir
+
+    if len(args.dirs) == 1 and is_run_dir(Path(args.dirs[0])) and args.by is None:
+        return _run_main(args)
 
     rep = build_report(args.dirs, args.out, bins=args.bins, n_bins=args.n_bins, paper=not args.no_paper,
-                       make_figures=not args.no_figures, compare=args.compare, nees_scenario=args.nees_scenario)
+                       make_figures=not args.no_figures, compare=args.compare, nees_scenario=args.nees_scenario,
+                       over=args.over, by=args.by)
     con = Console(highlight=False)
     # wide tables are printed whole (wider than the terminal if need be), never truncated
     need = max([len(line) for t in rep.tables.values() for line in t.to_markdown().splitlines()] or [0])
@@ -60,22 +78,54 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ducct-report: error: no run folders (with .hydra/config.yaml) below {', '.join(args.dirs)}",
               file=sys.stderr)
         return 1
+    if args.by == "sweep" and "sweeps" not in rep.tables:
+        print("ducct-report: error: --by sweep needs two or more DIRs with complete runs "
+              f"(found runs below {len({str(r) for r in rep.collection.summary.get('sweep_dir', [])})})",
+              file=sys.stderr)
+        return 2
     if not args.quiet:
         for t in rep.tables.values():
             con.print(t.to_rich())
             for n in t.notes:
-                con.print(f"  [dim]{n}[/dim]")
+                con.print(f"  [dim]{_esc(n)}[/dim]")
             con.print()
         for n in rep.notes:
-            con.print(f"[dim]{n}[/dim]")
+            con.print(f"[dim]{_esc(n)}[/dim]")
         for k, why in rep.skipped.items():
-            con.print(f"[dim]not produced: {k} ({why})[/dim]")
-    con.print(f"runs: {c['found']} found, {c['used']} used (success {c['success']}, timeout {c['timeout']}), "
-              f"{c['incomplete']} incomplete/skipped, {c['failed']} failed, {c['corrupt']} corrupt")
-    for f, why in rep.collection.corrupt:
-        con.print(f"corrupt: {f} ({why})", markup=False)
+            con.print(f"[dim]not produced: {k} ({_esc(why)})[/dim]")
+    for w in rep.warnings:
+        con.print(f"[bold red]WARNING:[/bold red] {_esc(w)}")
+    con.print(f"runs: {c['found']} found, {c['used']} used (success {c['success']}, timeout {c['timeout']}"
+              + (f", aborted {c['aborted']}" if c["aborted"] else "") + "), "
+              f"{c['incomplete']} incomplete/skipped, {c['failed']} failed, {c['corrupt']} corrupt; "
+              f"{len(rep.corrupt)} unreadable file{'' if len(rep.corrupt) == 1 else 's'}"
+              + (" (named below)" if rep.corrupt else ""))
+    for f, why in rep.corrupt:
+        con.print(f"unreadable: {f} ({why})", markup=False)
     con.print(f"report: {rep.out} ({len(rep.files)} files)", markup=False)
     return 0
+
+
+def _run_main(args) -> int:
+    """``ducct-report RUN``: the one-run report (:mod:`.run`)."""
+    from sim.harness.report.run import run_report
+
+    try:
+        rep = run_report(args.dirs[0], args.out, bins=args.bins, n_bins=args.n_bins,
+                         make_figures=not args.no_figures, record_every=args.record_every)
+    except ValueError as exc:
+        print(f"ducct-report: error: {exc}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        print((rep.out / "run.md").read_text())
+    for f, why in rep.corrupt:
+        print(f"unreadable: {f} ({why})")
+    print(f"report: {rep.out} ({len(rep.files)} files)")
+    return 0
+
+
+def _esc(s: str) -> str:
+    return s.replace("[", "\\[")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -18,12 +18,14 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from sim.harness.report.aggregate import ABLATION_METRICS, BASELINE_METRICS, METRICS, aggregate, best_rows
-from sim.harness.report.collect import RISK_COLUMNS
+from sim.harness.report.aggregate import (ABLATION_METRICS, BASELINE_METRICS, METRICS, UNIT_NOTES, aggregate,
+                                          best_rows)
+from sim.harness.report.collect import COUNTED, RISK_COLUMNS
 
 DASH = "—"
 CONTROLLER_NAMES = {"vanilla": "Vanilla-MPPI", "dra": "DRA-MPPI", "ducct": "DUCCT-MPPI"}
@@ -61,11 +63,13 @@ class TableData:
     n_keys: int
     frame: pd.DataFrame  # the aggregated numbers (+ paper_* columns) behind the cells
     notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # printed loudly (every run of a row timed out, ...)
 
     def to_markdown(self) -> str:
         head = "| " + " | ".join(c[0] for c in self.columns) + " |"
         align = "|" + "|".join(":--" if i < self.n_keys else "--:" for i in range(len(self.columns))) + "|"
-        lines = [f"**{self.title}**", "", head, align]
+        lines = [f"**{self.title}**", ""] + [f"> **WARNING:** {w}" for w in self.warnings]
+        lines += ([""] if self.warnings else []) + [head, align]
         prev = [None] * self.n_keys
         for row in self.rows:
             cells = []
@@ -106,15 +110,15 @@ class TableData:
                     cells.append(f"\\textbf{{{text}}}" if c.bold else text)
             out.append(" & ".join(cells) + " \\\\")
         out += ["\\bottomrule", "\\end{tabular}"]
-        out += [f"% {n}" for n in self.notes]
+        out += [f"% WARNING: {w}" for w in self.warnings] + [f"% {n}" for n in self.notes]
         return "\n".join(out) + "\n"
 
     def to_rich(self):
         from rich.table import Table
 
-        t = Table(title=self.title, show_lines=False)
+        t = Table(title=_rich_escape(self.title), show_lines=False)
         for i, c in enumerate(self.columns):
-            t.add_column(c[0], justify="left" if i < self.n_keys else "right",
+            t.add_column(_rich_escape(c[0]), justify="left" if i < self.n_keys else "right",
                          style="dim" if c[0] == "paper" else None)
         prev = [None] * self.n_keys
         for row in self.rows:
@@ -154,7 +158,8 @@ def _spans(rows: list[list[Cell]], n_keys: int) -> list[list[int]]:
 
 _LATEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
                   "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
-                  "—": "---", "²": "$^2$", "↓": r"$\downarrow$", "↑": r"$\uparrow$"}
+                  "—": "---", "²": "$^2$", "↓": r"$\downarrow$", "↑": r"$\uparrow$",
+                  "†": r"\textsuperscript{\dag}", "‡": r"\textsuperscript{\ddag}", "−": "$-$", "·": r"$\cdot$"}
 
 
 def latex_escape(s: str) -> str:
@@ -208,6 +213,16 @@ def variant_columns(runs: pd.DataFrame, keys: list[str], extra: tuple[str, ...] 
     return out
 
 
+def _drop_explained_setup(runs: pd.DataFrame, keys: list[str], vcols: list[str]) -> list[str]:
+    """Leave out the ``setup`` variant when the other varying columns already separate
+    its values (a swept ``controller.risk.model`` is both a variant and a setup difference)."""
+    if "setup" not in vcols or len(vcols) == 1:
+        return vcols
+    rest = [c for c in vcols if c != "setup"]
+    g = runs.assign(**{c: runs[c].astype(str) for c in rest}).groupby(list(keys) + rest, dropna=False)["setup"]
+    return rest if int(g.nunique().max()) <= 1 else vcols
+
+
 def variant_label(runs: pd.DataFrame, cols: list[str]) -> pd.Series:
     """"risk.model=exact, K=800"-style label per run from the varying ``cols``."""
     if not cols:
@@ -239,16 +254,32 @@ def _cell(mean, std, m) -> str:
     return f"{m.fmt.format(mean)} ({_fmt(std, m.fmt)})"
 
 
+NO_RISK = DASH + "†"
+NOT_PAPER = DASH + "‡"
+NO_RISK_NOTE = "—†: the controller has no risk model (Vanilla-MPPI), so it has no P̂_t to score."
+OVER_NOTES = {
+    "success": "mean (std) over successful runs (the paper's convention), std with ddof=1; SR over all "
+               "non-failed runs (success + timeout + aborted); n = successful/non-failed runs; crashed runs "
+               "excluded.",
+    "all": "mean (std) over ALL finished runs (success + timeout + aborted; --over all), std with ddof=1; SR "
+           "over the same runs; n = successful/non-failed runs; crashed runs excluded.",
+}
+
+
 def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metrics: tuple[str, ...],
                 reference: pd.DataFrame | None, ref_keys: dict[str, str] | None, ref_filter=None,
-                paper: bool = True, notes: list[str] | None = None, variant_extra: tuple[str, ...] = ()) -> TableData:
+                paper: bool = True, notes: list[str] | None = None, variant_extra: tuple[str, ...] = (),
+                over: str = "success") -> TableData:
     """Aggregate ``runs`` by ``keys`` (+ a variant column if needed) and lay out the cells.
 
     ``reference``: the paper's frame; ``ref_keys`` maps our key column -> its column;
-    ``ref_filter(row) -> bool`` says whether a row may carry the paper's value."""
+    ``ref_filter(row) -> bool`` says whether a row may carry the paper's value; a row
+    whose runs' setup differs from the paper's (``paper_diff``) never does.
+    ``over``: "success" (paper) or "all" — the runs the means are over."""
     notes = list(notes or [])
+    warnings: list[str] = []
     runs = runs.copy()
-    vcols = variant_columns(runs, keys, variant_extra)
+    vcols = _drop_explained_setup(runs, keys, variant_columns(runs, keys, variant_extra))
     keys = list(keys)
     if vcols:
         runs["variant"] = variant_label(runs, vcols)
@@ -256,20 +287,26 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
         notes.append("variant: factors that vary inside a group (" + ", ".join(
             c.removeprefix("ov:") for c in vcols) + ")")
     metrics = tuple(m for m in metrics if m == "sr" or METRICS[m].column in runs.columns)
-    agg = sort_groups(aggregate(runs, keys, metrics), keys)
+    agg = sort_groups(aggregate(runs, keys, metrics, over=over), keys)
+    agg["paper_diff"] = _group_diffs(runs, keys, agg)
     # the paper's numbers
-    if reference is not None and ref_keys and paper:
+    show_paper = paper and reference is not None and ref_keys is not None
+    differs = pd.Series(False, index=agg.index)
+    if show_paper:
         ref = reference.rename(columns={v: k for k, v in ref_keys.items()})
         ref = ref.rename(columns={c: f"paper_{c}" for c in ref.columns if c not in ref_keys})
         for k in ref_keys:
             ref[k] = ref[k].astype(str)
             agg[k] = agg[k].astype(object)
         agg = agg.merge(ref, how="left", on=list(ref_keys), sort=False)
-        if ref_filter is not None:
-            ok = agg.apply(ref_filter, axis=1) if len(agg) else pd.Series([], dtype=bool)
-            for c in [c for c in agg.columns if c.startswith("paper_")]:
-                agg[c] = agg[c].where(ok, np.nan)
-    show_paper = paper and reference is not None and ref_keys is not None
+        ok = agg.apply(ref_filter, axis=1) if ref_filter is not None and len(agg) else pd.Series(True, index=agg.index)
+        differs = agg["paper_diff"].astype(str) != ""
+        for c in [c for c in agg.columns if c.startswith("paper_") and c != "paper_diff"]:
+            agg[c] = agg[c].where(ok.astype(bool) & ~differs, np.nan)
+        if differs.any():
+            diffs = sorted({d for v in agg.loc[differs, "paper_diff"] for d in str(v).split("; ") if d})
+            notes.append(f"—‡: the paper's value is left out for {int(differs.sum())} of {len(agg)} rows because "
+                         "their setup is not the paper's: " + "; ".join(diffs))
     columns = [KEY_LABELS.get(k, (k, latex_escape(k))) for k in keys]
     for m in metrics:
         md = METRICS[m]
@@ -277,15 +314,19 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
         if show_paper:
             columns.append(("paper", r"\textit{paper}"))
     columns.append(("n", "$n$"))
-    # bold: best per block (first key)
+    # bold: best per block (first key), never an empty cell, an SR of 0 or a cell without successes
     bold = pd.DataFrame(False, index=agg.index, columns=list(metrics))
     if len(agg):
         for _, blk in agg.groupby(keys[0], dropna=False, sort=False):
             for m in metrics:
                 md = METRICS[m]
                 col = "sr" if m == "sr" else f"{md.column}_mean"
-                bold.loc[blk.index, m] = best_rows(blk[col], md.direction).to_numpy()
+                vals = pd.to_numeric(blk[col], errors="coerce").where(blk["n_runs"] > 0)
+                if m == "sr":
+                    vals = vals.where(vals > 0)
+                bold.loc[blk.index, m] = best_rows(vals, md.direction).to_numpy()
     rows = []
+    no_risk_used = False
     for i, r in agg.iterrows():
         row = []
         for k in keys:
@@ -296,11 +337,17 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
             row.append(Cell(text))
         for m in metrics:
             md = METRICS[m]
-            if m == "sr":
+            if md.risk and not r["has_risk"]:
+                row.append(Cell(NO_RISK))
+                no_risk_used = True
+            elif m == "sr":
                 row.append(Cell(_cell(r["sr"], None, md), bool(bold.at[i, m])))
             else:
                 row.append(Cell(_cell(r[f"{md.column}_mean"], r[f"{md.column}_std"], md), bool(bold.at[i, m])))
             if show_paper:
+                if differs.at[i]:
+                    row.append(Cell(NOT_PAPER))
+                    continue
                 pm = r.get(f"paper_{md.paper}" if m == "sr" else f"paper_{md.paper}_mean", np.nan)
                 ps = np.nan if m == "sr" else r.get(f"paper_{md.paper}_std", np.nan)
                 row.append(Cell(_cell(_num(pm), _num(ps), md)))
@@ -309,11 +356,47 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
             n += f" (+{int(r['n_failed'])} failed)"
         row.append(Cell(n))
         rows.append(row)
-    notes.append("mean (std) over successful runs, std with ddof=1; SR over all non-failed runs "
-                 "(success + timeout); n = successful/non-failed runs; crashed runs excluded.")
+        label = " / ".join(c.text for c in row[:len(keys)])
+        if r["n_runs"] > 0 and r["n_success"] == 0:
+            why = _no_success(r)
+            hint = "; the route may be longer than episode.time_limit_s allows" if why.startswith("timed") else ""
+            warnings.append(f"every run of {label} {why}: "
+                            + ("its means are over these unsuccessful runs (--over all)" if over == "all" else
+                               "no metric mean (—)" + hint))
+        elif r["n_runs"] == 0 and r["n_failed"] > 0:
+            warnings.append(f"every run of {label} crashed ({int(r['n_failed'])} failed): no values")
+    notes.append(OVER_NOTES[over])
     notes.append("bold: best per " + KEY_LABELS.get(keys[0], (keys[0],))[0].lower()
-                 + " on the unrounded means (TD↓ AV↑ CR↓ SF↓ SR↑ BS↓ LL↓; APR not ranked).")
-    return TableData(name, title, columns, rows, len(keys), agg, notes)
+                 + " on the unrounded means (TD↓ AV↑ CR↓ SF↓ SR↑ BS↓ LL↓; APR not ranked); "
+                   "never an empty cell or an SR of 0.")
+    if no_risk_used:
+        notes.append(NO_RISK_NOTE)
+    notes += [UNIT_NOTES[m] for m in metrics if m in UNIT_NOTES]
+    return TableData(name, title, columns, rows, len(keys), agg, notes, warnings)
+
+
+def _no_success(r, prefix: str = "") -> str:
+    """"timed out (2 of 2)" or "did not succeed (1 timeout, 1 aborted of 2)"."""
+    n, to, ab = (int(r[f"{prefix}{k}"]) for k in ("n_runs", "n_timeout", "n_aborted"))
+    if to == n:
+        return f"timed out ({n} of {n})"
+    return f"did not succeed ({to} timeout, {ab} aborted of {n})"
+
+
+def _group_diffs(runs: pd.DataFrame, keys: list[str], agg: pd.DataFrame) -> list[str]:
+    """Per row of ``agg``: the union of its runs' ``paper_diff`` entries ("" = paper's setup)."""
+    if "paper_diff" not in runs or not len(agg):
+        return [""] * len(agg)
+    pop = runs[runs["status"].isin(COUNTED)]
+    found: dict[tuple, set] = {}
+    for key, g in pop.groupby(keys, dropna=False, sort=False):
+        key = key if isinstance(key, tuple) else (key,)
+        found[tuple(_norm(k) for k in key)] = {d for v in g["paper_diff"].fillna("") for d in str(v).split("; ") if d}
+    return ["; ".join(sorted(found.get(tuple(_norm(r[k]) for k in keys), set()))) for _, r in agg.iterrows()]
+
+
+def _norm(v):
+    return None if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
 
 
 def _num(x) -> float:
@@ -326,7 +409,7 @@ def _num(x) -> float:
 # ----------------------------------------------------------------------------- the two tables
 
 def _counted(runs: pd.DataFrame) -> pd.DataFrame:
-    return runs[runs["status"].isin(("success", "timeout", "failed"))]
+    return runs[runs["status"].isin(COUNTED)]
 
 
 def baseline_population(runs: pd.DataFrame) -> tuple[pd.DataFrame, str | None]:
@@ -341,7 +424,8 @@ def baseline_population(runs: pd.DataFrame) -> tuple[pd.DataFrame, str | None]:
     return runs, None
 
 
-def baseline_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True) -> TableData | None:
+def baseline_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True,
+                   over: str = "success") -> TableData | None:
     """Scenario × controller table of :func:`baseline_population`, or None without
     scenario/controller columns."""
     runs = _counted(runs)
@@ -351,10 +435,11 @@ def baseline_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, pa
     return build_table("baseline", "Baseline comparison (paper tab:experiment_metrics)", runs,
                        ["scenario", "controller"], BASELINE_METRICS, reference,
                        {"scenario": "scenario", "controller": "controller"}, paper=paper,
-                       notes=[note] if note else [], variant_extra=("loc_setup", "pred_setup"))
+                       notes=[note] if note else [], variant_extra=("setup", "loc_setup", "pred_setup"), over=over)
 
 
-def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True) -> TableData | None:
+def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True,
+                   over: str = "success") -> TableData | None:
     """Scenario × C_pred × C_loc (× controller when several) table of the runs whose
     calibration is not standard/standard, plus standard/standard runs of the same
     controllers and scenarios as reference rows; None when no run has a non-standard setup or the
@@ -387,4 +472,113 @@ def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, pa
 
     return build_table("ablation", "Confidence ablation (paper §V-C-3)", runs, keys, ABLATION_METRICS,
                        reference, {"scenario": "scenario", "pred_setup": "pred", "loc_setup": "loc"},
-                       ref_filter=is_ducct, paper=paper)
+                       ref_filter=is_ducct, paper=paper, over=over, variant_extra=("setup",))
+
+
+# ----------------------------------------------------------------------------- sweeps side by side
+
+def sweep_labels(runs: pd.DataFrame) -> pd.Series:
+    """Per run: the name of its sweep folder (the DIR it was found under); the full
+    path where two DIRs share a name."""
+    root = runs["sweep_dir"].astype(str)
+    names = {r: Path(r).name or r for r in root.unique()}
+    if len(set(names.values())) < len(names):
+        names = {r: r for r in names}
+    return root.map(names)
+
+
+def sweep_table(runs: pd.DataFrame, metrics: tuple[str, ...] = BASELINE_METRICS, over: str = "success",
+                roots: list[str] | None = None) -> TableData | None:
+    """``ducct-report A B --by sweep``: one row per scenario × controller (× variant), a
+    column group per sweep (mean (std), SR, n) and one per later sweep's difference to
+    the first (mean B − mean A; SR in points). No bold (the sweeps may differ in setup:
+    the notes say how). Sweeps in the order of ``roots`` (the DIRs as given). None with
+    fewer than two sweeps."""
+    runs = _counted(runs).copy()
+    if runs.empty or "sweep_dir" not in runs:
+        return None
+    runs["sweep"] = sweep_labels(runs)
+    rank = {r: i for i, r in enumerate(roots or [])}
+    order = sorted(dict.fromkeys(runs["sweep_dir"].astype(str)), key=lambda r: rank.get(r, len(rank)))
+    sweeps = list(dict.fromkeys(runs.set_index(runs["sweep_dir"].astype(str))["sweep"].loc[order]))
+    if len(sweeps) < 2:
+        return None
+    keys = [k for k in ("scenario", "controller") if _has(runs, k)]
+    vcols = variant_columns(runs, keys + ["sweep"], ("loc_setup", "pred_setup"))
+    notes, warnings = [], []
+    if vcols:
+        runs["variant"] = variant_label(runs, vcols)
+        keys.append("variant")
+        notes.append("variant: factors that vary inside a sweep's group (" + ", ".join(
+            c.removeprefix("ov:") for c in vcols) + ")")
+    metrics = tuple(m for m in metrics if m == "sr" or METRICS[m].column in runs.columns)
+    aggs = {sw: aggregate(runs[runs["sweep"] == sw], keys, metrics, over=over) for sw in sweeps}
+    frame = None
+    for sw, a in aggs.items():
+        a = a.copy()
+        for k in keys:
+            a[k] = a[k].map(_norm)
+        a = a.rename(columns={c: f"{sw}:{c}" for c in a.columns if c not in keys})
+        frame = a if frame is None else frame.merge(a, how="outer", on=keys)
+    frame = sort_groups(frame, keys)
+
+    def col(m: str) -> str:
+        return "sr" if m == "sr" else f"{METRICS[m].column}_mean"
+
+    first = sweeps[0]
+    for sw in sweeps[1:]:
+        for m in metrics:
+            frame[f"{sw}-{first}:{col(m)}"] = frame[f"{sw}:{col(m)}"] - frame[f"{first}:{col(m)}"]
+    tag = {sw: chr(ord("A") + i) if i < 26 else f"S{i}" for i, sw in enumerate(sweeps)}  # short column tags
+
+    def unit(m: str) -> tuple[str, str]:  # header without the direction arrow
+        md = METRICS[m]
+        return md.label.rstrip(" ↑↓"), md.latex.split(" $\\")[0]
+
+    columns = [KEY_LABELS.get(k, (k, latex_escape(k))) for k in keys]
+    for sw in sweeps:
+        columns += [(f"{tag[sw]}: {unit(m)[0]}", f"{tag[sw]}: {unit(m)[1]}") for m in metrics]
+        columns.append((f"{tag[sw]}: n", f"{tag[sw]}: $n$"))
+    for sw in sweeps[1:]:
+        columns += [(f"{tag[sw]}−{tag[first]}: {unit(m)[0]}", f"{tag[sw]}$-${tag[first]}: {unit(m)[1]}")
+                    for m in metrics]
+    rows = []
+    for _, r in frame.iterrows():
+        row = [Cell(DASH if r[k] is None else CONTROLLER_NAMES.get(str(r[k]), str(r[k])) if k == "controller"
+                    else str(r[k])) for k in keys]
+        label = " / ".join(c.text for c in row)
+        for sw in sweeps:
+            n_runs = r.get(f"{sw}:n_runs")
+            present = n_runs is not None and np.isfinite(_num(n_runs))
+            for m in metrics:
+                md = METRICS[m]
+                if not present:
+                    row.append(Cell(DASH))
+                elif m == "sr":
+                    row.append(Cell(_cell(_num(r[f"{sw}:sr"]), None, md)))
+                else:
+                    row.append(Cell(_cell(_num(r[f"{sw}:{md.column}_mean"]), _num(r[f"{sw}:{md.column}_std"]), md)))
+            if present:
+                row.append(Cell(f"{int(r[f'{sw}:n_success'])}/{int(n_runs)}"))
+                if int(n_runs) > 0 and int(r[f"{sw}:n_success"]) == 0:
+                    warnings.append(f"every run of {label} in {tag[sw]} = {sw} "
+                                    f"{_no_success(r, prefix=f'{sw}:')}")
+            else:
+                row.append(Cell("0"))
+        for sw in sweeps[1:]:
+            for m in metrics:
+                d = _num(r[f"{sw}-{first}:{col(m)}"])
+                row.append(Cell(DASH if not np.isfinite(d) else ("+" if d >= 0 else "−") + METRICS[m].fmt.format(abs(d))))
+        rows.append(row)
+    for sw in sweeps:
+        diffs = sorted({d for v in runs.loc[runs["sweep"] == sw, "paper_diff"].fillna("") if "paper_diff" in runs
+                        for d in str(v).split("; ") if d}) if "paper_diff" in runs else []
+        src = runs.loc[runs["sweep"] == sw, "sweep_dir"].iloc[0]
+        notes.append(f"{tag[sw]} = {sw} ({src}): " + ("the paper's setup" if not diffs else
+                                                      "setup differs from the paper's: " + "; ".join(diffs)))
+    notes.append(OVER_NOTES[over])
+    notes.append(f"difference columns: mean of the later sweep minus mean of {tag[first]} (SR in percentage points); "
+                 "— where either side has no value. No bold: the sweeps are compared, not ranked.")
+    notes += [UNIT_NOTES[m] for m in metrics if m in UNIT_NOTES]
+    return TableData("sweeps", "Sweeps side by side: " + " | ".join(sweeps), columns, rows, len(keys), frame,
+                     notes, warnings)
