@@ -164,7 +164,9 @@ class CycleRecord:
     rejected (K,) bool, critic_costs {name: (K,)}, nominal (T+1, 3) the rollout of
     U*, u_star (T, 2), risk (K, T) or None, robot_tube_mean (T+1, 3) and
     robot_tube_cov (T+1, 3, 3) or None, p_exec = eq:executed_step_risk (nan
-    without risk), all_rejected flag, timings_ms {stage: ms}.
+    without risk), all_rejected flag, timings_ms {stage: ms}, n_nonfinite_rollouts
+    (rollouts rejected for a non-finite cost / risk / state), warm_start_reset (the
+    optimum was non-finite: the command is the braking fallback, see ducct/guard.py).
     """
 
     rollouts: torch.Tensor
@@ -179,3 +181,5 @@ class CycleRecord:
     p_exec: float = float("nan")
     all_rejected: bool = False
     timings_ms: dict[str, float] = field(default_factory=dict)
+    n_nonfinite_rollouts: int = 0
+    warm_start_reset: bool = False

@@ -32,7 +32,7 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
+from scipy import special, stats
 
 
 def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
@@ -49,20 +49,47 @@ def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
     return np.einsum("ni,ni->n", err, sol)
 
 
-def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step: float = 0.01) -> float:
-    """L2 distance between the NEES histogram density and the chi^2(dof) pdf."""
+def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step: float = 0.01,
+                  x_cap: float = 1000.0) -> float:
+    """L2 distance between the NEES histogram density and the chi^2(dof) pdf.
+
+    Bounded memory: up to ``x_cap`` (a multiple of bin_width) the integral is the grid
+    trapezoid of the module docstring, unchanged; when max(NEES) exceeds x_cap, the part
+    beyond it is integrated in closed form (p_hat is constant per bin there):
+    int_X^inf (f - p)^2 = int f^2 - 2 sum_b p_b (F(b_hi) - F(b_lo)) + sum_b p_b^2 w, with
+    int_X^inf f^2 = Gamma(dof-1) gamma.sf(X, dof-1) / (2^dof Gamma(dof/2)^2) (dof >= 2)
+    and only the occupied bins summed, so memory is O(n + x_cap / grid_step)."""
     x = np.asarray(nees_samples, dtype=float).ravel()
     x = x[np.isfinite(x)]
     if x.size == 0:
         return float("nan")
     xmax = max(float(x.max()), float(stats.chi2.ppf(0.9999, dof)))
-    grid = np.arange(0.0, xmax + grid_step, grid_step)
-    edges = np.arange(0.0, grid[-1] + bin_width + 1e-12, bin_width)
-    hist, edges = np.histogram(x, bins=edges, density=True)
-    idx = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, hist.size - 1)
-    p_hat = hist[idx]
-    diff = stats.chi2.pdf(grid, dof) - p_hat
-    return float(np.sqrt(np.trapezoid(diff * diff, grid)))
+    if xmax <= x_cap:
+        grid = np.arange(0.0, xmax + grid_step, grid_step)
+        edges = np.arange(0.0, grid[-1] + bin_width + 1e-12, bin_width)
+        hist, edges = np.histogram(x, bins=edges, density=True)
+        idx = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, hist.size - 1)
+        diff = stats.chi2.pdf(grid, dof) - hist[idx]
+        return float(np.sqrt(np.trapezoid(diff * diff, grid)))
+    if dof < 2:
+        raise ValueError("l2_divergence: the closed-form tail needs dof >= 2")
+    n_head = int(round(x_cap / bin_width))
+    X = n_head * bin_width
+    b = np.floor(x / bin_width).astype(np.int64)
+    dens = 1.0 / (x.size * bin_width)  # one sample's density in its bin
+    hist = np.bincount(b[b < n_head], minlength=n_head) * dens
+    grid = np.arange(0.0, X + 0.5 * grid_step, grid_step)
+    idx = np.clip((grid / bin_width).astype(np.int64), 0, n_head - 1)
+    diff = stats.chi2.pdf(grid, dof) - hist[idx]
+    head = float(np.trapezoid(diff * diff, grid))
+    tb, counts = np.unique(b[b >= n_head], return_counts=True)
+    p = counts * dens
+    lo, hi = tb * bin_width, (tb + 1) * bin_width
+    f2 = float(np.exp(special.gammaln(dof - 1) - dof * np.log(2.0) - 2 * special.gammaln(dof / 2))
+               * stats.gamma.sf(X, dof - 1))
+    cross = float(np.sum(p * (stats.chi2.sf(lo, dof) - stats.chi2.sf(hi, dof))))
+    tail = f2 - 2.0 * cross + float(np.sum(p * p)) * bin_width
+    return float(np.sqrt(max(head + tail, 0.0)))
 
 
 def _stats(v: np.ndarray, dof: int) -> tuple[float, float]:
@@ -79,6 +106,7 @@ class ConsistencyAccumulator:
         self._tubes: deque = deque()  # (t0, ids, mean (N,T,2), cov (N,T,2,2))
         self._loc: list[tuple[float, float]] = []  # (t, value)
         self._pred: list[np.ndarray] = []  # rows (t0, h, id, value)
+        self.n_nonfinite_loc = 0
 
     # -- feeding --------------------------------------------------------------------
     def add(self, truth, belief=None, tube=None) -> None:
@@ -97,6 +125,9 @@ class ConsistencyAccumulator:
         if not np.all(np.isfinite(P)) or np.linalg.det(P) <= 1e-18 * max(1.0, float(np.trace(P)) ** 2):
             return float("nan")
         val = float(nees(e, P)[0])
+        if not np.isfinite(val):  # counted, never averaged
+            self.n_nonfinite_loc += 1
+            return val
         self._loc.append((t, val))
         return val
 
@@ -140,15 +171,27 @@ class ConsistencyAccumulator:
     def loc_values(self) -> np.ndarray:
         return np.array([v for _, v in self._loc], dtype=float)
 
-    def pred_rows(self) -> np.ndarray:
-        """(n, 4) rows t0, h, id, value."""
+    def _all_pred_rows(self) -> np.ndarray:
         return np.concatenate(self._pred) if self._pred else np.zeros((0, 4))
 
+    def pred_rows(self) -> np.ndarray:
+        """(n, 4) rows t0, h, id, value with a finite value (non-finite ones are only
+        counted: ``n_nonfinite_pred``)."""
+        rows = self._all_pred_rows()
+        return rows[np.isfinite(rows[:, 3])]
+
+    @property
+    def n_nonfinite_pred(self) -> int:
+        rows = self._all_pred_rows()
+        return int((~np.isfinite(rows[:, 3])).sum())
+
     def summary(self) -> dict:
-        """The four episode.json numbers (nan where no samples)."""
+        """The episode.json numbers: NEES means and L2 (nan where no samples) over the
+        finite samples, and the counts of non-finite samples left out."""
         m_loc, l2_loc = _stats(self.loc_values(), self.dof)
         m_pred, l2_pred = _stats(self.pred_rows()[:, 3], self.dof)
-        return {"nees_loc_mean": m_loc, "l2_loc": l2_loc, "nees_pred_mean": m_pred, "l2_pred": l2_pred}
+        return {"nees_loc_mean": m_loc, "l2_loc": l2_loc, "nees_pred_mean": m_pred, "l2_pred": l2_pred,
+                "n_nonfinite_nees_loc": int(self.n_nonfinite_loc), "n_nonfinite_nees_pred": self.n_nonfinite_pred}
 
     def details(self) -> dict:
         """Sample counts and the prediction NEES mean per horizon step (index h - 1)."""

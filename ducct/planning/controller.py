@@ -105,7 +105,20 @@ class Controller:
         total = torch.stack(list(costs.values())).sum(dim=0)
         t3 = time.perf_counter()
 
+        # a non-finite cost or risk rejects its rollout (worst risk, large finite cost)
+        bad = ~torch.isfinite(total) | ~torch.isfinite(states).flatten(1).all(1)
+        if batch.risk is not None:
+            bad |= ~torch.isfinite(batch.risk).all(1)
+            batch.risk = torch.nan_to_num(batch.risk, nan=1.0, posinf=1.0, neginf=0.0)
+        n_bad = int(bad.sum())
+        if n_bad:
+            total = torch.where(bad, torch.finfo(total.dtype).max / 4, total)
+            batch.reject = batch.reject | bad
+        u_prev = self.mppi.u_prev.clone()
         u0, u_star, weights, all_rejected = self.mppi.update(u, total, batch.reject, batch.risk)
+        reset = not (bool(torch.isfinite(u_star).all()) and bool(torch.isfinite(weights).all()))
+        if reset:  # a non-finite optimum: brake from the last command and restart the warm start
+            u0, u_star, weights = self.mppi.reset_to_braking(u_prev)
         nominal = dynamics.rollout(x0, u_star[None], self.cfg.mppi.dt)[0]
         p_exec = float((weights * batch.risk[:, 0]).sum()) if batch.risk is not None else float("nan")
         u0_np = u0.cpu().numpy().astype(np.float64)
@@ -119,5 +132,6 @@ class Controller:
             robot_tube_mean=None if tube_mean is None else tube_mean.cpu(),
             robot_tube_cov=None if tube_cov is None else tube_cov.cpu(),
             p_exec=p_exec, all_rejected=all_rejected, timings_ms=timings,
+            n_nonfinite_rollouts=n_bad, warm_start_reset=reset,
         )
         return u0_np, record

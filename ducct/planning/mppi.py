@@ -141,6 +141,13 @@ class Mppi:
         self.u_nominal = torch.cat((u_star[1:], u_star[-1:]), dim=0)
         return u0, u_star, weights, all_rejected
 
+    def reset_to_braking(self, u_prev: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Warm start := braking from u_prev (2,) (zero if non-finite). Returns (u0, U*, weights=0)."""
+        u_prev = torch.where(torch.isfinite(u_prev), u_prev, torch.zeros_like(u_prev))
+        u_star = braking_sequence(u_prev, self.cfg)
+        self.u_prev, self.u_nominal = u_star[0].clone(), torch.cat((u_star[1:], u_star[-1:]), dim=0)
+        return u_star[0].clone(), u_star, torch.zeros(self.cfg.K, device=self.device)
+
     def rollout(self, x0: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """(K, T, 2) controls from pose x0 (3,) -> (K, T+1, 3)."""
         return dynamics.rollout(x0, u, self.cfg.dt)

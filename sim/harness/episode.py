@@ -21,6 +21,7 @@ from ducct.estimation.consistency import ConsistencyAccumulator
 from ducct.estimation.localization import AmclLocalizer
 from ducct.estimation.prediction import GoalDirectedPredictor
 from ducct.estimation.tracking import PedestrianTracker
+from ducct.guard import StackGuard
 from ducct.messages import PlannerInput, PoseBelief
 from ducct.planning.controller import Controller
 from sim.harness import metrics
@@ -66,7 +67,8 @@ class Episode:
                                                device=self.device)
         self.controller = Controller(cfg.controller, self.world.map, goal, corridor_path(start, goal),
                                      device=self.device, generator=gen)
-        self.consistency = ConsistencyAccumulator(cfg.prediction.T)
+        self.consistency = ConsistencyAccumulator(cfg.prediction.T, cfg.prediction.dt)
+        self.guard = StackGuard(cfg.prediction.T, cfg.prediction.dt, cfg.prediction.max_speed)
         self.l_combined = cfg.controller.risk.l_robot + cfg.controller.risk.l_person
         self.rows: list[dict] = []
         self.cycles = CycleLog(cfg.log.record_every, cfg.log.n_rollouts, truth.ped_ids, cfg.controller.mppi.T) \
@@ -77,23 +79,26 @@ class Episode:
         self.done = False
         self.step_index = 0
 
-    def belief(self) -> PoseBelief:
+    def belief(self, frame=None) -> PoseBelief:
+        frame = self.frame if frame is None else frame
         if self.localizer is None:
             return PoseBelief(self.world.truth.robot_pose.copy(), np.zeros((3, 3)))
-        return self.localizer.update(self.frame.odometry, self.frame.scan)
+        return self.localizer.update(frame.odometry, frame.scan)
 
     def step(self) -> dict:
         """Advance one control cycle; returns the logged row (plus the cycle record)."""
         cfg, world = self.cfg, self.world
         truth_now = world.truth
         t_est = time.perf_counter()
-        belief = self.belief()
+        self.guard.reset_counts()  # every message the stack consumes passes the guard (ducct/guard.py)
+        frame = self.guard.frame(self.frame)
+        belief = self.guard.belief(self.belief(frame))
         t_loc = time.perf_counter()
-        self.tracker.update(self.frame.detections)
-        tube = self.predictor.predict(self.tracker)
+        self.tracker.update(frame.detections)
+        tube = self.guard.tube(self.predictor.predict(self.tracker))
         t_pred = time.perf_counter()
         self.consistency.add(truth_now, belief, tube)
-        det = self.frame.detections
+        det = frame.detections
         obstacles = torch.as_tensor(np.asarray(det.positions, np.float32).reshape(-1, 2), device=self.device)
         u, record = self.controller.step(PlannerInput(belief, obstacles, tube if cfg.controller.use_risk else None))
         self.frame = world.step(u)
@@ -117,7 +122,8 @@ class Episode:
             "v_cmd": u[0], "w_cmd": u[1],
             "p_hat": record.p_exec, "c_t": bool(min_dist < self.l_combined), "min_dist": min_dist,
             "n_detected": len(det.ids), "n_rejected": int(record.rejected.sum()),
-            "all_rejected": record.all_rejected,
+            "all_rejected": record.all_rejected, "n_nonfinite_inputs": self.guard.n_flagged,
+            "n_nonfinite_rollouts": record.n_nonfinite_rollouts, "n_warm_start_resets": int(record.warm_start_reset),
         }
         for h in HORIZON_STEPS:  # per-horizon executed risk (NaN without risk or beyond T)
             ok = record.risk is not None and h <= record.risk.shape[1]
@@ -156,20 +162,23 @@ class Episode:
             "localization_ms_median": float(steps["localization_ms"].median()),
             "prediction_ms_median": float(steps["prediction_ms"].median()),
             "n_all_rejected": int(steps["all_rejected"].sum()),
+            **{k: int(steps[k].sum()) for k in ("n_nonfinite_inputs", "n_nonfinite_rollouts", "n_warm_start_resets")},
+            "nonfinite_inputs_by_channel": dict(self.guard.totals),
         }
         out.update(self.consistency.summary())
         return out
 
     def save(self, extra: dict | None = None) -> dict:
-        summary = self.summary()
-        if extra:
-            summary.update(extra)
-        if self.out_dir is not None:
+        if self.out_dir is not None:  # the logs first: they survive a failing summary
             self.out_dir.mkdir(parents=True, exist_ok=True)
             write_parquet(self.out_dir / "steps.parquet", horizon_labels(pd.DataFrame(self.rows)))
             self.consistency.save(self.out_dir)
             if self.cycles is not None:
                 self.cycles.save(self.out_dir / "record.npz")
+        summary = self.summary()
+        if extra:
+            summary.update(extra)
+        if self.out_dir is not None:
             write_json(self.out_dir / "episode.json", summary)  # last: marks the run complete
         return summary
 
