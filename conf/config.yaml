@@ -18,6 +18,7 @@ defaults:
 seed: 0
 device: cpu          # cpu | cuda | cuda:N
 torch_threads: 1     # bitwise-identical reruns hold for the same thread count
+memory_budget_gib: 4.0  # a run whose estimated buffers (K x T, particles, logs) exceed it is refused
 
 hydra:
   job:

@@ -7,7 +7,7 @@ robot_uncertainty: none
 mppi:
   K: 400
   T: 40
-  dt: 0.05
+  dt: ${world.dt}      # written once: world.dt
   temperature: 0.25
   noise_std: [0.2, 0.4]   # (v [m/s], omega [rad/s]) as Nav2's vx_std, wz_std
   v_min: -0.3

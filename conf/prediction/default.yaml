@@ -1,6 +1,6 @@
 # Goal-directed predictor (ducct/estimation/prediction.py, PredictorConfig; paper Sec. IV-E).
-T: 40                        # horizon steps (2 s)
-dt: 0.05                     # [s] the control period
+T: ${controller.mppi.T}      # horizon steps (2 s; the planner's T, must be >= controller.mppi.T)
+dt: ${world.dt}              # [s] the control period (written once: world.dt)
 r_goal: 0.3                  # [m] waypoint switch radius (the simulated pedestrians use 0.3 m)
 # CV covariance Sigma_{t+1} = kappa_pred (F Sigma_t F^T + Q), Q = white-noise acceleration of
 # density q [m^2/s^3]. The tube starts at Sigma_init (calibration/prediction). q is chosen so

@@ -188,12 +188,90 @@ def validate_overrides(overrides: list[str]) -> str | None:
     base = [f"{k}={v[0]}" for k, v in plain]
     variants = [base] + [base[:i] + [f"{k}={alt}"] + base[i + 1:]
                          for i, (k, v) in enumerate(plain) for alt in v[1:]]
+    launcher = [f"{k}={v[0]}" for k, v in parsed if k.lstrip("+~").startswith("hydra.launcher")]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         for ovs in variants:
             try:
-                to_config(compose(config_name="config", overrides=ovs))
+                dcfg = compose(config_name="config", overrides=ovs)
+                err = _appended_key_error([k for k, _ in plain if k.startswith("+") and k[1:] not in groups], dcfg)
+                if err:
+                    return err
+                to_config(dcfg)
             except Exception as exc:  # Hydra/OmegaConf/ValueError: condense to one line
+                return _with_suggestion(_one_line(exc), [k.lstrip("+~") for k, _ in plain], dcfg=None)
+        if launcher:
+            try:
+                hcfg = compose(config_name="config", overrides=launcher, return_hydra_config=True)
+            except Exception as exc:
                 return _one_line(exc)
+            n_jobs = hcfg.hydra.launcher.get("n_jobs", 1)
+            if n_jobs is not None and n_jobs == 0:
+                return "hydra.launcher.n_jobs must be a non-zero integer (>= 1, or -1 for all cores), got 0"
+    return None
+
+
+def _schema_paths() -> list[str]:
+    """Dotted paths of every key of the default composed config (for "did you mean")."""
+    from hydra import compose
+    from omegaconf import OmegaConf
+
+    out = []
+
+    def walk(node, prefix):
+        for k, v in node.items():
+            out.append(prefix + str(k))
+            if isinstance(v, dict):
+                walk(v, f"{prefix}{k}.")
+
+    walk(OmegaConf.to_container(compose(config_name="config"), resolve=False), "")
+    return out
+
+
+def _with_suggestion(msg: str, keys: list[str], dcfg=None) -> str:
+    """Append "did you mean ..." when the error is about a key that does not exist."""
+    import difflib
+
+    if "Could not override" not in msg and "not in" not in msg and "Key '" not in msg:
+        return msg
+    paths = _schema_paths()
+    for key in keys:
+        if key in msg and key not in paths:
+            close = difflib.get_close_matches(key, paths, n=3, cutoff=0.6)
+            if close:
+                return f"{msg} (did you mean {' or '.join(close)}?)"
+            parent = key.rsplit(".", 1)[0] if "." in key else ""
+            valid = [p.rsplit(".", 1)[-1] for p in paths if (p.rsplit(".", 1)[0] if "." in p else "") == parent]
+            return f"{msg} (valid keys{' of ' + parent if parent else ''}: {', '.join(valid)})"
+    return msg
+
+
+def _appended_key_error(keys: list[str], dcfg) -> str | None:
+    """A ``+key`` appended where the schema declares its fields is a typo (error with the
+    closest field); under a free-form dict (a critic's parameters) it is refused when it
+    is a near-miss of an existing key (difflib ratio >= 0.75)."""
+    import difflib
+
+    from omegaconf import OmegaConf
+
+    from sim.harness.schema import Config
+
+    schema = OmegaConf.structured(Config)
+    for key in keys:
+        key = key.lstrip("+")
+        parent, _, leaf = key.rpartition(".")
+        node = OmegaConf.select(schema, parent) if parent else schema
+        structured = node is not None and OmegaConf.is_config(node) and OmegaConf.get_type(node) not in (dict, None)
+        if structured:
+            names = list(node.keys())
+            cutoff = 0.0
+        else:
+            live = OmegaConf.select(dcfg, parent) if parent else dcfg
+            names = [str(k) for k in live.keys() if str(k) != leaf] if OmegaConf.is_dict(live) else []
+            cutoff = 0.75
+        close = difflib.get_close_matches(leaf, names, n=1, cutoff=cutoff)
+        if structured or close:
+            hint = f"did you mean {close[0]}?" if close else f"valid: {', '.join(names)}"
+            return f"unknown key +{key} ({hint})"
     return None
 
 
@@ -217,6 +295,9 @@ def sweep_size(overrides: list[str]) -> int:
 
 def _one_line(exc: Exception) -> str:
     msg = str(exc).strip()
+    if exc.__cause__ is not None and msg.startswith("Error merging override"):  # say why
+        cause = str(exc.__cause__).strip().splitlines()
+        msg = f"{msg}: {cause[0]}" if cause else msg
     lines = [ln.strip() for ln in msg.splitlines() if ln.strip()]
     key = next((ln for ln in lines if ln.startswith("full_key:")), "")
     first = lines[0] if lines else type(exc).__name__

@@ -18,6 +18,7 @@ from ducct.estimation.localization import AmclConfig
 from ducct.estimation.prediction import PredictorConfig
 from ducct.estimation.tracking import TrackerConfig
 from ducct.planning.controller import ControllerConfig
+from sim.harness.validate import check_config
 from sim.world.scenario import ScenarioConfig
 from sim.world.world import WorldConfig
 
@@ -86,6 +87,7 @@ class Config:
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     log: LogConfig = field(default_factory=LogConfig)
     viewer: ViewerConfig = field(default_factory=ViewerConfig)
+    memory_budget_gib: float = 4.0  # refuse a run whose estimated buffers exceed it (sim/harness/validate.py)
 
     def __post_init__(self):
         if self.seed < 0:
@@ -94,6 +96,7 @@ class Config:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
         if not (self.device == "cpu" or self.device.startswith("cuda")):
             raise ValueError(f"device must be cpu or cuda[:N], got {self.device!r}")
+        check_config(self)  # every number finite and in range, cross-key checks, memory estimate
 
 
 def _run_dirname(override_dirname: str) -> str:
