@@ -8,6 +8,7 @@ half-valid.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import subprocess
@@ -26,6 +27,8 @@ from sim.harness.schema import register_configs, to_config
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 SUMMARY_KEYS = ("outcome", "td_s", "av_mps", "cr_pct", "sf", "apr", "brier", "log_loss",
                 "nees_loc_mean", "nees_pred_mean", "cycle_ms_median")
+
+RUN_FILES = ("episode.json", "steps.parquet", "nees.parquet", "record.npz", "error.txt")
 
 register_configs()
 
@@ -60,14 +63,28 @@ def print_summary(summary: dict, out_dir: Path) -> None:
     Console().print(table)
 
 
-def completed_summary(out_dir: Path) -> dict | None:
-    """The episode.json of a finished (success/timeout) run in out_dir, else None."""
+def config_hash(dcfg: DictConfig) -> str:
+    """sha256 of the resolved job config (without hydra's own node): what a run's
+    episode.json must carry for a resume to count it as this job's."""
+    from omegaconf import OmegaConf
+
+    cont = OmegaConf.to_container(dcfg, resolve=True)
+    cont.pop("hydra", None)
+    return hashlib.sha256(json.dumps(cont, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def completed_summary(out_dir: Path, job_hash: str | None = None) -> dict | None:
+    """The episode.json of a finished (success/timeout) run in out_dir whose stored
+    ``config_hash`` equals job_hash, else None (a run of another setup, or one written
+    before hashes, is never taken as complete)."""
     path = out_dir / "episode.json"
     try:
         summary = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return summary if summary.get("outcome") in ("success", "timeout") else None
+    if summary.get("outcome") not in ("success", "timeout"):
+        return None
+    return summary if job_hash is not None and summary.get("config_hash") == job_hash else None
 
 
 def report_sweep_progress(sweep_dir: Path, outcome: str) -> None:
@@ -105,15 +122,20 @@ def _task(dcfg: DictConfig) -> bool:
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
     single = hc.mode is None or hc.mode.name == "RUN"
-    done = completed_summary(out_dir)
+    job_hash = config_hash(dcfg)
+    done = completed_summary(out_dir, job_hash)
     if done is not None:  # resume: this run finished in an earlier, interrupted sweep
         print(f"skip (complete): {out_dir}")
         if not single:
             report_sweep_progress(Path(hc.sweep.dir), "skipped")
         return bool(done["success"])
+    if (out_dir / "episode.json").exists():  # never leave the old run's files next to the new ones
+        print(f"rerun (stored run is failed or of another config): {out_dir}")
+        for name in RUN_FILES:
+            (out_dir / name).unlink(missing_ok=True)
     cfg = to_config(dcfg)
     torch.set_num_threads(cfg.torch_threads)
-    extra = {**provenance(), "torch_threads": cfg.torch_threads, "seed": cfg.seed}
+    extra = {**provenance(), "torch_threads": cfg.torch_threads, "seed": cfg.seed, "config_hash": job_hash}
     on_step = None
     if cfg.viewer.live:
         from viewer.live import make_live_callback
