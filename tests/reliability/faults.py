@@ -61,8 +61,8 @@ def inject(ep, channel: str, kind: str, steps: range) -> None:
     elif channel.startswith("belief"):
         belief = ep.belief
 
-        def bad_belief(frame=None):
-            b = belief(frame)
+        def bad_belief(*frame):
+            b = belief(*frame)
             if not active():
                 return b
             if channel == "belief_mean":
