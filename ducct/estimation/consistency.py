@@ -55,10 +55,12 @@ def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step
 
     Bounded memory: up to ``x_cap`` (a multiple of bin_width) the integral is the grid
     trapezoid of the module docstring, unchanged; when max(NEES) exceeds x_cap, the part
-    beyond it is integrated in closed form (p_hat is constant per bin there):
-    int_X^inf (f - p)^2 = int f^2 - 2 sum_b p_b (F(b_hi) - F(b_lo)) + sum_b p_b^2 w, with
-    int_X^inf f^2 = Gamma(dof-1) gamma.sf(X, dof-1) / (2^dof Gamma(dof/2)^2) (dof >= 2)
-    and only the occupied bins summed, so memory is O(n + x_cap / grid_step)."""
+    beyond it, up to the grid's end x_e, is integrated in closed form (p_hat is constant per
+    bin there): int_X^x_e (f - p)^2 = int f^2 - 2 sum_b p_b (F(b_hi) - F(b_lo)) + sum_b p_b^2 w_b,
+    int_X^x_e f^2 = Gamma(dof-1) [gamma.sf(X, dof-1) - gamma.sf(x_e, dof-1)] / (2^dof Gamma(dof/2)^2)
+    (dof >= 2), bins clipped to x_e and only the occupied ones summed, so memory is
+    O(n + x_cap / grid_step). It differs from the dense trapezoid only by the trapezoid's
+    O(grid_step p_b^2) error at the tail bins' edges."""
     x = np.asarray(nees_samples, dtype=float).ravel()
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -77,18 +79,20 @@ def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step
     X = n_head * bin_width
     b = np.floor(x / bin_width).astype(np.int64)
     dens = 1.0 / (x.size * bin_width)  # one sample's density in its bin
-    hist = np.bincount(b[b < n_head], minlength=n_head) * dens
+    edges = np.arange(0.0, X + bin_width + 1e-12, bin_width)[: n_head + 1]
+    hist = np.histogram(x[x < X], bins=edges)[0] * dens
     grid = np.arange(0.0, X + 0.5 * grid_step, grid_step)
-    idx = np.clip((grid / bin_width).astype(np.int64), 0, n_head - 1)
+    idx = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, n_head - 1)
     diff = stats.chi2.pdf(grid, dof) - hist[idx]
     head = float(np.trapezoid(diff * diff, grid))
+    x_end = (np.ceil((xmax + grid_step) / grid_step) - 1) * grid_step  # the dense grid's last point
     tb, counts = np.unique(b[b >= n_head], return_counts=True)
     p = counts * dens
-    lo, hi = tb * bin_width, (tb + 1) * bin_width
+    lo, hi = tb * bin_width, np.minimum((tb + 1) * bin_width, x_end)
     f2 = float(np.exp(special.gammaln(dof - 1) - dof * np.log(2.0) - 2 * special.gammaln(dof / 2))
-               * stats.gamma.sf(X, dof - 1))
+               * (stats.gamma.sf(X, dof - 1) - stats.gamma.sf(x_end, dof - 1)))
     cross = float(np.sum(p * (stats.chi2.sf(lo, dof) - stats.chi2.sf(hi, dof))))
-    tail = f2 - 2.0 * cross + float(np.sum(p * p)) * bin_width
+    tail = f2 - 2.0 * cross + float(np.sum(p * p * (hi - lo)))
     return float(np.sqrt(max(head + tail, 0.0)))
 
 
