@@ -77,7 +77,6 @@ def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step
         raise ValueError("l2_divergence: the closed-form tail needs dof >= 2")
     n_head = int(round(x_cap / bin_width))
     X = n_head * bin_width
-    b = np.floor(x / bin_width).astype(np.int64)
     dens = 1.0 / (x.size * bin_width)  # one sample's density in its bin
     edges = np.arange(0.0, X + bin_width + 1e-12, bin_width)[: n_head + 1]
     hist = np.histogram(x[x < X], bins=edges)[0] * dens
@@ -86,9 +85,10 @@ def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step
     diff = stats.chi2.pdf(grid, dof) - hist[idx]
     head = float(np.trapezoid(diff * diff, grid))
     x_end = (np.ceil((xmax + grid_step) / grid_step) - 1) * grid_step  # the dense grid's last point
-    tb, counts = np.unique(b[b >= n_head], return_counts=True)
+    tb, counts = np.unique(np.floor(x[x >= X] / bin_width), return_counts=True)  # float: no int overflow
     p = counts * dens
-    lo, hi = tb * bin_width, np.minimum((tb + 1) * bin_width, x_end)
+    lo = tb * bin_width
+    hi = lo + np.clip(x_end - lo, 0.0, bin_width)
     f2 = float(np.exp(special.gammaln(dof - 1) - dof * np.log(2.0) - 2 * special.gammaln(dof / 2))
                * (stats.gamma.sf(X, dof - 1) - stats.gamma.sf(x_end, dof - 1)))
     cross = float(np.sum(p * (stats.chi2.sf(lo, dof) - stats.chi2.sf(hi, dof))))

@@ -39,9 +39,9 @@ def test_closed_form_tail_matches_the_dense_grid(outliers):
 
 def test_huge_outlier_is_bounded():
     """The issue's 682 TiB case: one NEES of ~1e17 (was a grid of 1e19 points)."""
-    x = np.concatenate([np.random.default_rng(3).chisquare(2, 500), [6.8e17, np.inf, np.nan]])
+    x = np.concatenate([np.random.default_rng(3).chisquare(2, 500), [6.8e17, 1e26, np.inf, np.nan]])
     d = l2_divergence(x)
-    assert np.isfinite(d) and d == pytest.approx(l2_divergence(x[:501], x_cap=100.0), rel=1e-9)
+    assert np.isfinite(d) and d == pytest.approx(l2_divergence(x[:502], x_cap=100.0), rel=1e-9)  # int64 would overflow at 1e26
 
 
 def test_nonfinite_nees_are_counted_not_averaged(tmp_path):

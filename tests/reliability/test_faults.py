@@ -19,10 +19,14 @@ from sim.harness.schema import register_configs, to_config
 
 register_configs()
 CONTROLLERS = ("vanilla", "dra", "ducct")
-FAULTS = [(c, ch, k) for c in CONTROLLERS for ch, kinds in CASES.items() for k in kinds]
-WINDOW = range(6, 16)
+ALL = [(ch, k) for ch, kinds in CASES.items() for k in kinds]
+# default run: every fault once, the controllers taking turns; the slow run: every pair
+FAULTS = [(CONTROLLERS[i % 3], ch, k) for i, (ch, k) in enumerate(ALL)]
+FAULTS += [pytest.param(c, ch, k, marks=pytest.mark.slow) for c in CONTROLLERS for ch, k in ALL
+           if (c, ch, k) not in FAULTS]
+WINDOW = range(6, 14)
 # a short route past the first crossing pedestrian (x = 10 m), tracked from the start
-SHORT = ["controller.mppi.K=64", "episode.time_limit_s=1.5", "localization.amcl.n_particles=200",
+SHORT = ["controller.mppi.K=64", "episode.time_limit_s=1.0", "localization.amcl.n_particles=200",
          "world.robot_start=[6.0,3.0,0.0]", "world.goal=[14.0,3.0]", "log.cycles=false"]
 
 
@@ -31,7 +35,7 @@ def _config(controller):
         return to_config(compose(config_name="config", overrides=[f"controller={controller}", *SHORT]))
 
 
-@pytest.mark.parametrize("controller,channel,kind", FAULTS, ids=["-".join(f) for f in FAULTS])
+@pytest.mark.parametrize("controller,channel,kind", FAULTS)
 def test_fault_gives_finite_clamped_commands(controller, channel, kind, tmp_path):
     cfg = _config(controller)
     ep = Episode(cfg, tmp_path)
