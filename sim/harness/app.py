@@ -8,6 +8,7 @@ half-valid.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import subprocess
@@ -26,6 +27,8 @@ from sim.harness.schema import register_configs, to_config
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 SUMMARY_KEYS = ("outcome", "td_s", "av_mps", "cr_pct", "sf", "apr", "brier", "log_loss",
                 "nees_loc_mean", "nees_pred_mean", "cycle_ms_median")
+
+RUN_FILES = ("episode.json", "steps.parquet", "nees.parquet", "record.npz", "error.txt")
 
 register_configs()
 
@@ -60,14 +63,28 @@ def print_summary(summary: dict, out_dir: Path) -> None:
     Console().print(table)
 
 
-def completed_summary(out_dir: Path) -> dict | None:
-    """The episode.json of a finished (success/timeout) run in out_dir, else None."""
+def config_hash(dcfg: DictConfig) -> str:
+    """sha256 of the resolved job config (without hydra's own node): what a run's
+    episode.json must carry for a resume to count it as this job's."""
+    from omegaconf import OmegaConf
+
+    cont = OmegaConf.to_container(dcfg, resolve=True)
+    cont.pop("hydra", None)
+    return hashlib.sha256(json.dumps(cont, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def completed_summary(out_dir: Path, job_hash: str | None = None) -> dict | None:
+    """The episode.json of a finished (success/timeout) run in out_dir whose stored
+    ``config_hash`` equals job_hash, else None (a run of another setup, or one written
+    before hashes, is never taken as complete)."""
     path = out_dir / "episode.json"
     try:
         summary = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return summary if summary.get("outcome") in ("success", "timeout") else None
+    if summary.get("outcome") not in ("success", "timeout"):
+        return None
+    return summary if job_hash is not None and summary.get("config_hash") == job_hash else None
 
 
 def report_sweep_progress(sweep_dir: Path, outcome: str) -> None:
@@ -105,15 +122,20 @@ def _task(dcfg: DictConfig) -> bool:
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
     single = hc.mode is None or hc.mode.name == "RUN"
-    done = completed_summary(out_dir)
+    job_hash = config_hash(dcfg)
+    done = completed_summary(out_dir, job_hash)
     if done is not None:  # resume: this run finished in an earlier, interrupted sweep
         print(f"skip (complete): {out_dir}")
         if not single:
             report_sweep_progress(Path(hc.sweep.dir), "skipped")
         return bool(done["success"])
+    if (out_dir / "episode.json").exists():  # never leave the old run's files next to the new ones
+        print(f"rerun (stored run is failed or of another config): {out_dir}")
+        for name in RUN_FILES:
+            (out_dir / name).unlink(missing_ok=True)
     cfg = to_config(dcfg)
     torch.set_num_threads(cfg.torch_threads)
-    extra = {**provenance(), "torch_threads": cfg.torch_threads, "seed": cfg.seed}
+    extra = {**provenance(), "torch_threads": cfg.torch_threads, "seed": cfg.seed, "config_hash": job_hash}
     on_step = None
     if cfg.viewer.live:
         from viewer.live import make_live_callback
@@ -188,12 +210,90 @@ def validate_overrides(overrides: list[str]) -> str | None:
     base = [f"{k}={v[0]}" for k, v in plain]
     variants = [base] + [base[:i] + [f"{k}={alt}"] + base[i + 1:]
                          for i, (k, v) in enumerate(plain) for alt in v[1:]]
+    launcher = [f"{k}={v[0]}" for k, v in parsed if k.lstrip("+~").startswith("hydra.launcher")]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         for ovs in variants:
             try:
-                to_config(compose(config_name="config", overrides=ovs))
+                dcfg = compose(config_name="config", overrides=ovs)
+                err = _appended_key_error([k for k, _ in plain if k.startswith("+") and k[1:] not in groups], dcfg)
+                if err:
+                    return err
+                to_config(dcfg)
             except Exception as exc:  # Hydra/OmegaConf/ValueError: condense to one line
+                return _with_suggestion(_one_line(exc), [k.lstrip("+~") for k, _ in plain], dcfg=None)
+        if launcher:
+            try:
+                hcfg = compose(config_name="config", overrides=launcher, return_hydra_config=True)
+            except Exception as exc:
                 return _one_line(exc)
+            n_jobs = hcfg.hydra.launcher.get("n_jobs", 1)
+            if n_jobs is not None and n_jobs == 0:
+                return "hydra.launcher.n_jobs must be a non-zero integer (>= 1, or -1 for all cores), got 0"
+    return None
+
+
+def _schema_paths() -> list[str]:
+    """Dotted paths of every key of the default composed config (for "did you mean")."""
+    from hydra import compose
+    from omegaconf import OmegaConf
+
+    out = []
+
+    def walk(node, prefix):
+        for k, v in node.items():
+            out.append(prefix + str(k))
+            if isinstance(v, dict):
+                walk(v, f"{prefix}{k}.")
+
+    walk(OmegaConf.to_container(compose(config_name="config"), resolve=False), "")
+    return out
+
+
+def _with_suggestion(msg: str, keys: list[str], dcfg=None) -> str:
+    """Append "did you mean ..." when the error is about a key that does not exist."""
+    import difflib
+
+    if "Could not override" not in msg and "not in" not in msg and "Key '" not in msg:
+        return msg
+    paths = _schema_paths()
+    for key in keys:
+        if key in msg and key not in paths:
+            close = difflib.get_close_matches(key, paths, n=3, cutoff=0.6)
+            if close:
+                return f"{msg} (did you mean {' or '.join(close)}?)"
+            parent = key.rsplit(".", 1)[0] if "." in key else ""
+            valid = [p.rsplit(".", 1)[-1] for p in paths if (p.rsplit(".", 1)[0] if "." in p else "") == parent]
+            return f"{msg} (valid keys{' of ' + parent if parent else ''}: {', '.join(valid)})"
+    return msg
+
+
+def _appended_key_error(keys: list[str], dcfg) -> str | None:
+    """A ``+key`` appended where the schema declares its fields is a typo (error with the
+    closest field); under a free-form dict (a critic's parameters) it is refused when it
+    is a near-miss of an existing key (difflib ratio >= 0.75)."""
+    import difflib
+
+    from omegaconf import OmegaConf
+
+    from sim.harness.schema import Config
+
+    schema = OmegaConf.structured(Config)
+    for key in keys:
+        key = key.lstrip("+")
+        parent, _, leaf = key.rpartition(".")
+        node = OmegaConf.select(schema, parent) if parent else schema
+        structured = node is not None and OmegaConf.is_config(node) and OmegaConf.get_type(node) not in (dict, None)
+        if structured:
+            names = list(node.keys())
+            cutoff = 0.0
+        else:
+            live = OmegaConf.select(dcfg, parent) if parent else dcfg
+            names = [str(k) for k in live.keys() if str(k) != leaf] if OmegaConf.is_dict(live) else []
+            cutoff = 0.75
+        close = difflib.get_close_matches(leaf, names, n=1, cutoff=cutoff)
+        if structured or close:
+            hint = f"did you mean {close[0]}?" if close else f"valid: {', '.join(names)}"
+            return f"unknown key +{key} ({hint})"
     return None
 
 
@@ -217,6 +317,9 @@ def sweep_size(overrides: list[str]) -> int:
 
 def _one_line(exc: Exception) -> str:
     msg = str(exc).strip()
+    if exc.__cause__ is not None and msg.startswith("Error merging override"):  # say why
+        cause = str(exc.__cause__).strip().splitlines()
+        msg = f"{msg}: {cause[0]}" if cause else msg
     lines = [ln.strip() for ln in msg.splitlines() if ln.strip()]
     key = next((ln for ln in lines if ln.startswith("full_key:")), "")
     first = lines[0] if lines else type(exc).__name__
