@@ -164,7 +164,8 @@ class CycleRecord:
     rejected (K,) bool, critic_costs {name: (K,)}, nominal (T+1, 3) the rollout of
     U*, u_star (T, 2), risk (K, T) or None, robot_tube_mean (T+1, 3) and
     robot_tube_cov (T+1, 3, 3) or None, p_exec = eq:executed_step_risk (nan
-    without risk), all_rejected flag, timings_ms {stage: ms}.
+    without risk), all_rejected flag, failed (every rollout in the costmap's lethal zone
+    after ``retries`` resets: the command is a braking step), timings_ms {stage: ms}.
     """
 
     rollouts: torch.Tensor
@@ -178,4 +179,6 @@ class CycleRecord:
     robot_tube_cov: torch.Tensor | None = None
     p_exec: float = float("nan")
     all_rejected: bool = False
+    failed: bool = False
+    retries: int = 0
     timings_ms: dict[str, float] = field(default_factory=dict)

@@ -15,7 +15,7 @@ mppi:
   w_max: 1.8
   a_max: 2.5
   alpha_max: 3.2
-  gamma: 0.005       # Nav2's 0.015 caps the speed near 0.78 m/s with these critic weights
+  gamma: 0.015       # Nav2's default and bringup value (issue 11; 0.005 gave AV 0.80 vs the paper's 0.69)
   all_rejected: least_risk   # least_risk | brake (DESIGN.md §4)
   fallback_keep: 10
 critics:
@@ -37,6 +37,6 @@ critics:
     include_pedestrians: true
     inflation_radius: 0.7
     cost_scaling: 3.0
-    inscribed_radius: 0.3
-    obstacle_radius: 0.3
+    inscribed_radius: ${controller.risk.l_robot}   # robot radius: lethal within it of a wall
+    obstacle_radius: ${controller.risk.l_person}   # lethal within l_robot + l_person (0.8 m) of a detection
     collision_cost: 1.0e4

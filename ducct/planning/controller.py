@@ -28,7 +28,10 @@ class ControllerConfig:
     """``critics`` maps a registered critic name to its parameters (``weight`` plus
     critic-specific keys); ``risk`` configures the risk critic, which runs when
     ``use_risk``; ``robot_uncertainty`` = none (deterministic robot, DRA/Vanilla) or
-    tube (one-tube UT of the localization belief, DUCCT)."""
+    tube (one-tube UT of the localization belief, DUCCT); ``failure_tolerance_s``: Nav2
+    controller server's ``failure_tolerance`` (nav2_bringup's 0.3 s; -1 = never abort): how
+    long consecutive failed cycles (every rollout in collision, see ``Controller.step``)
+    may last before the episode ends as ``aborted``."""
 
     name: str = "vanilla"
     mppi: MppiConfig = field(default_factory=MppiConfig)
@@ -36,8 +39,11 @@ class ControllerConfig:
     use_risk: bool = False
     robot_uncertainty: str = "none"
     risk: RiskConfig = field(default_factory=RiskConfig)
+    failure_tolerance_s: float = 0.3
 
     def __post_init__(self):
+        if not (self.failure_tolerance_s >= 0 or self.failure_tolerance_s == -1):
+            raise ValueError(f"controller.failure_tolerance_s must be >= 0 or -1, got {self.failure_tolerance_s}")
         unknown = sorted(set(self.critics) - set(CRITICS) - {"risk"})
         if unknown:
             raise ValueError(f"controller.critics: unknown critic {unknown[0]!r} (known: {', '.join(sorted(CRITICS))})")
@@ -79,45 +85,64 @@ class Controller:
             return mean, cov, cov[:, :2, :2]
         return None, None, torch.zeros(T + 1, 2, 2, device=self.device)
 
-    @torch.no_grad()
-    def step(self, inp: PlannerInput) -> tuple[np.ndarray, CycleRecord]:
-        timings: dict[str, float] = {}
-        t_start = time.perf_counter()
-        x0 = torch.as_tensor(np.asarray(inp.belief.mean, dtype=np.float32), device=self.device)
-        P0 = torch.as_tensor(np.asarray(inp.belief.cov, dtype=np.float32), device=self.device)
-        tube_mean, tube_cov, robot_cov = self.robot_cov(x0, P0)
+    def score(self, x0: torch.Tensor, inp: PlannerInput, robot_cov: torch.Tensor,
+              timings: dict[str, float]) -> tuple[RolloutBatch, dict[str, torch.Tensor]]:
+        """Sample, roll out and score one batch; timings accumulate over retries."""
         t1 = time.perf_counter()
-        timings["tube_ms"] = (t1 - t_start) * 1e3
-
         u, eps = self.mppi.sample()
         states = self.mppi.rollout(x0, u)
         batch = RolloutBatch(states=states, controls=u, noise=eps, nominal=self.mppi.u_nominal,
                              noise_std=self.noise_std, dt=self.cfg.mppi.dt, inp=inp, goal=self.goal,
                              robot_cov=robot_cov, reject=torch.zeros(u.shape[0], dtype=torch.bool, device=self.device))
-        t2 = time.perf_counter()
-        timings["rollout_ms"] = (t2 - t1) * 1e3
-
+        timings["rollout_ms"] = timings.get("rollout_ms", 0.0) + (time.perf_counter() - t1) * 1e3
         costs: dict[str, torch.Tensor] = {"control": self.mppi.control_cost(eps)}
         for critic in self.critics:
             tc = time.perf_counter()
             costs[critic.name] = critic.score(batch)
-            timings[f"{critic.name}_ms"] = (time.perf_counter() - tc) * 1e3
+            key = f"{critic.name}_ms"
+            timings[key] = timings.get(key, 0.0) + (time.perf_counter() - tc) * 1e3
+        return batch, costs
+
+    @torch.no_grad()
+    def step(self, inp: PlannerInput) -> tuple[np.ndarray, CycleRecord]:
+        """One cycle. As Nav2's optimizer: when every rollout is in collision (the costmap
+        critic's ``batch.failed``), reset the warm start and resample, up to
+        ``mppi.retry_attempt_limit`` times; if it still fails, the command is a braking
+        step (Nav2's controller server publishes zero velocity on NoValidControl) and the
+        record says ``failed`` (its p_exec is NaN: no weighted rollout was executed)."""
+        timings: dict[str, float] = {}
+        t_start = time.perf_counter()
+        x0 = torch.as_tensor(np.asarray(inp.belief.mean, dtype=np.float32), device=self.device)
+        P0 = torch.as_tensor(np.asarray(inp.belief.cov, dtype=np.float32), device=self.device)
+        tube_mean, tube_cov, robot_cov = self.robot_cov(x0, P0)
+        timings["tube_ms"] = (time.perf_counter() - t_start) * 1e3
+
+        for retries in range(self.cfg.mppi.retry_attempt_limit + 1):
+            batch, costs = self.score(x0, inp, robot_cov, timings)
+            if not batch.failed:
+                break
+            self.mppi.soft_reset()
         total = torch.stack(list(costs.values())).sum(dim=0)
         t3 = time.perf_counter()
 
-        u0, u_star, weights, all_rejected = self.mppi.update(u, total, batch.reject, batch.risk)
+        if batch.failed:
+            u0, u_star = self.mppi.stop()
+            weights, all_rejected = torch.zeros_like(total), False
+        else:
+            u0, u_star, weights, all_rejected = self.mppi.update(batch.controls, total, batch.reject, batch.risk)
         nominal = dynamics.rollout(x0, u_star[None], self.cfg.mppi.dt)[0]
-        p_exec = float((weights * batch.risk[:, 0]).sum()) if batch.risk is not None else float("nan")
+        p_exec = float((weights * batch.risk[:, 0]).sum()) if batch.risk is not None and not batch.failed \
+            else float("nan")
         u0_np = u0.cpu().numpy().astype(np.float64)
         t4 = time.perf_counter()
         timings["weights_ms"] = (t4 - t3) * 1e3
         timings["cycle_ms"] = (t4 - t_start) * 1e3
         record = CycleRecord(
-            rollouts=states.cpu(), weights=weights.cpu(), rejected=batch.reject.cpu(),
+            rollouts=batch.states.cpu(), weights=weights.cpu(), rejected=batch.reject.cpu(),
             critic_costs={k: v.cpu() for k, v in costs.items()}, nominal=nominal.cpu(), u_star=u_star.cpu(),
             risk=None if batch.risk is None else batch.risk.cpu(),
             robot_tube_mean=None if tube_mean is None else tube_mean.cpu(),
             robot_tube_cov=None if tube_cov is None else tube_cov.cpu(),
-            p_exec=p_exec, all_rejected=all_rejected, timings_ms=timings,
+            p_exec=p_exec, all_rejected=all_rejected, failed=batch.failed, retries=retries, timings_ms=timings,
         )
         return u0_np, record

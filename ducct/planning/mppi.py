@@ -37,8 +37,11 @@ class MppiConfig:
     gamma: float = 0.015
     all_rejected: str = "least_risk"  # least_risk | brake
     fallback_keep: int = 10
+    retry_attempt_limit: int = 1  # Nav2's: resets + resamples when every rollout collides
 
     def __post_init__(self):
+        if self.retry_attempt_limit < 0:
+            raise ValueError(f"controller.mppi.retry_attempt_limit must be >= 0, got {self.retry_attempt_limit}")
         for key in ("K", "T", "fallback_keep"):
             if getattr(self, key) <= 0:
                 raise ValueError(f"controller.mppi.{key} must be a positive integer, got {getattr(self, key)}")
@@ -104,6 +107,20 @@ class Mppi:
     def reset(self) -> None:
         self.u_nominal = torch.zeros(self.cfg.T, 2, device=self.device)
         self.u_prev = torch.zeros(2, device=self.device)
+
+    def soft_reset(self) -> None:
+        """Nav2's fallback reset: drop the warm start (zero sequence). The last command
+        stays, as it is the robot's speed the acceleration limits act from."""
+        self.u_nominal = torch.zeros(self.cfg.T, 2, device=self.device)
+
+    def stop(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Nav2's NoValidControl: the controller server commands zero velocity; here the
+        fastest braking step within the acceleration limits. Returns (u0 (2,), U (T, 2))
+        and restarts from a zero warm start."""
+        u_star = braking_sequence(self.u_prev, self.cfg)
+        self.u_prev = u_star[0].clone()
+        self.u_nominal = torch.zeros(self.cfg.T, 2, device=self.device)
+        return self.u_prev.clone(), u_star
 
     def sample(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Perturbed, clamped sequences (K, T, 2) and the raw perturbation (K, T, 2)."""

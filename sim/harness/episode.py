@@ -74,6 +74,8 @@ class Episode:
         self.sf_samples: list[float] = []
         self.next_sf_t = 0.0
         self.success = False
+        self.aborted = False  # Nav2's FollowPath abort: failed cycles beyond failure_tolerance_s
+        self.n_failing = 0  # consecutive failed cycles
         self.done = False
         self.step_index = 0
 
@@ -101,11 +103,15 @@ class Episode:
 
         dists = np.linalg.norm(truth.ped_pos - truth.robot_pose[:2], axis=1) if len(truth.ped_ids) else np.zeros(0)
         min_dist = float(dists.min()) if len(dists) else math.inf
+        # SF (HuNavSim evaluator): sum over pedestrians of |F_soc(robot -> ped)|, every step;
+        # episode.json's sf sums it at the 20 Hz step rate, sf_1hz at the sf_sample_hz ticks
+        vel = truth.robot_twist[0] * np.array([math.cos(truth.robot_pose[2]), math.sin(truth.robot_pose[2])])
+        sf_step = float(social_force_on_agents(truth.robot_pose[:2], vel, truth.ped_pos, truth.ped_vel,
+                                               evaluator_atan2_swap=cfg.episode.sf_atan2_swap).sum()) \
+            if len(dists) else 0.0
         if truth.t + 1e-9 >= self.next_sf_t:
             self.next_sf_t += 1.0 / cfg.episode.sf_sample_hz
-            vel = truth.robot_twist[0] * np.array([math.cos(truth.robot_pose[2]), math.sin(truth.robot_pose[2])])
-            self.sf_samples.append(float(social_force_on_agents(truth.robot_pose[:2], vel, truth.ped_pos,
-                                                                truth.ped_vel).sum()) if len(dists) else 0.0)
+            self.sf_samples.append(sf_step)
         cov = np.asarray(belief.cov)
         row = {
             "t": truth_now.t,
@@ -117,10 +123,11 @@ class Episode:
             "v_cmd": u[0], "w_cmd": u[1],
             "p_hat": record.p_exec, "c_t": bool(min_dist < self.l_combined), "min_dist": min_dist,
             "n_detected": len(det.ids), "n_rejected": int(record.rejected.sum()),
-            "all_rejected": record.all_rejected,
+            "all_rejected": record.all_rejected, "failed": record.failed, "retries": record.retries,
+            "sf_step": sf_step,
         }
         for h in HORIZON_STEPS:  # per-horizon executed risk (NaN without risk or beyond T)
-            ok = record.risk is not None and h <= record.risk.shape[1]
+            ok = record.risk is not None and h <= record.risk.shape[1] and not record.failed
             row[f"p_hat_h{h}"] = float((record.weights * record.risk[:, h - 1]).sum()) if ok else math.nan
         w = record.weights
         for name, c in record.critic_costs.items():
@@ -135,27 +142,35 @@ class Episode:
             self.cycles.add_cycle(self.step_index, record, tube)
         self.step_index += 1
         self.success = bool(np.linalg.norm(truth.robot_pose[:2] - self.goal) < cfg.episode.goal_radius)
-        self.done = self.success or truth.t >= cfg.episode.time_limit_s - 1e-9
+        self.n_failing = self.n_failing + 1 if record.failed else 0
+        tol = cfg.controller.failure_tolerance_s  # Nav2: abort once failing for longer than it
+        self.aborted = not self.success and tol >= 0 and self.n_failing * cfg.world.dt > tol + 1e-9
+        self.done = self.success or self.aborted or truth.t >= cfg.episode.time_limit_s - 1e-9
         self.last_record, self.last_tube = record, tube
         return row
 
     def summary(self) -> dict:
         """episode.json's content (without provenance)."""
-        steps = pd.DataFrame(self.rows)
+        cfg, steps = self.cfg, pd.DataFrame(self.rows)
         t_end = float(self.world.truth.t)
         out = {
-            "outcome": "success" if self.success else "timeout",
+            "outcome": "success" if self.success else "aborted" if self.aborted else "timeout",
             "success": self.success,
             "n_steps": len(steps),
             **metrics.travel_metrics(steps["t"].to_numpy(), steps["v"].to_numpy(), self.success, t_end),
             "cr_pct": metrics.collision_rate(steps["min_dist"].to_numpy(), self.l_combined),
-            "sf": float(np.sum(self.sf_samples)),
+            **metrics.motion_metrics(*(steps[c].to_numpy() for c in ("x", "y", "yaw", "v", "w")), self.goal,
+                                     cfg.world.dt),
+            "sf": float(steps["sf_step"].sum()),
+            "sf_1hz": float(np.sum(self.sf_samples)),
             **metrics.calibration_scores(steps["p_hat"].to_numpy(), steps["c_t"].to_numpy()),
             "cycle_ms_median": float(steps["cycle_ms"].median()),
             "cycle_ms_p95": float(steps["cycle_ms"].quantile(0.95)),
             "localization_ms_median": float(steps["localization_ms"].median()),
             "prediction_ms_median": float(steps["prediction_ms"].median()),
             "n_all_rejected": int(steps["all_rejected"].sum()),
+            "n_failed_cycles": int(steps["failed"].sum()),
+            "n_retries": int(steps["retries"].sum()),
         }
         out.update(self.consistency.summary())
         return out

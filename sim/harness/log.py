@@ -32,6 +32,9 @@ p_hat_h{h}, c_t_h{h}     the same at horizon step h in episode.HORIZON_STEPS (1,
 min_dist                that distance [m] (inf with no pedestrians)
 n_detected              pedestrians detected this step
 n_rejected, all_rejected  rollouts rejected by the chance constraint; the fallback flag
+failed, retries         every rollout in the costmap's lethal zone after `retries` resets
+                        (Nav2's fail_flag / retry_attempt_limit): the command was a braking step
+sf_step                 social force sum_peds |F_soc(robot -> ped)| after the step (HuNavSim evaluator)
 cost_<critic>           MPPI-weighted mean cost of each critic, sum_k w_k S_k^critic
 <stage>_ms              controller timings; cycle_ms is the whole controller cycle
 """

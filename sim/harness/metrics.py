@@ -44,3 +44,31 @@ def sample_indices(t: np.ndarray, hz: float) -> np.ndarray:
         return np.zeros(0, dtype=int)
     ticks = np.arange(t[0], t[-1] + 1e-9, 1.0 / hz)
     return np.unique(np.searchsorted(t, ticks - 1e-9))
+
+
+STOP_V, STOP_W, REVERSE_V = 0.05, 0.05, -0.05  # [m/s], [rad/s], [m/s] (issue 11 §2)
+
+
+def motion_metrics(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, v: np.ndarray, w: np.ndarray,
+                   goal, dt: float) -> dict:
+    """Motion realism over the logged steps, each step lasting ``dt`` [s]:
+
+    - ``reverse_s``: time driving backwards, v < -0.05 m/s;
+    - ``facing_away_s``: time with cos(yaw - bearing to the goal) < 0;
+    - ``stopped_s``: time with |v| < 0.05 m/s and |w| < 0.05 rad/s;
+    - ``heading_change_rad``: sum of |wrap(yaw_{i+1} - yaw_i)| over consecutive steps,
+      and ``heading_change_turns`` = that / 2 pi.
+
+    x, y, yaw, v, w: (N,) true pose and twist after each step; goal: (2,).
+    """
+    x, y, yaw, v, w = (np.asarray(a, float) for a in (x, y, yaw, v, w))
+    bearing = np.arctan2(goal[1] - y, goal[0] - x)
+    dyaw = np.angle(np.exp(1j * np.diff(yaw)))  # wrapped to (-pi, pi]
+    turn = float(np.abs(dyaw).sum())
+    return {
+        "reverse_s": float(dt * np.count_nonzero(v < REVERSE_V)),
+        "facing_away_s": float(dt * np.count_nonzero(np.cos(yaw - bearing) < 0.0)),
+        "stopped_s": float(dt * np.count_nonzero((np.abs(v) < STOP_V) & (np.abs(w) < STOP_W))),
+        "heading_change_rad": turn,
+        "heading_change_turns": turn / (2.0 * np.pi),
+    }

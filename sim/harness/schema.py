@@ -44,7 +44,8 @@ class CalibrationConfig:
 class EpisodeConfig:
     time_limit_s: float = 150.0
     goal_radius: float = 2.0
-    sf_sample_hz: float = 1.0
+    sf_sample_hz: float = 1.0  # the sampling rate of episode.json's sf_1hz
+    sf_atan2_swap: bool = False  # the evaluator's sfm.py atan2(t_x, t_y) argument order
 
     def __post_init__(self):
         for key in ("time_limit_s", "goal_radius", "sf_sample_hz"):

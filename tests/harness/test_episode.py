@@ -90,3 +90,17 @@ def test_a_crashing_run_is_recorded_as_failed(tmp_path, monkeypatch):
     ep = json.loads((run / "episode.json").read_text())
     assert ep["outcome"] == "failed" and ep["success"] is False and ep["error"]
     assert (run / "error.txt").exists()
+
+
+def test_all_rollouts_in_collision_stop_and_abort_after_the_failure_tolerance():
+    # a standing pedestrian 0.55 m ahead of the robot (no contact: 0.2 + 0.25 m bodies), well inside
+    # the 0.8 m lethal zone even with the detection noise (std 0.05 m),
+    # from the first rollout step on, so every rollout collides (Nav2's fail_flag); each
+    # cycle resets + retries once (retry_attempt_limit 1), then brakes (from rest: zero).
+    # 0.3 s tolerance at dt 0.05: the 7th consecutive failed cycle (0.35 s > 0.3 s) aborts.
+    cfg = _cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
+                "episode.time_limit_s=5",
+                "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 0.0}]"])
+    summary = run_episode(cfg)
+    assert summary["outcome"] == "aborted" and summary["success"] is False
+    assert summary["n_steps"] == 7 and summary["n_failed_cycles"] == 7 and summary["n_retries"] == 7

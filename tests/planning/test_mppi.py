@@ -166,3 +166,26 @@ def test_costmap_inflation_values_and_lethal_collision():
     # beyond the inflation radius: free
     s4 = torch.tensor([[[5.0, 3.0, 0.0], [5.0, 3.0, 0.0]]])
     assert float(c.score(_batch(s4))[0]) == 0.0
+
+
+def test_every_rollout_in_collision_retries_then_brakes():
+    # a detection 0.4 m ahead of the robot: every rollout point lies within the 0.8 m lethal
+    # zone (inscribed 0.3 + obstacle 0.5), so the costmap critic sets batch.failed; the
+    # controller resets and resamples retry_attempt_limit = 3 times, then commands the first
+    # braking step from u_prev = (0.8, 0.5): (0.8 - 2.5 * 0.05, 0.5 - 3.2 * 0.05) = (0.675, 0.34)
+    from ducct.planning.controller import Controller, ControllerConfig
+    costmap = {"weight": 3.81, "include_pedestrians": True, "inflation_radius": 0.7, "cost_scaling": 3.0,
+               "inscribed_radius": 0.3, "obstacle_radius": 0.5, "collision_cost": 1e4}
+    cfg = ControllerConfig(mppi=MppiConfig(K=32, T=8, retry_attempt_limit=3), critics={"costmap": costmap})
+    c = Controller(cfg, CorridorMap.rectangle(40, 6), [38.0, 3.0], [[2.0, 3.0], [38.0, 3.0]],
+                   generator=torch.Generator().manual_seed(0))
+    c.mppi.u_prev = torch.tensor([0.8, 0.5])
+    c.mppi.u_nominal[:] = torch.tensor([0.8, 0.5])
+    inp = PlannerInput(PoseBelief(np.array([10.0, 3.0, 0.0]), np.zeros((3, 3))), torch.tensor([[10.4, 3.0]]))
+    u0, rec = c.step(inp)
+    assert rec.failed and rec.retries == 3 and np.isnan(rec.p_exec)
+    np.testing.assert_allclose(u0, [0.675, 0.34], atol=1e-6)
+    assert float(c.mppi.u_nominal.abs().max()) == 0.0  # restarts from a zero warm start
+    # far from it nothing fails and nothing is retried
+    u0, rec = c.step(PlannerInput(inp.belief, torch.tensor([[20.0, 3.0]])))
+    assert not rec.failed and rec.retries == 0

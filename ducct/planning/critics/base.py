@@ -26,7 +26,9 @@ class RolloutBatch:
     when the robot position is treated as deterministic.
 
     Critics may write: ``reject`` (K,) bool, rollouts violating a hard constraint;
-    ``risk`` (K, T) per-rollout, per-step collision probability, for t = 1..T.
+    ``risk`` (K, T) per-rollout, per-step collision probability, for t = 1..T;
+    ``failed``: every rollout is in collision (Nav2's ``fail_flag``, set by the costmap
+    critic), which makes the controller reset and retry, then stop.
     """
 
     states: torch.Tensor
@@ -40,6 +42,7 @@ class RolloutBatch:
     robot_cov: torch.Tensor
     reject: torch.Tensor
     risk: torch.Tensor | None = None
+    failed: bool = False
     extras: dict = field(default_factory=dict)
 
     @property

@@ -194,5 +194,6 @@ class CostmapCritic(Critic):
     def score(self, batch: RolloutBatch) -> torch.Tensor:
         c = self.cell_cost(self.distance_to_obstacles(batch.states[:, 1:, :2], batch.inp.obstacles_now))
         collide = (c >= 254.0).any(dim=1)
+        batch.failed = batch.failed or bool(collide.all())
         cost = self.weight * (c / 254.0).mean(dim=1)
         return torch.where(collide, torch.full_like(cost, float(self.params.get("collision_cost", 1e4))), cost)

@@ -2,7 +2,7 @@
 
 Paper §V-B-4 / DESIGN.md §9: each metric's mean and standard deviation are over the
 **successful** runs of a group only; SR is over **all non-failed** runs of the group
-(outcome success or timeout). Runs whose outcome is ``failed`` (crashed) and runs
+(outcome success, timeout or aborted). Runs whose outcome is ``failed`` (crashed) and runs
 without an ``episode.json`` are not navigation outcomes and count nowhere.
 Standard deviations are the sample std, ``ddof = 1`` (pandas' default); a group with
 one successful run has std NaN (printed "—").
@@ -55,7 +55,7 @@ def aggregate(runs: pd.DataFrame, by: list[str], metrics=ABLATION_METRICS) -> pd
     ``runs`` is the summary frame (column ``status``; rows of any status — only
     success/timeout/failed are looked at). Groups are sorted by ``by``; NaN keys kept.
     """
-    runs = runs[runs["status"].isin(("success", "timeout", "failed"))]
+    runs = runs[runs["status"].isin(("success", "timeout", "aborted", "failed"))]
     cols = [METRICS[m].column for m in metrics if METRICS[m].std and METRICS[m].column in runs.columns]
     out = []
     if runs.empty:
@@ -64,7 +64,7 @@ def aggregate(runs: pd.DataFrame, by: list[str], metrics=ABLATION_METRICS) -> pd
     for key, grp in runs.groupby(by, dropna=False, sort=True):
         key = key if isinstance(key, tuple) else (key,)
         rec = dict(zip(by, key))
-        counted = grp[grp["status"].isin(("success", "timeout"))]
+        counted = grp[grp["status"].isin(("success", "timeout", "aborted"))]
         succ = counted[counted["status"] == "success"]
         rec["n_runs"] = len(counted)
         rec["n_success"] = len(succ)

@@ -4,7 +4,8 @@ pandas frame (``summary.csv``).
 A run folder is any folder below DIR (DIR itself included) that holds
 ``.hydra/config.yaml``. Its ``status``:
 
-- ``success`` / ``timeout``: a complete run (``episode.json`` parsed, outcome one of these);
+- ``success`` / ``timeout`` / ``aborted``: a complete run (``episode.json`` parsed, outcome one
+  of these; ``aborted``: the controller failed longer than ``controller.failure_tolerance_s``);
 - ``failed``: ``episode.json`` says ``outcome: failed`` (the run crashed; an ``error``
   string, no metrics). Not a navigation failure: excluded from SR and from every mean;
 - ``incomplete``: no ``episode.json`` (still running, killed, never started);
@@ -31,8 +32,8 @@ from typing import Any, Iterable
 import pandas as pd
 import yaml
 
-OUTCOMES = ("success", "timeout", "failed")
-COMPLETE = ("success", "timeout")  # statuses that count for SR and the metric means
+OUTCOMES = ("success", "timeout", "aborted", "failed")
+COMPLETE = ("success", "timeout", "aborted")  # statuses that count for SR (aborted: Nav2's FollowPath abort)
 
 # summary column -> dotted key in .hydra/config.yaml
 CONFIG_KEYS = {
@@ -83,6 +84,7 @@ class Collection:
             "used": int(s.isin(COMPLETE).sum()),
             "success": int((s == "success").sum()),
             "timeout": int((s == "timeout").sum()),
+            "aborted": int((s == "aborted").sum()),
             "failed": int((s == "failed").sum()),
             "incomplete": int((s == "incomplete").sum()),
             "corrupt": int((s == "corrupt").sum()),

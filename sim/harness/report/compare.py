@@ -62,7 +62,7 @@ def _pool(runs: pd.DataFrame, cache: StepCache) -> tuple[pd.DataFrame, pd.DataFr
 
 def risk_runs(runs: pd.DataFrame) -> pd.DataFrame:
     """Complete runs of risk-aware controllers (finite APR, or use_risk when APR is absent)."""
-    ok = runs[runs["status"].isin(("success", "timeout"))]
+    ok = runs[runs["status"].isin(("success", "timeout", "aborted"))]
     if "apr" in ok:
         return ok[np.isfinite(pd.to_numeric(ok["apr"], errors="coerce").to_numpy(float))]
     if "use_risk" in ok:

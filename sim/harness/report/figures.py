@@ -240,7 +240,7 @@ def apr_vs_cr_figure(runs: pd.DataFrame, curve: str, path: Path, facet_cols=("sc
     """APR [%] against CR [%] per run (dots) and per ``curve`` group mean (diamonds), one
     panel per facet; the diagonal is calibration-in-the-large (mean P̂ = collision
     frequency: C_t and CR share the 0.8 m threshold)."""
-    ok = runs[runs["status"].isin(("success", "timeout"))]
+    ok = runs[runs["status"].isin(("success", "timeout", "aborted"))]
     if ok.empty or "apr" not in ok or "cr_pct" not in ok:
         return None
     ok = ok[np.isfinite(pd.to_numeric(ok["apr"], errors="coerce").to_numpy(float))].copy()

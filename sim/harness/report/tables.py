@@ -326,7 +326,7 @@ def _num(x) -> float:
 # ----------------------------------------------------------------------------- the two tables
 
 def _counted(runs: pd.DataFrame) -> pd.DataFrame:
-    return runs[runs["status"].isin(("success", "timeout", "failed"))]
+    return runs[runs["status"].isin(("success", "timeout", "aborted", "failed"))]
 
 
 def baseline_population(runs: pd.DataFrame) -> tuple[pd.DataFrame, str | None]:
