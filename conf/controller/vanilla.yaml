@@ -18,14 +18,27 @@ mppi:
   gamma: 0.015       # Nav2's default and bringup value (issue 11; 0.005 gave AV 0.80 vs the paper's 0.69)
   all_rejected: least_risk   # least_risk | brake (DESIGN.md §4)
   fallback_keep: 10
-critics:
-  goal: {weight: 5.0, threshold: 1.4}
-  path_follow: {weight: 5.0, lookahead: 4.0}
+  retry_attempt_limit: 1    # Nav2's: reset + resample once when every rollout collides
+path:                # the plan (a point every 0.05 m) pruned to 2.5 m ahead (Nav2 PathHandler)
+  resolution: 0.05
+  prune_distance: 2.5  # Nav2's 1.5 m is for vx_max 0.5; it must exceed v_max*T*dt = 2 m
+failure_tolerance_s: 0.3   # nav2_bringup's controller_server failure_tolerance
+critics:             # Nav2's critic set and defaults (nav2_mppi_controller README)
+  goal: {weight: 5.0, threshold_to_consider: 1.4}
+  path_follow: {weight: 5.0, offset_from_furthest: 6, threshold_to_consider: 1.4}
   path_align:
-    weight: 2.0
-    max_path_occupancy_ratio: 0.07   # Nav2's: off while >7% of the reachable path is blocked
-    reach: 2.0                       # v_max * T * dt [m]
-    occupancy_radius: 0.6            # inscribed + pedestrian radius [m]
+    weight: 10.0
+    offset_from_furthest: 20
+    trajectory_point_step: 4
+    threshold_to_consider: 0.5
+    max_path_occupancy_ratio: 0.07   # off while > 7 % of the path up to 2 m is blocked
+    occupancy_check_min_distance: 2.0
+  path_angle:
+    weight: 2.2
+    offset_from_furthest: 4
+    threshold_to_consider: 0.5
+    max_angle_to_furthest: 0.785398
+    mode: 0                          # forward preference
   prefer_forward: {weight: 5.0}
   constraint:
     weight: 4.0

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -18,6 +19,7 @@ import torch
 from ducct.messages import CorridorMap, CycleRecord, PlannerInput
 from ducct.planning import dynamics
 from ducct.planning.critics import CRITICS, RolloutBatch
+from ducct.planning.critics.path import LocalPath, PathConfig, densify
 from ducct.planning.mppi import Mppi, MppiConfig
 from ducct.planning.risk import RiskConfig
 from ducct.planning.tube import unscented_tube
@@ -25,9 +27,10 @@ from ducct.planning.tube import unscented_tube
 
 @dataclass
 class ControllerConfig:
-    """``critics`` maps a registered critic name to its parameters (``weight`` plus
-    critic-specific keys); ``risk`` configures the risk critic, which runs when
-    ``use_risk``; ``robot_uncertainty`` = none (deterministic robot, DRA/Vanilla) or
+    """``critics`` maps a registered critic name to its parameters (``weight`` plus the
+    keys of that critic's ``Params`` dataclass, checked here); ``risk`` configures the risk
+    critic, which runs when ``use_risk`` (so it cannot also be listed in ``critics``);
+    ``path``: the plan's resolution and pruning (Nav2's PathHandler); ``robot_uncertainty`` = none (deterministic robot, DRA/Vanilla) or
     tube (one-tube UT of the localization belief, DUCCT); ``failure_tolerance_s``: Nav2
     controller server's ``failure_tolerance`` (nav2_bringup's 0.3 s; -1 = never abort): how
     long consecutive failed cycles (every rollout in collision, see ``Controller.step``)
@@ -39,14 +42,20 @@ class ControllerConfig:
     use_risk: bool = False
     robot_uncertainty: str = "none"
     risk: RiskConfig = field(default_factory=RiskConfig)
+    path: PathConfig = field(default_factory=PathConfig)
     failure_tolerance_s: float = 0.3
 
     def __post_init__(self):
+        if "risk" in self.critics:
+            raise ValueError("controller.critics.risk: the risk critic is configured by controller.risk and "
+                             "enabled by controller.use_risk, not listed in controller.critics")
         if not (self.failure_tolerance_s >= 0 or self.failure_tolerance_s == -1):
             raise ValueError(f"controller.failure_tolerance_s must be >= 0 or -1, got {self.failure_tolerance_s}")
-        unknown = sorted(set(self.critics) - set(CRITICS) - {"risk"})
-        if unknown:
-            raise ValueError(f"controller.critics: unknown critic {unknown[0]!r} (known: {', '.join(sorted(CRITICS))})")
+        known = sorted(set(CRITICS) - {"risk"})
+        for name, params in self.critics.items():
+            if name not in known:
+                raise ValueError(f"controller.critics: unknown critic {name!r} (known: {', '.join(known)})")
+            CRITICS[name](**dict(params or {}))  # validates the keys and types (one-line ValueError)
         if self.robot_uncertainty not in ("none", "tube"):
             raise ValueError(f"controller.robot_uncertainty must be none or tube, got {self.robot_uncertainty!r}")
 
@@ -62,12 +71,14 @@ class Controller:
             generator = torch.Generator(device=self.device).manual_seed(0)
         self.mppi = Mppi(cfg.mppi, self.device, generator)
         self.goal = torch.as_tensor(np.asarray(goal, dtype=np.float32)[:2], device=self.device)
-        path_t = torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device)
+        path_t = densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
+                         cfg.path.resolution)
+        self.plan = path_t  # (M, 2) a Nav2-like plan: a point every resolution metres
+        self.blocked_radius = cfg.risk.l_robot + cfg.risk.l_person
         walls = torch.as_tensor(np.asarray(corridor.walls, dtype=np.float32), device=self.device)
         self.critics = []
         for name, params in cfg.critics.items():
-            params = dict(params)
-            critic = CRITICS[name](**params)
+            critic = CRITICS[name](**dict(params or {}))
             critic.path, critic.walls = path_t, walls
             self.critics.append(critic)
         if cfg.use_risk:
@@ -85,7 +96,7 @@ class Controller:
             return mean, cov, cov[:, :2, :2]
         return None, None, torch.zeros(T + 1, 2, 2, device=self.device)
 
-    def score(self, x0: torch.Tensor, inp: PlannerInput, robot_cov: torch.Tensor,
+    def score(self, x0: torch.Tensor, inp: PlannerInput, robot_cov: torch.Tensor, path: LocalPath,
               timings: dict[str, float]) -> tuple[RolloutBatch, dict[str, torch.Tensor]]:
         """Sample, roll out and score one batch; timings accumulate over retries."""
         t1 = time.perf_counter()
@@ -93,7 +104,8 @@ class Controller:
         states = self.mppi.rollout(x0, u)
         batch = RolloutBatch(states=states, controls=u, noise=eps, nominal=self.mppi.u_nominal,
                              noise_std=self.noise_std, dt=self.cfg.mppi.dt, inp=inp, goal=self.goal,
-                             robot_cov=robot_cov, reject=torch.zeros(u.shape[0], dtype=torch.bool, device=self.device))
+                             robot_cov=robot_cov, reject=torch.zeros(u.shape[0], dtype=torch.bool, device=self.device),
+                             path=dataclasses.replace(path, _furthest=None))
         timings["rollout_ms"] = timings.get("rollout_ms", 0.0) + (time.perf_counter() - t1) * 1e3
         costs: dict[str, torch.Tensor] = {"control": self.mppi.control_cost(eps)}
         for critic in self.critics:
@@ -115,10 +127,13 @@ class Controller:
         x0 = torch.as_tensor(np.asarray(inp.belief.mean, dtype=np.float32), device=self.device)
         P0 = torch.as_tensor(np.asarray(inp.belief.cov, dtype=np.float32), device=self.device)
         tube_mean, tube_cov, robot_cov = self.robot_cov(x0, P0)
+        path = LocalPath.from_plan(self.plan, x0[:2], self.cfg.path.prune_distance,
+                                   torch.as_tensor(inp.obstacles_now, dtype=x0.dtype, device=self.device).reshape(-1, 2),
+                                   self.blocked_radius)
         timings["tube_ms"] = (time.perf_counter() - t_start) * 1e3
 
         for retries in range(self.cfg.mppi.retry_attempt_limit + 1):
-            batch, costs = self.score(x0, inp, robot_cov, timings)
+            batch, costs = self.score(x0, inp, robot_cov, path, timings)
             if not batch.failed:
                 break
             self.mppi.soft_reset()

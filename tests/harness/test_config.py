@@ -52,6 +52,11 @@ def test_controller_options_differ_as_documented():
     (["seed=abc"], "seed"),
     (["controller.mppi.K=-4"], "controller.mppi.K"),
     (["scenario=c3p3,zzz"], "unknown scenario 'zzz'"),
+    (["+controller.critics.goal.wieght=50"], "controller.critics.goal.wieght: unknown key (valid: weight, "
+                                              "threshold_to_consider); did you mean 'weight'"),
+    (["controller.critics.path_align.trajectory_point_step=abc"], "trajectory_point_step must be int"),
+    (["+controller.critics.risk={weight: 3}"], "controller.critics.risk: the risk critic is configured by"),
+    (["+controller.critics.nope={weight: 3}"], "unknown critic 'nope'"),
 ])
 def test_validation_names_the_problem(overrides, needle):
     err = validate_overrides(overrides)

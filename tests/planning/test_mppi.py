@@ -9,7 +9,6 @@ import torch
 from ducct.messages import CorridorMap, PlannerInput, PoseBelief
 from ducct.planning import dynamics
 from ducct.planning.critics import CRITICS, RolloutBatch
-from ducct.planning.critics.nav import path_occupancy_ratio
 from ducct.planning.mppi import Mppi, MppiConfig, braking_sequence, clamp_sequences, softmin_weights
 
 
@@ -102,43 +101,14 @@ def _batch(states, controls=None, obstacles=None, goal=(38.0, 3.0)):
 
 def _critic(name, **params):
     c = CRITICS[name](**params)
-    c.path = torch.tensor([[2.0, 3.0], [38.0, 3.0]])
     c.walls = torch.as_tensor(CorridorMap.rectangle(40, 6).walls, dtype=torch.float32)
     return c
-
-
-def test_path_align_is_mean_lateral_offset():
-    # points at y = 3.5 and 4.0 -> mean distance 0.75; weight 2 -> 1.5
-    s = torch.tensor([[[5.0, 3.0, 0.0], [5.5, 3.5, 0.0], [6.0, 4.0, 0.0]]])
-    assert float(_critic("path_align", weight=2.0).score(_batch(s))[0]) == pytest.approx(1.5)
-
-
-def test_path_occupancy_ratio_hand_counted():
-    # path points every 0.05 m on [10, 12): 40 points; within 0.625 of x = 11: 10.40..11.60 -> 25
-    path = torch.tensor([[2.0, 3.0], [38.0, 3.0]], dtype=torch.float64)
-    obst = torch.tensor([[11.0, 3.0]], dtype=torch.float64)
-    r = path_occupancy_ratio(path, torch.tensor(8.0, dtype=torch.float64), 2.0, obst, 0.625)
-    assert r == pytest.approx(25 / 40)
-    assert path_occupancy_ratio(path, torch.tensor(8.0, dtype=torch.float64), 2.0, obst[:0], 0.625) == 0.0
-
-
-def test_path_align_switches_off_when_the_path_ahead_is_blocked():
-    s = torch.tensor([[[5.0, 3.0, 0.0], [5.5, 3.5, 0.0], [6.0, 4.0, 0.0]]])
-    c = _critic("path_align", weight=2.0, max_path_occupancy_ratio=0.07, reach=2.0, occupancy_radius=0.6)
-    assert float(c.score(_batch(s, obstacles=torch.tensor([[6.0, 3.0]])))[0]) == 0.0  # 23/40 blocked
-    assert float(c.score(_batch(s, obstacles=torch.tensor([[6.0, 5.0]])))[0]) == pytest.approx(1.5)
-
-
-def test_path_follow_targets_lookahead_point():
-    # robot at x = 5 on the centre line; target (7.5, 3); end point (7.5, 4) -> distance 1
-    s = torch.tensor([[[5.0, 3.0, 0.0], [6.0, 3.5, 0.0], [7.5, 4.0, 0.0]]])
-    assert float(_critic("path_follow", weight=5.0, lookahead=2.5).score(_batch(s))[0]) == pytest.approx(5.0)
 
 
 def test_goal_critic_active_only_near_goal():
     far = torch.tensor([[[30.0, 3.0, 0.0], [31.0, 3.0, 0.0]]])
     near = torch.tensor([[[37.0, 3.0, 0.0], [37.5, 3.0, 0.0]]])
-    c = _critic("goal", weight=5.0, threshold=1.4)
+    c = _critic("goal", weight=5.0, threshold_to_consider=1.4)
     assert float(c.score(_batch(far))[0]) == 0.0
     assert float(c.score(_batch(near))[0]) == pytest.approx(2.5)
 

@@ -11,7 +11,7 @@ from ducct.planning.mppi import MppiConfig, braking_sequence
 from ducct.planning.risk import RiskConfig
 
 GOAL, PATH = [38.0, 3.0], [[2.0, 3.0], [38.0, 3.0]]
-CRITICS = {"goal": {"weight": 5.0, "threshold": 1.4}, "path_follow": {"weight": 5.0, "lookahead": 4.0},
+CRITICS = {"goal": {"weight": 5.0, "threshold_to_consider": 1.4}, "path_follow": {"weight": 5.0},
            "prefer_forward": {"weight": 5.0}}
 
 

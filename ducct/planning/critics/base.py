@@ -7,7 +7,11 @@ for the log, so every contribution to the MPPI weights stays visible.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import difflib
+import math
+import typing
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields
 
 import torch
 
@@ -23,7 +27,8 @@ class RolloutBatch:
     applied perturbations (controls - nominal); nominal: (T, 2) the warm start;
     noise_std: (2,); dt: step [s]; inp: the planner input (belief, obstacles, tube);
     goal: (2,) map frame; robot_cov: (T+1, 2, 2) one-tube position covariance, zeros
-    when the robot position is treated as deterministic.
+    when the robot position is treated as deterministic; path: the cycle's pruned
+    ``LocalPath`` (ducct.planning.critics.path), or None.
 
     Critics may write: ``reject`` (K,) bool, rollouts violating a hard constraint;
     ``risk`` (K, T) per-rollout, per-step collision probability, for t = 1..T;
@@ -43,6 +48,7 @@ class RolloutBatch:
     reject: torch.Tensor
     risk: torch.Tensor | None = None
     failed: bool = False
+    path: typing.Any = None  # critics.path.LocalPath of this cycle (None: no path critics)
     extras: dict = field(default_factory=dict)
 
     @property
@@ -54,19 +60,63 @@ class RolloutBatch:
         return int(self.controls.shape[1])
 
 
-class Critic:
-    """Base class. Subclasses set ``name`` and implement ``score``.
+@dataclass
+class CriticParams:
+    """A critic's parameters; each critic subclasses this once, with types and Nav2's
+    defaults, and reads them as ``self.p.<name>``. ``weight``: Nav2's ``cost_weight``."""
 
-    ``score`` returns the *weighted* cost per rollout, shape (K,).
+    weight: float = 1.0
+
+
+def _typed(value, kind, key: str):
+    """``value`` as ``kind`` (bool, int, float, str), or a one-line ValueError."""
+    ok = {bool: isinstance(value, bool),
+          int: isinstance(value, int) and not isinstance(value, bool),
+          float: isinstance(value, (int, float)) and not isinstance(value, bool),
+          str: isinstance(value, str)}.get(kind)
+    if ok is None:
+        return value
+    if not ok:
+        raise ValueError(f"{key} must be {kind.__name__}, got {value!r}")
+    if kind is float:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"{key} must be a finite number, got {value}")
+    return value
+
+
+def make_params(cls: type[CriticParams], values: Mapping, where: str) -> CriticParams:
+    """Build ``cls`` from a config mapping: an unknown key or a wrong type is a one-line
+    ValueError naming the valid keys (and the closest one)."""
+    hints = typing.get_type_hints(cls)
+    valid = [f.name for f in fields(cls)]
+    out = {}
+    for key, value in dict(values).items():
+        if key not in hints:
+            close = difflib.get_close_matches(str(key), valid, n=1)
+            hint = f"; did you mean {close[0]!r}" if close else ""
+            raise ValueError(f"{where}.{key}: unknown key (valid: {', '.join(valid)}){hint}")
+        out[key] = _typed(value, hints[key], f"{where}.{key}")
+    params = cls(**out)
+    if params.weight < 0:
+        raise ValueError(f"{where}.weight must be >= 0, got {params.weight}")
+    return params
+
+
+class Critic:
+    """Base class. Subclasses set ``name`` and ``Params`` and implement ``score``.
+
+    ``score`` returns the *weighted* cost per rollout, shape (K,). ``params`` is the
+    typed ``p`` as a mapping (read-only view for code that indexes by key).
     """
 
     name: str = "critic"
+    Params: type[CriticParams] = CriticParams
 
-    def __init__(self, weight: float = 1.0, **params):
-        if weight < 0:
-            raise ValueError(f"critic {self.name}: weight must be >= 0, got {weight}")
-        self.weight = float(weight)
-        self.params = params
+    def __init__(self, **params):
+        self.p = make_params(self.Params, params, f"controller.critics.{self.name}")
+        self.weight = float(self.p.weight)
+        self.params = asdict(self.p)
 
     def score(self, batch: RolloutBatch) -> torch.Tensor:  # pragma: no cover - interface
         raise NotImplementedError

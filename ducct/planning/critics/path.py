@@ -1,0 +1,242 @@
+"""The local path of one cycle and the three Nav2 path critics: PathFollow, PathAlign,
+PathAngle (nav2_mppi_controller ``critics/path_*_critic.cpp``, ``tools/utils.hpp``).
+
+As in Nav2 the global plan is a list of points every costmap resolution (``densify``);
+each cycle it is pruned to the part from the point closest to the robot to
+``prune_distance`` ahead (Nav2's PathHandler), its points are marked valid unless they lie
+in the lethal zone of a current detection (Nav2's ``path_pts_valid`` from the costmap),
+and the furthest path point any rollout's end reaches (Nav2's
+``furthest_reached_path_point``) is shared by the critics. Everything is batched over the
+K rollouts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ducct.planning.critics.base import Critic, CriticParams, RolloutBatch, register
+
+
+@dataclass
+class PathConfig:
+    """``resolution``: spacing of the plan's points [m] (a Nav2 plan has one per costmap
+    cell; the paper's costmap resolution 0.05 m); ``prune_distance`` [m]: how far ahead of
+    the robot the local path reaches. Nav2's default is 1.5 m for vx_max 0.5 m/s
+    (nav2_bringup: 1.7 m with a 1.4 m horizon reach); it must exceed the horizon's reach
+    (v_max T dt = 2.0 m here) plus PathFollow's offset, else the path end caps the speed."""
+
+    resolution: float = 0.05
+    prune_distance: float = 2.5
+
+    def __post_init__(self):
+        for key in ("resolution", "prune_distance"):
+            if not (math.isfinite(getattr(self, key)) and getattr(self, key) > 0):
+                raise ValueError(f"controller.path.{key} must be a finite number > 0, got {getattr(self, key)}")
+
+
+def densify(path: torch.Tensor, resolution: float) -> torch.Tensor:
+    """Polyline (P, 2) -> points every ``resolution`` m along it, both ends kept. (M, 2)."""
+    seg = path[1:] - path[:-1]
+    length = torch.linalg.norm(seg, dim=-1)
+    cum = torch.cat((length.new_zeros(1), torch.cumsum(length, 0)))
+    s = torch.arange(0.0, float(cum[-1]), resolution, dtype=path.dtype, device=path.device)
+    s = torch.cat((s, cum[-1:])) if float(cum[-1] - s[-1]) > 1e-6 else s
+    i = torch.searchsorted(cum[1:-1].contiguous(), s.contiguous(), right=True)
+    frac = ((s - cum[i]) / length[i].clamp_min(1e-12))[:, None]
+    return path[i] + frac * seg[i]
+
+
+@dataclass
+class LocalPath:
+    """One cycle's pruned path: points (P, 2), valid (P,) bool (False in the lethal zone of
+    a detection), length [m] (Nav2's ``local_path_length``)."""
+
+    points: torch.Tensor
+    valid: torch.Tensor
+    length: float
+    _furthest: int | None = None
+
+    @classmethod
+    def from_plan(cls, plan: torch.Tensor, pose_xy: torch.Tensor, prune_distance: float,
+                  obstacles: torch.Tensor, blocked_radius: float) -> "LocalPath":
+        """plan (M, 2) dense; pose_xy (2,); obstacles (N, 2) current detections; a point is
+        invalid within ``blocked_radius`` (l_robot + l_person) of one. The walls are not
+        checked: every scenario's centre-line plan keeps >= 2 m from them, outside the
+        inscribed radius, so Nav2's costmap would not mark those points either."""
+        i0 = int(torch.linalg.norm(plan - pose_xy, dim=-1).argmin())
+        ahead = plan[i0:]
+        step = torch.linalg.norm(ahead[1:] - ahead[:-1], dim=-1)
+        cum = torch.cat((step.new_zeros(1), torch.cumsum(step, 0)))
+        pts = ahead[: int((cum <= prune_distance + 1e-6).sum())]
+        if obstacles.shape[0]:
+            valid = torch.cdist(pts, obstacles.to(pts)).min(dim=1).values > blocked_radius
+        else:
+            valid = torch.ones(pts.shape[0], dtype=torch.bool, device=pts.device)
+        length = float(torch.linalg.norm(pts[1:] - pts[:-1], dim=-1).sum())
+        return cls(pts, valid, length)
+
+    def furthest_reached(self, states: torch.Tensor) -> int:
+        """Nav2's furthest_reached_path_point: over the rollouts, the largest index of the
+        path point closest to a rollout's end. states (K, T+1, 3)."""
+        if self._furthest is None:
+            nearest = torch.cdist(states[:, -1, :2], self.points).argmin(dim=1)
+            self._furthest = int(nearest.max())
+        return self._furthest
+
+
+def _within(pose_xy: torch.Tensor, point: torch.Tensor, tol: float) -> bool:
+    return bool(torch.linalg.norm(pose_xy - point) < tol)
+
+
+def wrap(a: torch.Tensor) -> torch.Tensor:
+    """Angles to [-pi, pi)."""
+    return torch.remainder(a + math.pi, 2.0 * math.pi) - math.pi
+
+
+@dataclass
+class PathFollowParams(CriticParams):
+    """Nav2 PathFollowCritic's defaults."""
+
+    weight: float = 5.0
+    offset_from_furthest: int = 6
+    threshold_to_consider: float = 1.4
+
+
+@register
+class PathFollowCritic(Critic):
+    """weight * |end of rollout - target|; target = the first valid path point from the
+    furthest reached one + ``offset_from_furthest`` on (drive past a blocked point, not
+    through it). Off within ``threshold_to_consider`` of the goal."""
+
+    name = "path_follow"
+    Params = PathFollowParams
+
+    def score(self, batch: RolloutBatch) -> torch.Tensor:
+        lp, p = batch.path, self.p
+        zero = torch.zeros(batch.K, device=batch.states.device)
+        if lp is None or lp.points.shape[0] < 2 or _within(batch.states[0, 0, :2], batch.goal,
+                                                           p.threshold_to_consider):
+            return zero
+        last = lp.points.shape[0] - 1
+        idx = min(lp.furthest_reached(batch.states) + p.offset_from_furthest, last)
+        while idx < last - 1 and not bool(lp.valid[idx]):
+            idx += 1
+        return p.weight * torch.linalg.norm(batch.states[:, -1, :2] - lp.points[idx], dim=-1)
+
+
+@dataclass
+class PathAlignParams(CriticParams):
+    """Nav2 PathAlignCritic's defaults."""
+
+    weight: float = 10.0
+    offset_from_furthest: int = 20
+    trajectory_point_step: int = 4
+    threshold_to_consider: float = 0.5
+    max_path_occupancy_ratio: float = 0.07
+    occupancy_check_min_distance: float = 2.0
+
+
+def closest_by_arclength(cum: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+    """Nav2's findClosestPathPt, batched: the index of the sorted arc lengths cum (P,)
+    closest to each s (...), from the lower bound (first cum >= s) or the one before it,
+    which wins only when strictly closer; past the end, the last index. (...) long.
+    (Nav2 dereferences end() past the end; the sequential search from the previous match
+    equals this global one as both sequences are sorted.)"""
+    n = cum.shape[0]
+    i = torch.searchsorted(cum.contiguous(), s.contiguous(), right=False)
+    hi = i.clamp(max=n - 1)
+    lo = (i - 1).clamp(min=0)
+    take_lo = (i > 0) & (i < n) & (s - cum[lo] < cum[hi] - s)
+    return torch.where(i >= n, torch.full_like(i, n - 1), torch.where(take_lo, lo, hi))
+
+
+@register
+class PathAlignCritic(Critic):
+    """Mean distance of every ``trajectory_point_step``-th rollout point to the path point
+    at the same arc length (the rollout's travelled distance from its first point against
+    the path's from its start), over the points whose matched path point is valid.
+
+    Off while the local path is shorter than ``threshold_to_consider``, while no rollout has
+    reached ``offset_from_furthest`` path points (not yet tracking the path), and while
+    more than ``max_path_occupancy_ratio`` (and > 2) of the path points up to
+    ``occupancy_check_min_distance`` (and at least the furthest reached) are blocked.
+    Nav2 leaves the path's last point out of the matching; so does this.
+    """
+
+    name = "path_align"
+    Params = PathAlignParams
+
+    def score(self, batch: RolloutBatch) -> torch.Tensor:
+        lp, p = batch.path, self.p
+        zero = torch.zeros(batch.K, device=batch.states.device)
+        if lp is None or lp.points.shape[0] < 3 or lp.length < p.threshold_to_consider:
+            return zero
+        furthest = lp.furthest_reached(batch.states)
+        if furthest < p.offset_from_furthest:
+            return zero
+        pts = lp.points[:-1]  # Nav2's path_segments_count points
+        n = pts.shape[0]
+        cum = torch.cat((pts.new_zeros(1), torch.cumsum(torch.linalg.norm(pts[1:] - pts[:-1], dim=-1), 0)))
+        idx = torch.arange(n, device=pts.device)
+        beyond = (cum > p.occupancy_check_min_distance) & (idx >= furthest) & (idx >= 1)
+        check = int(idx[beyond][0]) if bool(beyond.any()) else n
+        invalid = int((~lp.valid[:check]).sum())
+        if invalid > 2 and invalid / check > p.max_path_occupancy_ratio:
+            return zero
+        traj = batch.states[:, 1::p.trajectory_point_step, :2]  # Nav2's trajectories start after step 1
+        travelled = torch.cumsum(torch.linalg.norm(traj[:, 1:] - traj[:, :-1], dim=-1), dim=1)  # (K, S-1)
+        match = closest_by_arclength(cum, travelled)
+        ok = lp.valid[:n][match]
+        d = torch.linalg.norm(pts[match] - traj[:, 1:], dim=-1) * ok
+        count = ok.sum(dim=1)
+        return p.weight * torch.where(count > 0, d.sum(dim=1) / count.clamp_min(1), zero)
+
+
+@dataclass
+class PathAngleParams(CriticParams):
+    """Nav2 PathAngleCritic's defaults (README); mode 0 = forward preference, 1 = no
+    direction preference (mode 2 needs path orientations, which this plan has not)."""
+
+    weight: float = 2.2
+    offset_from_furthest: int = 4
+    threshold_to_consider: float = 0.5
+    max_angle_to_furthest: float = 0.785398
+    mode: int = 0
+
+    def __post_init__(self):
+        if self.mode not in (0, 1):
+            raise ValueError(f"controller.critics.path_angle.mode must be 0 or 1, got {self.mode}")
+
+
+@register
+class PathAngleCritic(Critic):
+    """weight * mean_t |angle between the rollout's heading and the bearing to the path
+    point ``offset_from_furthest`` past the furthest reached one|, active only while the
+    robot's own heading is more than ``max_angle_to_furthest`` off that bearing and it is
+    farther than ``threshold_to_consider`` from the path's end. Mode 1 measures against
+    the heading or its reverse, whichever is closer."""
+
+    name = "path_angle"
+    Params = PathAngleParams
+
+    def score(self, batch: RolloutBatch) -> torch.Tensor:
+        lp, p = batch.path, self.p
+        zero = torch.zeros(batch.K, device=batch.states.device)
+        pose = batch.states[0, 0]
+        if lp is None or _within(pose[:2], lp.points[-1], p.threshold_to_consider):
+            return zero
+        target = lp.points[min(lp.furthest_reached(batch.states) + p.offset_from_furthest, lp.points.shape[0] - 1)]
+        own = wrap(torch.atan2(target[1] - pose[1], target[0] - pose[0]) - pose[2]).abs()
+        if p.mode == 1:
+            own = torch.minimum(own, math.pi - own)
+        if float(own) < p.max_angle_to_furthest:
+            return zero
+        s = batch.states[:, 1:]
+        bearing = torch.atan2(target[1] - s[..., 1], target[0] - s[..., 0])
+        err = wrap(bearing - s[..., 2]).abs()
+        if p.mode == 1:
+            err = torch.where(err < math.pi / 2, err, wrap(bearing + math.pi - s[..., 2]).abs())
+        return p.weight * err.mean(dim=1)
