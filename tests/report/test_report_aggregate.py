@@ -46,7 +46,8 @@ def sweep(tmp_path):
 def test_collect_statuses(sweep):
     col = collect_runs([sweep])
     c = col.counts()
-    assert c == {"found": 12, "used": 10, "success": 6, "timeout": 4, "failed": 1, "incomplete": 1, "corrupt": 0}
+    assert c == {"found": 12, "used": 10, "success": 6, "timeout": 4, "aborted": 0, "failed": 1, "incomplete": 1,
+                 "corrupt": 0}
     s = col.summary
     assert set(s["controller"]) == {"dra", "ducct"}
     assert s.loc[s["status"] == "failed", "error"].iloc[0] == "RuntimeError: boom"
@@ -87,6 +88,15 @@ def test_aggregate_pure_on_a_frame():
     agg = aggregate(runs, ["g"], metrics=("td", "sr"))
     assert agg.loc[0, "n_runs"] == 3 and agg.loc[0, "sr"] == pytest.approx(200 / 3)
     assert agg.loc[0, "td_s_mean"] == 2.0 and agg.loc[0, "td_s_std"] == pytest.approx(math.sqrt(2))
+
+
+def test_aborted_runs_count_in_sr_but_not_in_the_means():
+    # success, success, aborted (Nav2 abort), failed (crash): SR = 2 / 3, TD mean over the successes
+    runs = pd.DataFrame({"status": ["success", "success", "aborted", "failed"], "g": ["a"] * 4,
+                         "td_s": [1.0, 3.0, 7.0, np.nan]})
+    agg = aggregate(runs, ["g"], metrics=("td", "sr"))
+    assert agg.loc[0, "n_runs"] == 3 and agg.loc[0, "sr"] == pytest.approx(200 / 3)
+    assert agg.loc[0, "td_s_mean"] == 2.0 and agg.loc[0, "n_failed"] == 1
 
 
 def test_best_rows_direction_ties_nan():
