@@ -9,7 +9,6 @@ import torch
 from ducct.messages import CorridorMap, PlannerInput, PoseBelief
 from ducct.planning import dynamics
 from ducct.planning.critics import CRITICS, RolloutBatch
-from ducct.planning.critics.nav import path_occupancy_ratio
 from ducct.planning.mppi import Mppi, MppiConfig, braking_sequence, clamp_sequences, softmin_weights
 
 
@@ -121,43 +120,14 @@ def _batch(states, controls=None, obstacles=None, goal=(38.0, 3.0)):
 
 def _critic(name, **params):
     c = CRITICS[name](**params)
-    c.path = torch.tensor([[2.0, 3.0], [38.0, 3.0]])
     c.walls = torch.as_tensor(CorridorMap.rectangle(40, 6).walls, dtype=torch.float32)
     return c
-
-
-def test_path_align_is_mean_lateral_offset():
-    # points at y = 3.5 and 4.0 -> mean distance 0.75; weight 2 -> 1.5
-    s = torch.tensor([[[5.0, 3.0, 0.0], [5.5, 3.5, 0.0], [6.0, 4.0, 0.0]]])
-    assert float(_critic("path_align", weight=2.0).score(_batch(s))[0]) == pytest.approx(1.5)
-
-
-def test_path_occupancy_ratio_hand_counted():
-    # path points every 0.05 m on [10, 12): 40 points; within 0.625 of x = 11: 10.40..11.60 -> 25
-    path = torch.tensor([[2.0, 3.0], [38.0, 3.0]], dtype=torch.float64)
-    obst = torch.tensor([[11.0, 3.0]], dtype=torch.float64)
-    r = path_occupancy_ratio(path, torch.tensor(8.0, dtype=torch.float64), 2.0, obst, 0.625)
-    assert r == pytest.approx(25 / 40)
-    assert path_occupancy_ratio(path, torch.tensor(8.0, dtype=torch.float64), 2.0, obst[:0], 0.625) == 0.0
-
-
-def test_path_align_switches_off_when_the_path_ahead_is_blocked():
-    s = torch.tensor([[[5.0, 3.0, 0.0], [5.5, 3.5, 0.0], [6.0, 4.0, 0.0]]])
-    c = _critic("path_align", weight=2.0, max_path_occupancy_ratio=0.07, reach=2.0, occupancy_radius=0.6)
-    assert float(c.score(_batch(s, obstacles=torch.tensor([[6.0, 3.0]])))[0]) == 0.0  # 23/40 blocked
-    assert float(c.score(_batch(s, obstacles=torch.tensor([[6.0, 5.0]])))[0]) == pytest.approx(1.5)
-
-
-def test_path_follow_targets_lookahead_point():
-    # robot at x = 5 on the centre line; target (7.5, 3); end point (7.5, 4) -> distance 1
-    s = torch.tensor([[[5.0, 3.0, 0.0], [6.0, 3.5, 0.0], [7.5, 4.0, 0.0]]])
-    assert float(_critic("path_follow", weight=5.0, lookahead=2.5).score(_batch(s))[0]) == pytest.approx(5.0)
 
 
 def test_goal_critic_active_only_near_goal():
     far = torch.tensor([[[30.0, 3.0, 0.0], [31.0, 3.0, 0.0]]])
     near = torch.tensor([[[37.0, 3.0, 0.0], [37.5, 3.0, 0.0]]])
-    c = _critic("goal", weight=5.0, threshold=1.4)
+    c = _critic("goal", weight=5.0, threshold_to_consider=1.4)
     assert float(c.score(_batch(far))[0]) == 0.0
     assert float(c.score(_batch(near))[0]) == pytest.approx(2.5)
 
@@ -185,3 +155,26 @@ def test_costmap_inflation_values_and_lethal_collision():
     # beyond the inflation radius: free
     s4 = torch.tensor([[[5.0, 3.0, 0.0], [5.0, 3.0, 0.0]]])
     assert float(c.score(_batch(s4))[0]) == 0.0
+
+
+def test_every_rollout_in_collision_retries_then_brakes():
+    # a detection 0.4 m ahead of the robot: every rollout point lies within the 0.8 m lethal
+    # zone (inscribed 0.3 + obstacle 0.5), so the costmap critic sets batch.failed; the
+    # controller resets and resamples retry_attempt_limit = 3 times, then commands the first
+    # braking step from u_prev = (0.8, 0.5): (0.8 - 2.5 * 0.05, 0.5 - 3.2 * 0.05) = (0.675, 0.34)
+    from ducct.planning.controller import Controller, ControllerConfig
+    costmap = {"weight": 3.81, "include_pedestrians": True, "inflation_radius": 0.7, "cost_scaling": 3.0,
+               "inscribed_radius": 0.3, "obstacle_radius": 0.5, "collision_cost": 1e4}
+    cfg = ControllerConfig(mppi=MppiConfig(K=32, T=8, retry_attempt_limit=3), critics={"costmap": costmap})
+    c = Controller(cfg, CorridorMap.rectangle(40, 6), [38.0, 3.0], [[2.0, 3.0], [38.0, 3.0]],
+                   generator=torch.Generator().manual_seed(0))
+    c.mppi.u_prev = torch.tensor([0.8, 0.5])
+    c.mppi.u_nominal[:] = torch.tensor([0.8, 0.5])
+    inp = PlannerInput(PoseBelief(np.array([10.0, 3.0, 0.0]), np.zeros((3, 3))), torch.tensor([[10.4, 3.0]]))
+    u0, rec = c.step(inp)
+    assert rec.failed and rec.retries == 3 and np.isnan(rec.p_exec)
+    np.testing.assert_allclose(u0, [0.675, 0.34], atol=1e-6)
+    assert float(c.mppi.u_nominal.abs().max()) == 0.0  # restarts from a zero warm start
+    # far from it nothing fails and nothing is retried
+    u0, rec = c.step(PlannerInput(inp.belief, torch.tensor([[20.0, 3.0]])))
+    assert not rec.failed and rec.retries == 0

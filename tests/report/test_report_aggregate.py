@@ -90,6 +90,15 @@ def test_aggregate_pure_on_a_frame():
     assert agg.loc[0, "td_s_mean"] == 2.0 and agg.loc[0, "td_s_std"] == pytest.approx(math.sqrt(2))
 
 
+def test_aborted_runs_count_in_sr_but_not_in_the_means():
+    # success, success, aborted (Nav2 abort), failed (crash): SR = 2 / 3, TD mean over the successes
+    runs = pd.DataFrame({"status": ["success", "success", "aborted", "failed"], "g": ["a"] * 4,
+                         "td_s": [1.0, 3.0, 7.0, np.nan]})
+    agg = aggregate(runs, ["g"], metrics=("td", "sr"))
+    assert agg.loc[0, "n_runs"] == 3 and agg.loc[0, "sr"] == pytest.approx(200 / 3)
+    assert agg.loc[0, "td_s_mean"] == 2.0 and agg.loc[0, "n_failed"] == 1
+
+
 def test_best_rows_direction_ties_nan():
     v = pd.Series([3.0, 1.0, np.nan, 1.0])
     assert best_rows(v, -1).tolist() == [False, True, False, True]
