@@ -85,14 +85,20 @@ def test_static_pedestrian_on_centre_line_is_passed_without_contact():
     assert min_d > cfg.world.robot.radius + cfg.world.ped_radius  # never touched it
 
 
-def test_a_crashing_run_is_recorded_as_failed(tmp_path, monkeypatch):
+def test_a_crashing_run_is_recorded_as_failed(tmp_path):
+    """A run that crashes mid-episode (here: the world raises on its third step, injected
+    in the ducct-run process) is recorded as failed with its traceback, exit status 1."""
     run = tmp_path / "run"
-    res = subprocess.run([str(EXE), "scenario=c3p3", "episode.time_limit_s=1", "device=cuda:9",
-                          f"hydra.run.dir={run}"], capture_output=True, text=True, timeout=300)
-    assert res.returncode != 0
+    code = ("import sys; from sim.world.world import World; step = World.step\n"
+            "def boom(self, u):\n    if self._step_idx == 2: raise RuntimeError('injected crash')\n"
+            "    return step(self, u)\n"
+            "World.step = boom; from sim.harness.app import main; sys.argv = ['ducct-run'] + sys.argv[1:]; main()")
+    res = subprocess.run([sys.executable, "-c", code, "scenario=c3p3", "episode.time_limit_s=1", f"hydra.run.dir={run}"],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 1, res.stderr[-2000:]
     ep = json.loads((run / "episode.json").read_text())
-    assert ep["outcome"] == "failed" and ep["success"] is False and ep["error"]
-    assert (run / "error.txt").exists()
+    assert ep["outcome"] == "failed" and ep["success"] is False and "injected crash" in ep["error"]
+    assert "RuntimeError: injected crash" in (run / "error.txt").read_text()
 
 
 def test_all_rollouts_in_collision_stop_and_abort_after_the_failure_tolerance():
