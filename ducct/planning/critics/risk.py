@@ -16,8 +16,11 @@ Unknown keys raise a ValueError naming them.
 
 score(batch):
   * P_hat = estimate_risk(cfg, batch.states[:, 1:, :2], batch.robot_cov[1:], batch.inp.tube)
-  * batch.risk = P_hat (K, T); batch.reject |= (P_hat > 1 - sigma).any(1)
-  * returns weight * sum_t P_hat_{k,t} (K,)
+  * batch.risk = P_hat (K, T); constraint=reject (the paper): batch.reject |=
+    (P_hat > 1 - sigma).any(1)
+  * returns weight * sum_t P_hat_{k,t} (K,), plus for constraint=cost (official
+    DRA-MPPI's running cost 20000 * 1[P > 0.05] + 100 * P) constraint_cost * sum_t
+    1[P_hat_{k,t} > 1 - sigma], nothing rejected
   * batch.extras["risk_stderr"] (K, T) for estimator=mc, batch.extras["risk_info"].
 
 Without a tube (or with zero pedestrians) the risk is zero and nothing is rejected.
@@ -69,8 +72,12 @@ class RiskCritic(Critic):
         res = estimate_risk(self.cfg, pos, rc, tube, gen)
         risk = res.p
         batch.risk = risk
-        batch.reject = batch.reject | (risk > self.cfg.threshold).any(dim=1)
+        over = risk > self.cfg.threshold  # (K, T)
         if res.stderr is not None:
             batch.extras["risk_stderr"] = res.stderr
         batch.extras["risk_info"] = res.info
-        return self.weight * risk.sum(dim=1)
+        cost = self.weight * risk.sum(dim=1)
+        if self.cfg.constraint == "cost":
+            return cost + self.cfg.constraint_cost * over.sum(dim=1).to(cost.dtype)
+        batch.reject = batch.reject | over.any(dim=1)
+        return cost

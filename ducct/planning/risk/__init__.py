@@ -9,7 +9,8 @@ Entry point::
 
 What is estimated (model=paper). With P_joint (eq:joint_occ) built from the pedestrian
 occupancies P_o,t = min(1, N(x; mu_o,t, Sigma_o,t)) (the Gaussian density of the
-centre, clipped as DRA-MPPI does) and the robot kernel k (erf: eq:occ_closed_form with
+centre clipped to [0, 1] as the paper states; ``clip_density=false`` keeps the bare
+density, as the official DRA-MPPI code does) and the robot kernel k (erf: eq:occ_closed_form with
 Sigma_p,t; disk: 1[|x - p| <= r], r = l_robot + l_person), both estimators target
 
     paper: (M / A_t) int_{B_t} P_joint(x) k(x - p_k,t) dx      (eq:collision_est)

@@ -58,13 +58,15 @@ class PedGaussians:
         return PedGaussians(self.mean[o, t], self.lam[o, t], self.cos[o, t], self.sin[o, t], self.norm[o, t])
 
 
-def clipped_density(dx: torch.Tensor, dy: torch.Tensor, lam: torch.Tensor, c: torch.Tensor, s: torch.Tensor, norm: torch.Tensor) -> torch.Tensor:
+def clipped_density(dx: torch.Tensor, dy: torch.Tensor, lam: torch.Tensor, c: torch.Tensor, s: torch.Tensor, norm: torch.Tensor, clip: bool = True) -> torch.Tensor:
     """min(1, N(d; 0, Sigma)) for d = (dx, dy) = x - mu, Sigma given by its principal
-    frame (broadcast). The paper model's pedestrian occupancy P_o,t(x)."""
+    frame (broadcast). The paper model's pedestrian occupancy P_o,t(x); clip=False: the
+    bare density N(d; 0, Sigma) (official DRA-MPPI)."""
     xi1 = c * dx + s * dy
     xi2 = -s * dx + c * dy
     q = xi1 * xi1 / lam[..., 0] + xi2 * xi2 / lam[..., 1]
-    return (norm * torch.exp(-0.5 * q)).clamp(max=1.0)
+    p = norm * torch.exp(-0.5 * q)
+    return p.clamp(max=1.0) if clip else p
 
 
 def joint_from_log(log_one_minus: torch.Tensor) -> torch.Tensor:
@@ -72,15 +74,20 @@ def joint_from_log(log_one_minus: torch.Tensor) -> torch.Tensor:
     return -torch.expm1(log_one_minus)
 
 
-def joint_occupancy_points(x: torch.Tensor, peds: PedGaussians) -> torch.Tensor:
-    """P_joint (eq:joint_occ) at points x (T, M, 2) from all pedestrians -> (T, M)."""
+def joint_occupancy_points(x: torch.Tensor, peds: PedGaussians, clip: bool = True) -> torch.Tensor:
+    """P_joint (eq:joint_occ) at points x (T, M, 2) from all pedestrians -> (T, M).
+
+    clip=False: 1 - prod_o (1 - N(x; mu_o, Sigma_o)) with the bare densities (a factor
+    1 - N can be negative, so the product is formed directly, not through log1p)."""
     if peds.n == 0:
         return x.new_zeros(x.shape[:-1])
     mu = peds.mean.transpose(0, 1).unsqueeze(2)  # (T, N, 1, 2)
     d = x.unsqueeze(1) - mu  # (T, N, M, 2)
     tn = lambda a: a.transpose(0, 1).unsqueeze(2)  # (N, T) -> (T, N, 1)
     lam = peds.lam.transpose(0, 1).unsqueeze(2)  # (T, N, 1, 2)
-    p = clipped_density(d[..., 0], d[..., 1], lam, tn(peds.cos), tn(peds.sin), tn(peds.norm))
+    p = clipped_density(d[..., 0], d[..., 1], lam, tn(peds.cos), tn(peds.sin), tn(peds.norm), clip)
+    if not clip:
+        return 1.0 - torch.prod(1.0 - p, dim=1)
     return joint_from_log(torch.log1p(-p).sum(dim=1))
 
 

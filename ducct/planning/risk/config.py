@@ -27,6 +27,7 @@ NORMALISATIONS = ("paper", "area", "self")
 MODELS = ("paper", "exact")
 REGIONS = ("square", "disk")
 GRID_EVALS = ("interp", "direct")
+CONSTRAINTS = ("reject", "cost")
 
 
 @dataclass
@@ -53,7 +54,15 @@ class RiskConfig:
         (DRA's mean over the footprint).
     n_mc, mc_chunk: MC samples per step and samples per chunk (memory ~ 6 K T chunk
         floats).
-    sigma: chance-constraint level; a rollout is rejected if any P_hat_{k,t} > 1 - sigma.
+    clip_density: model=paper: pedestrian occupancy P_o = min(1, N(x; mu_o, Sigma_o))
+        (true, the paper's P_o in [0, 1]) or the bare density (false, as the official
+        DRA-MPPI code: ``dynamic_obstacles.py`` uses 1 - prod(1 - N) unclipped).
+    sigma: chance-constraint level (threshold 1 - sigma on P_hat_{k,t}).
+    constraint: how the chance constraint acts: ``reject`` (the paper: a rollout with any
+        P_hat_{k,t} > 1 - sigma is rejected) | ``cost`` (official DRA-MPPI,
+        ``jackal_objective.py``: a running cost constraint_cost * 1[P_hat_{k,t} > 1 - sigma]
+        added per step, nothing rejected).
+    constraint_cost: the per-step cost of ``constraint=cost`` (official: 20000).
     weight: lambda_risk of eq:risk_penalty (the critic's weight overrides it).
     grid_cells_per_sigma: cells per smallest relevant pedestrian std at each step
         (h_t = sigma_min,t / grid_cells_per_sigma), clamped to [grid_h_min, grid_h_max]
@@ -76,7 +85,10 @@ class RiskConfig:
     normalisation: str = "paper"
     l_robot: float = 0.3
     l_person: float = 0.5
+    clip_density: bool = True
     sigma: float = 0.95
+    constraint: str = "reject"
+    constraint_cost: float = 20000.0
     weight: float = 1.0
     n_mc: int = 20000
     mc_chunk: int = 512
@@ -98,6 +110,7 @@ class RiskConfig:
             ("footprint", FOOTPRINTS),
             ("normalisation", NORMALISATIONS),
             ("grid_eval", GRID_EVALS),
+            ("constraint", CONSTRAINTS),
         ):
             v = getattr(self, key)
             if v not in allowed:
@@ -110,6 +123,10 @@ class RiskConfig:
         for key in ("n_mc", "mc_chunk", "grid_max_cells", "grid_upsample", "exact_nodes"):
             if int(getattr(self, key)) < 1:
                 raise ValueError(f"risk.{key} must be >= 1, got {getattr(self, key)}")
+        if not isinstance(self.clip_density, bool):
+            raise ValueError(f"risk.clip_density must be true or false, got {self.clip_density!r}")
+        if self.constraint_cost < 0:
+            raise ValueError(f"risk.constraint_cost must be >= 0, got {self.constraint_cost}")
         if self.weight < 0:
             raise ValueError(f"risk.weight must be >= 0, got {self.weight}")
         if self.grid_h_min > self.grid_h_max:

@@ -233,8 +233,9 @@ def _grid_precision(g: PedGaussians, cs: torch.Tensor, sn: torch.Tensor):
     return a1 * a1 * il1 + a2 * a2 * il2, a1 * b1 * il1 + a2 * b2 * il2, b1 * b1 * il1 + b2 * b2 * il2
 
 
-def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, separable: bool) -> torch.Tensor:
-    """prod_o (1 - min(1, N(x; mu_o, Sigma_o))) (Ta, H, W) at the grid nodes.
+def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, separable: bool, clip: bool = True) -> torch.Tensor:
+    """prod_o (1 - min(1, N(x; mu_o, Sigma_o))) (Ta, H, W) at the grid nodes (clip=False:
+    the bare densities, factors may be negative).
 
     With the pedestrian mean at grid coordinates (c1, c2), d1 = u1_i - c1, d2 = u2_j - c2
     and M = Sigma_o^-1 in the grid frame, the log-density is
@@ -265,7 +266,7 @@ def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, s
         left = torch.stack((A, torch.ones_like(A), C), dim=-1).reshape(Ta * Nr, H, 3)
         right = torch.stack((torch.ones_like(B), B, d2), dim=-2).reshape(Ta * Nr, 3, W)
         om = torch.bmm(left, right).exp_().neg_().add_(1.0)
-    om = om.clamp_(min=0.0).view(Ta, Nr, H, W)
+    om = (om.clamp_(min=0.0) if clip else om).view(Ta, Nr, H, W)
     return torch.prod(om, dim=1) if Nr > 1 else om[:, 0]
 
 
@@ -339,7 +340,7 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
         if not bool(sel.any()):
             continue
         gs, pvs = (g, sel) if sel.shape[1] == 1 else _gather_sub(g, sel)
-        part = _one_minus_on_grid(gs, pvs, ctr, cs, sn, u1, u2, separable=flag)
+        part = _one_minus_on_grid(gs, pvs, ctr, cs, sn, u1, u2, separable=flag, clip=cfg.clip_density)
         om = part if om is None else om.mul_(part)
     f = om.neg_().add_(1.0)  # P_joint (Ta, H, W) at the cell centres
     if cover is not None:

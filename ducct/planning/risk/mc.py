@@ -77,7 +77,7 @@ def mc_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaus
     chunk = int(cfg.mc_chunk)
     for j0 in range(0, N, chunk):
         j1 = min(N, j0 + chunk)
-        pj = joint_occupancy_points(samples[:, j0:j1], peds)  # (T, c)
+        pj = joint_occupancy_points(samples[:, j0:j1], peds, cfg.clip_density)  # (T, c)
         if disk:
             # |s - p|^2 = |s|^2 + |p|^2 - 2 p.s with coordinates relative to the box centre
             # (|.| <= a few m, so float32 resolves r^2 to ~1e-5 m^2): one batched matmul
