@@ -75,6 +75,12 @@ class RiskConfig:
     relevance_sigmas: a pedestrian counts at step t if its mean is within this many
         (largest) stds of the step's box; others contribute < exp(-sigmas^2/2).
     exact_nodes: Gauss-Legendre nodes per piece of the exact model's quadrature.
+    exact_robot_nodes: exact model, Sigma_p > 0 and >= 2 relevant pedestrians: Gauss-Hermite
+        nodes per axis of the expectation over the robot position that couples the
+        pedestrians (0: treat them as independent, the approximation before issue 11).
+    exact_couple_tol: a pedestrian enters the conditioned product at (k, t) only if its
+        P_o there exceeds this; the others are independent factors (their coupling error
+        is below their P_o), and entries with fewer than two above it keep the product.
     """
 
     estimator: str = "grid"
@@ -100,6 +106,8 @@ class RiskConfig:
     grid_upsample: int = 2
     relevance_sigmas: float = 6.0
     exact_nodes: int = 20
+    exact_robot_nodes: int = 4
+    exact_couple_tol: float = 1e-4
 
     def __post_init__(self) -> None:
         for key, allowed in (
@@ -123,6 +131,10 @@ class RiskConfig:
         for key in ("n_mc", "mc_chunk", "grid_max_cells", "grid_upsample", "exact_nodes"):
             if int(getattr(self, key)) < 1:
                 raise ValueError(f"risk.{key} must be >= 1, got {getattr(self, key)}")
+        if not 0.0 <= self.exact_couple_tol < 1.0:
+            raise ValueError(f"risk.exact_couple_tol must be in [0, 1), got {self.exact_couple_tol}")
+        if int(self.exact_robot_nodes) < 0:
+            raise ValueError(f"risk.exact_robot_nodes must be >= 0, got {self.exact_robot_nodes}")
         if not isinstance(self.clip_density, bool):
             raise ValueError(f"risk.clip_density must be true or false, got {self.clip_density!r}")
         if self.constraint_cost < 0:

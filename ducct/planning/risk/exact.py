@@ -24,10 +24,22 @@ S = Sigma_o + Sigma_p. The collision probability of pedestrian o is P_o = P(z in
   w_a = R sin(phi) so the square-root end points become smooth.
 
 Zero / degenerate covariances (std < 1e-5 m) become indicators (interval_prob), never
-NaN. Joint: P_hat = 1 - prod_o (1 - P_o) (eq:joint_occ with the per-pedestrian
-probabilities; it treats the pedestrians' collision events as independent, which is
-exact with a deterministic robot and an approximation when Sigma_p > 0 couples them
-through the shared robot position). Cost O(K T N_o) (x nodes for non-diagonal pairs);
+NaN. Joint: given the robot position p the pedestrians' collision events are
+independent, so P_hat = E_p[1 - prod_o (1 - P_o(p))], P_o(p) under Sigma_o alone. With a
+deterministic robot, or one relevant pedestrian, this is 1 - prod_o (1 - P_o) with P_o
+under S (closed above). Otherwise (issue 11) the expectation over N(p_hat, Sigma_p) is an
+``exact_robot_nodes`` x ``exact_robot_nodes`` Gauss-Hermite tensor rule in Sigma_p's
+principal frame (0: the independent approximation 1 - prod_o (1 - P_o) with P_o under S,
+which ignores the coupling through the shared robot position). Remaining error, measured
+against a float64 brute-force sampler (400k draws, 40 scenes of 2-4 pedestrians with
+stds 0.08-0.5 m, robot stds 0.05-0.3 m, region 0.8 m): independent max |err| 0.050 square
+/ 0.044 disk, mean 0.010 / 0.014; 3 x 3 nodes max 0.064 / 0.017, mean 0.0043 / 0.0018;
+4 x 4 (default) max 0.047 / 0.0038, mean 0.0026 / 0.0007; 5 x 5 max 0.038 / 0.0019,
+mean 0.0018 / 0.0004. The square's largest errors come from pedestrians much sharper
+than the robot spread (sd 0.08 m against 0.29 m), where P_o(p) has edges the rule
+resolves slowly. Only the (k, t) entries with >= 2 pedestrians above
+``exact_couple_tol`` are conditioned.
+Cost O(K T N_o) (x nodes for non-diagonal pairs, x n^2 on the conditioned entries);
 pedestrians more than relevance_sigmas stds of S from the rollout box are skipped.
 """
 
@@ -217,9 +229,70 @@ def _pairwise(m, S, region, L, R, fcs, fsn, nodes):
     return out
 
 
+def _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes) -> torch.Tensor:
+    """P_o = P(x_o - p in region), z ~ N(mean - p, S), for the relevant pairs rel (T, N)
+    (0 elsewhere): positions (K, T, 2), mean (N, T, 2), S (N, T, 2, 2), footprint axes
+    fcs/fsn (T,) -> (T, N, K)."""
+    K, T, _ = positions.shape
+    N = int(mean.shape[0])
+    t_idx, o_idx = rel.nonzero(as_tuple=True)
+    m = mean[o_idx, t_idx].unsqueeze(1) - positions[:, t_idx].transpose(0, 1)  # (P, K, 2)
+    probs = _pairwise(m, S[o_idx, t_idx], region, L, R, fcs[t_idx], fsn[t_idx], nodes)
+    out = positions.new_zeros(T, N, K)  # unique (t, o) pairs: deterministic on any device
+    out[t_idx, o_idx] = probs.clamp(0.0, 1.0)
+    return out
+
+
+@lru_cache(maxsize=16)
+def _gh_np(n: int):
+    """Gauss-Hermite tensor rule for N(0, I_2): nodes (n^2, 2), weights (n^2,), sum 1."""
+    x, w = np.polynomial.hermite.hermgauss(int(n))
+    X1, X2 = np.meshgrid(x, x, indexing="ij")
+    W = np.outer(w, w) / math.pi
+    return math.sqrt(2.0) * np.stack((X1.ravel(), X2.ravel()), -1), W.ravel()
+
+
+def _conditioned(cfg, positions, robot_cov, mean, cov, probs, lam_p, fcs, fsn, region, L, R, nodes):
+    """E_p[1 - prod_o (1 - P_o(p))] over N(p_hat, Sigma_p) for the (t, k) entries where
+    >= 2 pedestrians have P_o > tol (probs (T, N, K) under S) and Sigma_p > 0; the
+    pedestrians below tol enter as independent factors (1 - P_o), an error of at most
+    their P_o times the coupling; entries with < 2 pedestrians above tol keep the
+    independent product. -> (t_e, k_e, P_e) or None."""
+    tol = float(cfg.exact_couple_tol)
+    sig = probs > tol  # (T, N, K)
+    multi = (sig.sum(dim=1) >= 2) & (lam_p[:, 0] >= SD_FLOOR**2).view(-1, 1)  # (T, K)
+    t_e, k_e = multi.nonzero(as_tuple=True)
+    E = int(t_e.numel())
+    if E == 0:
+        return None
+    z_np, w_np = _gh_np(int(cfg.exact_robot_nodes))
+    z = torch.as_tensor(z_np, dtype=positions.dtype, device=positions.device)  # (Q, 2)
+    w = torch.as_tensor(w_np, dtype=positions.dtype, device=positions.device)
+    sd = lam_p.sqrt()  # (T, 2)
+    a, b = z[:, 0] * sd[:, 0:1], z[:, 1] * sd[:, 1:2]  # (T, Q) along Sigma_p's principal axes
+    c, s = fcs.view(-1, 1), fsn.view(-1, 1)
+    off = torch.stack((c * a - s * b, s * a + c * b), dim=-1)  # (T, Q, 2) map frame
+    e_i, o_i = sig[t_e, :, k_e].nonzero(as_tuple=True)  # (e, o) pairs that enter the product
+    tt = t_e[e_i]
+    p_nodes = positions[k_e[e_i], tt].unsqueeze(1) + off[tt]  # (Pp, Q, 2)
+    m = mean[o_i, tt].unsqueeze(1) - p_nodes
+    pr = _pairwise(m, cov[o_i, tt], region, L, R, fcs[tt], fsn[tt], nodes)  # (Pp, Q), Sigma_o alone
+    logs = positions.new_zeros(E, mean.shape[0], z.shape[0])  # unique (e, o): deterministic
+    logs[e_i, o_i] = torch.log1p(-pr.clamp(0.0, 1.0))
+    p_cond = (joint_from_log(logs.sum(dim=1)) * w).sum(-1)  # (E,)
+    weak = torch.where(sig, torch.zeros_like(probs), probs)[t_e, :, k_e]  # (E, N) below tol
+    log_weak = torch.log1p(-weak).sum(dim=1)
+    return t_e, k_e, joint_from_log(torch.log1p(-p_cond) + log_weak), E, int(e_i.numel())
+
+
 def exact_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, mean: torch.Tensor, cov: torch.Tensor, info: dict | None = None) -> torch.Tensor:
     """positions (K, T, 2), robot_cov (T, 2, 2), tube mean (N, T, 2), cov (N, T, 2, 2)
-    -> P_hat (K, T) = 1 - prod_o (1 - P_o)."""
+    -> P_hat (K, T).
+
+    1 - prod_o (1 - P_o) with P_o under S = Sigma_o + Sigma_p (exact with a deterministic
+    robot or one pedestrian); where >= 2 pedestrians matter and Sigma_p > 0 (and
+    ``exact_robot_nodes`` > 0) the joint conditioned on the robot position
+    (``_conditioned``) replaces it."""
     K, T, _ = positions.shape
     N = int(mean.shape[0])
     if N == 0:
@@ -227,18 +300,21 @@ def exact_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, mean: torc
     region = cfg.region
     L = 0.5 * cfg.side
     R = cfg.l_combined
+    nodes = int(cfg.exact_nodes)
     extent = L * math.sqrt(2.0) if region == "square" else R
     S = cov + robot_cov.unsqueeze(0)  # (N, T, 2, 2)
     lamS, _, _ = principal_frame(S)
     lo, hi = rollout_boxes(positions, extent)
     rel = box_relevance(lo, hi, mean, lamS[..., 0].sqrt(), cfg.relevance_sigmas)  # (T, N)
-    t_idx, o_idx = rel.nonzero(as_tuple=True)
     lam_p, fcs, fsn = principal_frame(robot_cov)  # footprint axes per step
-    m = mean[o_idx, t_idx].unsqueeze(1) - positions[:, t_idx].transpose(0, 1)  # (P, K, 2)
-    probs = _pairwise(m, S[o_idx, t_idx], region, L, R, fcs[t_idx], fsn[t_idx], int(cfg.exact_nodes))
-    logs = positions.new_zeros(T, N, K)  # unique (t, o) pairs: deterministic on any device
-    logs[t_idx, o_idx] = torch.log1p(-probs.clamp(0.0, 1.0))
-    logs = logs.sum(dim=1)
+    probs = _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes)  # (T, N, K)
+    P = joint_from_log(torch.log1p(-probs).sum(dim=1))  # (T, K)
+    n_cond = n_pairs = 0
+    if int(cfg.exact_robot_nodes) > 0:
+        got = _conditioned(cfg, positions, robot_cov, mean, cov, probs, lam_p, fcs, fsn, region, L, R, nodes)
+        if got is not None:
+            t_e, k_e, P_e, n_cond, n_pairs = got
+            P[t_e, k_e] = P_e
     if info is not None:
-        info.update(pairs=int(t_idx.numel()))
-    return joint_from_log(logs).transpose(0, 1).contiguous()
+        info.update(pairs=int(rel.sum()), conditioned=n_cond, conditioned_pairs=n_pairs)
+    return P.transpose(0, 1).contiguous()
