@@ -33,13 +33,15 @@ from dataclasses import dataclass, field
 
 import torch
 
-from ducct.planning.risk.common import PedGaussians, joint_occupancy_points, rollout_boxes
+from ducct.planning.risk.common import PedGaussians, rollout_boxes
 from ducct.planning.risk.config import RiskConfig
 from ducct.planning.risk.exact import exact_risk, ncx2_cdf_2dof
+from ducct.planning.risk.geometry import CollisionGeometry
 from ducct.planning.risk.grid import grid_risk
 from ducct.planning.risk.mc import mc_risk
 
 __all__ = [
+    "CollisionGeometry",
     "RiskConfig",
     "RiskResult",
     "estimate_risk",
@@ -113,12 +115,12 @@ def estimate_risk(
     return RiskResult(grid_risk(cfg, positions, robot_cov, peds, info), None, info)
 
 
-def joint_occupancy_field(tube, t: int, xs: torch.Tensor, ys: torch.Tensor) -> torch.Tensor:
+def joint_occupancy_field(tube, t: int, xs: torch.Tensor, ys: torch.Tensor, cfg=None) -> torch.Tensor:
     """P_joint of the paper model at step index t (0-based, i.e. time (t+1) dt) on the
-    grid xs (W,) x ys (H,) -> (H, W): what the viewer draws as the occupancy field."""
-    X, Y = torch.meshgrid(ys.new_tensor(xs), ys, indexing="xy")  # (H, W)
-    pts = torch.stack((X, Y), dim=-1).reshape(1, -1, 2)
+    grid xs (W,) x ys (H,) -> (H, W): the occupancy field the viewer draws, from
+    ``CollisionGeometry.from_config(cfg)`` (cfg: the run's controller.risk; None: defaults)."""
+    ys = torch.as_tensor(ys)
+    xs = torch.as_tensor(xs, dtype=ys.dtype, device=ys.device)
     if tube is None or tube.n == 0:
-        return pts.new_zeros(Y.shape)
-    peds = PedGaussians.from_tube(tube.mean[:, t : t + 1].to(pts), tube.cov[:, t : t + 1].to(pts))
-    return joint_occupancy_points(pts, peds).reshape(Y.shape)
+        return ys.new_zeros(len(ys), len(xs))
+    return CollisionGeometry.from_config(cfg).joint_field(tube.mean[:, t], tube.cov[:, t], xs, ys)

@@ -53,6 +53,7 @@ import torch
 
 from ducct.planning.occupancy import interval_prob, principal_frame
 from ducct.planning.risk.common import box_relevance, joint_from_log, rollout_boxes
+from ducct.planning.risk.geometry import CollisionGeometry
 
 SD_FLOOR = 1e-5  # [m]
 CLIP_SIGMAS = 6.0
@@ -297,16 +298,14 @@ def exact_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, mean: torc
     N = int(mean.shape[0])
     if N == 0:
         return positions.new_zeros(K, T)
-    region = cfg.region
-    L = 0.5 * cfg.side
-    R = cfg.l_combined
+    geo = CollisionGeometry.from_config(cfg)
+    region, L, R = geo.region, geo.half, geo.radius
     nodes = int(cfg.exact_nodes)
-    extent = L * math.sqrt(2.0) if region == "square" else R
     S = cov + robot_cov.unsqueeze(0)  # (N, T, 2, 2)
     lamS, _, _ = principal_frame(S)
-    lo, hi = rollout_boxes(positions, extent)
+    lo, hi = rollout_boxes(positions, geo.extent)
     rel = box_relevance(lo, hi, mean, lamS[..., 0].sqrt(), cfg.relevance_sigmas)  # (T, N)
-    lam_p, fcs, fsn = principal_frame(robot_cov)  # footprint axes per step
+    lam_p, fcs, fsn = geo.kernel_frame(robot_cov)  # Sigma_p's variances and the square's axes per step
     probs = _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes)  # (T, N, K)
     P = joint_from_log(torch.log1p(-probs).sum(dim=1))  # (T, K)
     n_cond = n_pairs = 0

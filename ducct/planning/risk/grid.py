@@ -49,8 +49,9 @@ from collections import OrderedDict
 
 import torch
 
-from ducct.planning.occupancy import _quadrant_disk_area, box_kernel_antiderivative, principal_frame
+from ducct.planning.occupancy import _quadrant_disk_area, box_kernel_antiderivative
 from ducct.planning.risk.common import PedGaussians, box_relevance, rollout_boxes
+from ducct.planning.risk.geometry import CollisionGeometry
 
 
 def _trapezoid_cdf(d: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -436,29 +437,20 @@ def grid_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGa
     dict) receives the per-step grid geometry (steps, h1, h2, n1, n2, theta, cells)."""
     K, T, _ = positions.shape
     dev, dt = positions.device, positions.dtype
-    disk = cfg.kernel == "disk"
-    if disk:
-        r, L = cfg.l_combined, None
-        inflate, M = r, math.pi * r * r
-    else:
-        r, L = None, 0.5 * cfg.side
-        inflate, M = L, cfg.side**2
+    cg = CollisionGeometry.from_config(cfg)
+    disk = cg.region == "disk"
+    r, L = (cg.radius, None) if disk else (None, cg.half)
     out = positions.new_zeros(T, K)
     if peds.n == 0:
         return out.transpose(0, 1)
-    lo, hi = rollout_boxes(positions, inflate)
+    lo, hi = rollout_boxes(positions, cg.inflate)
     rel = box_relevance(lo, hi, peds.mean, peds.sd_max, cfg.relevance_sigmas)  # (T, N)
     ta_all = rel.any(dim=1).nonzero().squeeze(1)
     if ta_all.numel() == 0:
         return out.transpose(0, 1)
     ctr_all = 0.5 * (lo + hi)
     half_all = 0.5 * (hi - lo)
-    if disk:
-        lam_all = positions.new_zeros(T, 2)
-        cs_all = positions.new_ones(T)
-        sn_all = positions.new_zeros(T)
-    else:
-        lam_all, cs_all, sn_all = principal_frame(robot_cov)
+    lam_all, cs_all, sn_all = cg.kernel_frame(robot_cov)
     e1_all = cs_all.abs() * half_all[:, 0] + sn_all.abs() * half_all[:, 1]  # rotated bounding box
     e2_all = sn_all.abs() * half_all[:, 0] + cs_all.abs() * half_all[:, 1]
     if disk:
@@ -481,16 +473,8 @@ def grid_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGa
             cfg, disk, L, r, H, W, ctr_all[ta], half_all[ta], lam_all[ta], cs_all[ta], sn_all[ta],
             e1_all[ta], e2_all[ta], pos_T[ta], peds, rel[ta], ta,
         )
-        if cfg.normalisation == "paper":
-            A_t = (4.0 * half_all[ta, 0] * half_all[ta, 1]).view(-1, 1)
-            P = M / A_t * I
-        elif cfg.normalisation == "area":
-            P = I
-        elif D is None:  # disk kernel: int_B k = pi r^2 = M, so M I / D = I
-            P = I
-        else:
-            ok = D > 1e-12
-            P = torch.where(ok, M * I / torch.where(ok, D, torch.ones_like(D)), torch.zeros_like(I))
+        # disk kernel: D is None, int_B k = pi r^2 = M, so M I / D = I
+        P = cg.normalise(I, (4.0 * half_all[ta, 0] * half_all[ta, 1]).view(-1, 1), D)
         out[ta] = P.to(dt)
         cells += int(ta.numel()) * H * W
         geo["steps"].append(ta)

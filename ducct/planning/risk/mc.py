@@ -17,26 +17,21 @@ dtype, accumulated across chunks in float64).
 
 from __future__ import annotations
 
-import math
-
 import torch
 
-from ducct.planning.occupancy import LAM_FLOOR, box_occupancy_1d, principal_frame
-from ducct.planning.risk.common import PedGaussians, joint_occupancy_points, rollout_boxes
+from ducct.planning.occupancy import LAM_FLOOR, box_occupancy_1d
+from ducct.planning.risk.common import PedGaussians, rollout_boxes
+from ducct.planning.risk.geometry import CollisionGeometry
 
 
 def mc_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaussians, generator: torch.Generator):
     """positions (K, T, 2), robot_cov (T, 2, 2) -> (p (K, T), stderr (K, T))."""
     K, T, _ = positions.shape
     dev, dt = positions.device, positions.dtype
-    disk = cfg.kernel == "disk"
-    if disk:
-        r = cfg.l_combined
-        inflate, M = r, math.pi * r * r
-    else:
-        L = 0.5 * cfg.side
-        inflate, M = L, cfg.side**2
-    lo, hi = rollout_boxes(positions, inflate)  # (T, 2)
+    geo = CollisionGeometry.from_config(cfg)
+    disk = geo.region == "disk"
+    r, L, M = geo.radius, geo.half, geo.area
+    lo, hi = rollout_boxes(positions, geo.inflate)  # (T, 2)
     ext = hi - lo
     area = (ext[:, 0] * ext[:, 1]).to(torch.float64)  # (T,)
     N = int(cfg.n_mc)
@@ -44,7 +39,7 @@ def mc_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaus
     samples = lo.unsqueeze(1) + ext.unsqueeze(1) * u  # (T, N, 2)
 
     if not disk:
-        lam, cs, sn = principal_frame(robot_cov)  # (T, 2), (T,)
+        lam, cs, sn = geo.kernel_frame(robot_cov)  # (T, 2), (T,)
         rot = lambda z: torch.stack((cs.view(T, 1) * z[..., 0] + sn.view(T, 1) * z[..., 1],
                                      -sn.view(T, 1) * z[..., 0] + cs.view(T, 1) * z[..., 1]), dim=-1)
         s_rot = rot(samples)  # (T, N, 2) principal frame of Sigma_p,t
@@ -77,7 +72,7 @@ def mc_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaus
     chunk = int(cfg.mc_chunk)
     for j0 in range(0, N, chunk):
         j1 = min(N, j0 + chunk)
-        pj = joint_occupancy_points(samples[:, j0:j1], peds, cfg.clip_density)  # (T, c)
+        pj = geo.joint(samples[:, j0:j1], peds)  # (T, c)
         if disk:
             # |s - p|^2 = |s|^2 + |p|^2 - 2 p.s with coordinates relative to the box centre
             # (|.| <= a few m, so float32 resolves r^2 to ~1e-5 m^2): one batched matmul
