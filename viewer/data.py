@@ -105,6 +105,7 @@ class WorldInfo:
     start: tuple[float, float] = (2.0, 3.0)
     goal: tuple[float, float] = (38.0, 3.0)
     title: str = ""
+    risk: Any = None  # the run's controller.risk: the collision geometry the viewer draws
 
 
 # ----------------------------------------------------------------------------- config
@@ -140,6 +141,7 @@ def world_info_from_config(cfg: Any) -> WorldInfo:
     l_robot = _get(cfg, "controller", "risk", "l_robot", default=DEFAULT_L_ROBOT)
     l_person = _get(cfg, "controller", "risk", "l_person", default=DEFAULT_L_PERSON)
     info.l_combined = float(l_robot) + float(l_person)
+    info.risk = _get(cfg, "controller", "risk")
     info.dt = float(_get(cfg, "controller", "mppi", "dt", default=DEFAULT_DT))
     info.T = int(_get(cfg, "controller", "mppi", "T", default=info.T))
     for attr, key in (("start", "robot_start"), ("goal", "goal")):

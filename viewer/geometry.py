@@ -1,7 +1,10 @@
-"""Pure numpy geometry for the viewer: ellipses, occupancy fields, colours.
+"""Geometry for the viewer: ellipses, occupancy fields, colours.
 
 Nothing here imports viser; every function is a plain array transform so the scene
-can be checked without a browser. 2-D points are (x, y) in the map frame.
+can be checked without a browser. 2-D points are (x, y) in the map frame. The
+occupancy fields and the collision region are the planner's own
+(``ducct.planning.risk.CollisionGeometry`` of the run's ``controller.risk``): the viewer
+draws what was scored and owns no planning logic.
 """
 
 from __future__ import annotations
@@ -9,11 +12,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import torch
 
-try:  # scipy is a project dependency; fall back to math.erf if it is missing.
-    from scipy.special import erf as _erf
-except ImportError:  # pragma: no cover
-    _erf = np.vectorize(math.erf)
+from ducct.planning.risk.geometry import CollisionGeometry
 
 # --------------------------------------------------------------------------- ellipses
 
@@ -114,56 +115,71 @@ def gaussian_density(mean: np.ndarray, cov: np.ndarray, xs: np.ndarray, ys: np.n
     return np.exp(-0.5 * q) / (2.0 * np.pi * math.sqrt(det))
 
 
-def joint_occupancy(means: np.ndarray, covs: np.ndarray, xs: np.ndarray, ys: np.ndarray,
-                    window_sigma: float = 6.0) -> np.ndarray:
-    """P_joint = 1 - prod_o (1 - clip(N(x; mu_o, Sigma_o), 0, 1)) on the grid (ny, nx).
+def collision_geometry(info=None) -> CollisionGeometry:
+    """The planner's collision geometry for a run: ``CollisionGeometry.from_config`` of
+    the run's ``controller.risk`` (``info.risk``, a mapping), else the default square of
+    side ``info.l_combined`` (0.8 m)."""
+    risk = getattr(info, "risk", None)
+    if risk is not None:
+        try:
+            return CollisionGeometry.from_config(dict(risk.items()) if hasattr(risk, "items") else risk)
+        except (ValueError, TypeError):  # a config from another version: fall back to the square
+            pass
+    l = float(getattr(info, "l_combined", 0.8))
+    return CollisionGeometry("square", l, l)
 
-    means (P, 2), covs (P, 2, 2) of one horizon step (eq:joint_occ with the clipped
-    density of DESIGN.md section 4). Non-finite rows (absent pedestrians) are skipped;
-    each density is evaluated only within ``window_sigma`` standard deviations.
-    """
-    free = np.ones((len(ys), len(xs)))
+
+def joint_occupancy(means: np.ndarray, covs: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+                    geometry: CollisionGeometry | None = None) -> np.ndarray:
+    """P_joint (eq:joint_occ) on the grid (ny, nx), as the planner scores it:
+    ``geometry.joint_field`` (clipped densities unless the run's risk.clip_density is
+    false), float64. means (P, 2), covs (P, 2, 2) of one horizon step; non-finite rows
+    (absent pedestrians) are skipped."""
+    geometry = geometry or collision_geometry()
     means = np.asarray(means, dtype=np.float64).reshape(-1, 2)
     covs = np.asarray(covs, dtype=np.float64).reshape(-1, 2, 2)
+    ok = np.isfinite(means).all(axis=1) & np.isfinite(covs).all(axis=(1, 2))
     if len(xs) == 0 or len(ys) == 0:
-        return 1.0 - free
-    hx = (xs[-1] - xs[0]) / max(len(xs) - 1, 1)
-    hy = (ys[-1] - ys[0]) / max(len(ys) - 1, 1)
-    for mu, cov in zip(means, covs):
-        if not (np.isfinite(mu).all() and np.isfinite(cov).all()):
-            continue
-        sx = math.sqrt(max(cov[0, 0], 1e-12)) * window_sigma + hx
-        sy = math.sqrt(max(cov[1, 1], 1e-12)) * window_sigma + hy
-        i0, i1 = np.searchsorted(xs, [mu[0] - sx, mu[0] + sx])
-        j0, j1 = np.searchsorted(ys, [mu[1] - sy, mu[1] + sy])
-        if i1 <= i0 or j1 <= j0:
-            continue
-        p = np.clip(gaussian_density(mu, cov, xs[i0:i1], ys[j0:j1]), 0.0, 1.0)
-        free[j0:j1, i0:i1] *= 1.0 - p
-    return 1.0 - free
+        return np.zeros((len(ys), len(xs)))
+    f = geometry.joint_field(torch.as_tensor(means[ok]), torch.as_tensor(covs[ok]),
+                             torch.as_tensor(np.asarray(xs, dtype=np.float64)), torch.as_tensor(np.asarray(ys, dtype=np.float64)))
+    return f.numpy()
 
 
 def robot_occupancy(mean: np.ndarray, cov: np.ndarray, half_side: float, xs: np.ndarray,
-                    ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """eq:occ_closed_form on the grid: P_occ (ny, nx) and the principal axes R (2, 2).
-
-    P_occ(x) = 1/4 prod_i [erf((xi_i + L)/sqrt(2 lam_i)) - erf((xi_i - L)/sqrt(2 lam_i))],
-    xi = R^T (x - mean), Sigma = R diag(lam) R^T, L = l_combined / 2. A zero
-    covariance gives the box indicator.
-    """
+                    ys: np.ndarray, geometry: CollisionGeometry | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The planner's robot kernel on the grid: P_occ (ny, nx) and the region's axes R (2, 2)
+    (columns). ``geometry`` None: the square of side 2 half_side (eq:occ_closed_form,
+    axes = Sigma_p's principal frame, a zero covariance gives the box indicator); a disk
+    geometry gives 1[|x - mean| <= r] (DRA's deterministic robot)."""
+    geometry = geometry or CollisionGeometry("square", 2.0 * float(half_side), 2.0 * float(half_side))
     cov = 0.5 * (np.asarray(cov, dtype=np.float64) + np.asarray(cov, dtype=np.float64).T)
     if not np.isfinite(cov).all():
         cov = np.zeros((2, 2))
-    lam, rot = np.linalg.eigh(cov)
-    lam = np.clip(lam, 1e-12, None)
-    dx = xs[None, :] - mean[0]
-    dy = ys[:, None] - mean[1]
-    out = np.ones((len(ys), len(xs)))
-    for i in range(2):
-        xi = rot[0, i] * dx + rot[1, i] * dy
-        s = math.sqrt(2.0 * lam[i])
-        out = out * 0.5 * (_erf((xi + half_side) / s) - _erf((xi - half_side) / s))
-    return out, rot
+    X, Y = np.meshgrid(np.asarray(xs, dtype=np.float64), np.asarray(ys, dtype=np.float64), indexing="xy")
+    d = torch.as_tensor(np.stack((X - mean[0], Y - mean[1]), axis=-1))
+    cov_t = torch.as_tensor(cov)
+    _, c, s = geometry.kernel_frame(cov_t)
+    rot = np.array([[float(c), -float(s)], [float(s), float(c)]])
+    return geometry.occupancy(d, cov_t).numpy(), rot
+
+
+def region_outlines(geometry: CollisionGeometry, centre: np.ndarray, cov: np.ndarray, n: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """The region the planner scored around centre (2,), and the same grown by 1 sigma of
+    the robot belief along the region's axes (square) or by the largest sigma (disk):
+    two closed polygons (m, 2)."""
+    centre = np.asarray(centre, dtype=np.float64)[:2]
+    cov = np.nan_to_num(0.5 * (np.asarray(cov, dtype=np.float64) + np.asarray(cov, dtype=np.float64).T))
+    cov_t = torch.as_tensor(cov)
+    lam, c, s = geometry.kernel_frame(cov_t)
+    sig = lam.clamp(min=0.0).sqrt().numpy()
+    outline = geometry.outline(torch.as_tensor(centre), cov_t, n).numpy()
+    if geometry.region == "disk":
+        grown = centre + (outline - centre) * (1.0 + float(sig.max()) / geometry.radius)
+    else:
+        rot = np.array([[float(c), -float(s)], [float(s), float(c)]])
+        grown = rect_outline(centre, (geometry.half + sig[0], geometry.half + sig[1]), rot)
+    return outline, grown
 
 
 # --------------------------------------------------------------------------- colours

@@ -260,20 +260,19 @@ def _plan_nodes(nodes, cyc, info: WorldInfo, opts: ViewOptions, h: int, status: 
         hi = min(h, len(cyc.nominal) - 1)
         centre = tm[hi, :2] if has_tube else np.asarray(cyc.nominal, dtype=np.float64)[hi, :2]
         cov = tc[hi, :2, :2] if has_tube else np.zeros((2, 2))
-        half = 0.5 * info.l_combined
+        geo = g.collision_geometry(info)  # the region the planner scored (square, circumscribed, disk)
+        half = geo.extent
         if np.isfinite(centre).all():
-            lam, rot = np.linalg.eigh(0.5 * (cov + cov.T))
-            sig = np.sqrt(np.clip(lam, 0.0, None))
-            sq = g.rect_outline(centre, (half, half), rot)
-            grown = g.rect_outline(centre, (half + sig[0], half + sig[1]), rot)
+            sig = np.sqrt(np.clip(np.linalg.eigvalsh(0.5 * (cov + cov.T)), 0.0, None))
+            sq, grown = g.region_outlines(geo, centre, cov)
             seg = np.concatenate([g.closed_polyline_segments(sq[None]), g.closed_polyline_segments(grown[None])])
-            colors = np.concatenate([np.tile(np.array(COLORS["footprint"], np.uint8), (4, 2, 1)),
-                                     np.tile(np.array(COLORS["footprint_1s"], np.uint8), (4, 2, 1))])
+            colors = np.concatenate([np.tile(np.array(COLORS["footprint"], np.uint8), (len(sq), 2, 1)),
+                                     np.tile(np.array(COLORS["footprint_1s"], np.uint8), (len(grown), 2, 1))])
             nodes["/plan/footprint"] = Lines(g.lift(seg, Z["footprint"]), colors, 2.5)
             ext = half + 4.0 * float(sig.max()) + 0.2
             res = min(opts.field_res, 0.025)
             xs, ys = g.grid_centres(centre[0] - ext, centre[0] + ext, centre[1] - ext, centre[1] + ext, res)
-            p_occ, _ = g.robot_occupancy(centre, cov, half, xs, ys)
+            p_occ, _ = g.robot_occupancy(centre, cov, 0.5 * geo.side, xs, ys, geo)
             nodes["/plan/robot_occ"] = Image(g.field_rgba(p_occ, g.ROBOT_STOPS, 0.55), centre[0] - ext,
                                              centre[0] + ext, centre[1] - ext, centre[1] + ext, Z["robot_occ"], p_occ)
 
@@ -293,6 +292,6 @@ def _plan_nodes(nodes, cyc, info: WorldInfo, opts: ViewOptions, h: int, status: 
                                        COLORS["ped_tube_h"], 2.5)
     if opts.on("field"):
         xs, ys = g.grid_centres(0.0, info.length, 0.0, info.width, opts.field_res)
-        p = g.joint_occupancy(pm[:, h - 1], pc[:, h - 1], xs, ys)
+        p = g.joint_occupancy(pm[:, h - 1], pc[:, h - 1], xs, ys, g.collision_geometry(info))
         status["field_max"] = float(p.max())
         nodes["/field/p_joint"] = Image(g.field_rgba(p), 0.0, info.length, 0.0, info.width, Z["field"], p)
