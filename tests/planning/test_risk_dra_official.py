@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 
 from ducct.planning.critics.base import RolloutBatch
 from ducct.planning.critics.risk import RiskCritic

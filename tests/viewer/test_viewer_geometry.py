@@ -10,7 +10,7 @@ import torch
 
 from ducct.messages import PlannerInput, PoseBelief
 from ducct.planning.controller import Controller, ControllerConfig
-from ducct.planning.risk import CollisionGeometry, RiskConfig, estimate_risk, joint_occupancy_field
+from ducct.planning.risk import CollisionGeometry, RiskConfig, joint_occupancy_field
 from sim.harness.bench import synthetic_tube
 from sim.world.world import CorridorMap
 from viewer import geometry as g
