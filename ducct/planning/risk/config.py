@@ -27,6 +27,7 @@ NORMALISATIONS = ("paper", "area", "self")
 MODELS = ("paper", "exact")
 REGIONS = ("square", "disk")
 GRID_EVALS = ("interp", "direct")
+CONSTRAINTS = ("reject", "cost")
 
 
 @dataclass
@@ -53,7 +54,15 @@ class RiskConfig:
         (DRA's mean over the footprint).
     n_mc, mc_chunk: MC samples per step and samples per chunk (memory ~ 6 K T chunk
         floats).
-    sigma: chance-constraint level; a rollout is rejected if any P_hat_{k,t} > 1 - sigma.
+    clip_density: model=paper: pedestrian occupancy P_o = min(1, N(x; mu_o, Sigma_o))
+        (true, the paper's P_o in [0, 1]) or the bare density (false, as the official
+        DRA-MPPI code: ``dynamic_obstacles.py`` uses 1 - prod(1 - N) unclipped).
+    sigma: chance-constraint level (threshold 1 - sigma on P_hat_{k,t}).
+    constraint: how the chance constraint acts: ``reject`` (the paper: a rollout with any
+        P_hat_{k,t} > 1 - sigma is rejected) | ``cost`` (official DRA-MPPI,
+        ``jackal_objective.py``: a running cost constraint_cost * 1[P_hat_{k,t} > 1 - sigma]
+        added per step, nothing rejected).
+    constraint_cost: the per-step cost of ``constraint=cost`` (official: 20000).
     weight: lambda_risk of eq:risk_penalty (the critic's weight overrides it).
     grid_cells_per_sigma: cells per smallest relevant pedestrian std at each step
         (h_t = sigma_min,t / grid_cells_per_sigma), clamped to [grid_h_min, grid_h_max]
@@ -66,6 +75,12 @@ class RiskConfig:
     relevance_sigmas: a pedestrian counts at step t if its mean is within this many
         (largest) stds of the step's box; others contribute < exp(-sigmas^2/2).
     exact_nodes: Gauss-Legendre nodes per piece of the exact model's quadrature.
+    exact_robot_nodes: exact model, Sigma_p > 0 and >= 2 relevant pedestrians: Gauss-Hermite
+        nodes per axis of the expectation over the robot position that couples the
+        pedestrians (0: treat them as independent, the approximation before issue 11).
+    exact_couple_tol: a pedestrian enters the conditioned product at (k, t) only if its
+        P_o there exceeds this; the others are independent factors (their coupling error
+        is below their P_o), and entries with fewer than two above it keep the product.
     """
 
     estimator: str = "grid"
@@ -76,7 +91,10 @@ class RiskConfig:
     normalisation: str = "paper"
     l_robot: float = 0.3
     l_person: float = 0.5
+    clip_density: bool = True
     sigma: float = 0.95
+    constraint: str = "reject"
+    constraint_cost: float = 20000.0
     weight: float = 1.0
     n_mc: int = 20000
     mc_chunk: int = 512
@@ -88,6 +106,8 @@ class RiskConfig:
     grid_upsample: int = 2
     relevance_sigmas: float = 6.0
     exact_nodes: int = 20
+    exact_robot_nodes: int = 4
+    exact_couple_tol: float = 1e-4
 
     def __post_init__(self) -> None:
         for key, allowed in (
@@ -98,6 +118,7 @@ class RiskConfig:
             ("footprint", FOOTPRINTS),
             ("normalisation", NORMALISATIONS),
             ("grid_eval", GRID_EVALS),
+            ("constraint", CONSTRAINTS),
         ):
             v = getattr(self, key)
             if v not in allowed:
@@ -110,6 +131,14 @@ class RiskConfig:
         for key in ("n_mc", "mc_chunk", "grid_max_cells", "grid_upsample", "exact_nodes"):
             if int(getattr(self, key)) < 1:
                 raise ValueError(f"risk.{key} must be >= 1, got {getattr(self, key)}")
+        if not 0.0 <= self.exact_couple_tol < 1.0:
+            raise ValueError(f"risk.exact_couple_tol must be in [0, 1), got {self.exact_couple_tol}")
+        if int(self.exact_robot_nodes) < 0:
+            raise ValueError(f"risk.exact_robot_nodes must be >= 0, got {self.exact_robot_nodes}")
+        if not isinstance(self.clip_density, bool):
+            raise ValueError(f"risk.clip_density must be true or false, got {self.clip_density!r}")
+        if self.constraint_cost < 0:
+            raise ValueError(f"risk.constraint_cost must be >= 0, got {self.constraint_cost}")
         if self.weight < 0:
             raise ValueError(f"risk.weight must be >= 0, got {self.weight}")
         if self.grid_h_min > self.grid_h_max:

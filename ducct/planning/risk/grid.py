@@ -49,8 +49,9 @@ from collections import OrderedDict
 
 import torch
 
-from ducct.planning.occupancy import _quadrant_disk_area, box_kernel_antiderivative, principal_frame
+from ducct.planning.occupancy import _quadrant_disk_area, box_kernel_antiderivative
 from ducct.planning.risk.common import PedGaussians, box_relevance, rollout_boxes
+from ducct.planning.risk.geometry import CollisionGeometry
 
 
 def _trapezoid_cdf(d: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -233,8 +234,9 @@ def _grid_precision(g: PedGaussians, cs: torch.Tensor, sn: torch.Tensor):
     return a1 * a1 * il1 + a2 * a2 * il2, a1 * b1 * il1 + a2 * b2 * il2, b1 * b1 * il1 + b2 * b2 * il2
 
 
-def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, separable: bool) -> torch.Tensor:
-    """prod_o (1 - min(1, N(x; mu_o, Sigma_o))) (Ta, H, W) at the grid nodes.
+def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, separable: bool, clip: bool = True) -> torch.Tensor:
+    """prod_o (1 - min(1, N(x; mu_o, Sigma_o))) (Ta, H, W) at the grid nodes (clip=False:
+    the bare densities, factors may be negative).
 
     With the pedestrian mean at grid coordinates (c1, c2), d1 = u1_i - c1, d2 = u2_j - c2
     and M = Sigma_o^-1 in the grid frame, the log-density is
@@ -265,7 +267,7 @@ def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, s
         left = torch.stack((A, torch.ones_like(A), C), dim=-1).reshape(Ta * Nr, H, 3)
         right = torch.stack((torch.ones_like(B), B, d2), dim=-2).reshape(Ta * Nr, 3, W)
         om = torch.bmm(left, right).exp_().neg_().add_(1.0)
-    om = om.clamp_(min=0.0).view(Ta, Nr, H, W)
+    om = (om.clamp_(min=0.0) if clip else om).view(Ta, Nr, H, W)
     return torch.prod(om, dim=1) if Nr > 1 else om[:, 0]
 
 
@@ -339,7 +341,7 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
         if not bool(sel.any()):
             continue
         gs, pvs = (g, sel) if sel.shape[1] == 1 else _gather_sub(g, sel)
-        part = _one_minus_on_grid(gs, pvs, ctr, cs, sn, u1, u2, separable=flag)
+        part = _one_minus_on_grid(gs, pvs, ctr, cs, sn, u1, u2, separable=flag, clip=cfg.clip_density)
         om = part if om is None else om.mul_(part)
     f = om.neg_().add_(1.0)  # P_joint (Ta, H, W) at the cell centres
     if cover is not None:
@@ -435,29 +437,20 @@ def grid_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGa
     dict) receives the per-step grid geometry (steps, h1, h2, n1, n2, theta, cells)."""
     K, T, _ = positions.shape
     dev, dt = positions.device, positions.dtype
-    disk = cfg.kernel == "disk"
-    if disk:
-        r, L = cfg.l_combined, None
-        inflate, M = r, math.pi * r * r
-    else:
-        r, L = None, 0.5 * cfg.side
-        inflate, M = L, cfg.side**2
+    cg = CollisionGeometry.from_config(cfg)
+    disk = cg.region == "disk"
+    r, L = (cg.radius, None) if disk else (None, cg.half)
     out = positions.new_zeros(T, K)
     if peds.n == 0:
         return out.transpose(0, 1)
-    lo, hi = rollout_boxes(positions, inflate)
+    lo, hi = rollout_boxes(positions, cg.inflate)
     rel = box_relevance(lo, hi, peds.mean, peds.sd_max, cfg.relevance_sigmas)  # (T, N)
     ta_all = rel.any(dim=1).nonzero().squeeze(1)
     if ta_all.numel() == 0:
         return out.transpose(0, 1)
     ctr_all = 0.5 * (lo + hi)
     half_all = 0.5 * (hi - lo)
-    if disk:
-        lam_all = positions.new_zeros(T, 2)
-        cs_all = positions.new_ones(T)
-        sn_all = positions.new_zeros(T)
-    else:
-        lam_all, cs_all, sn_all = principal_frame(robot_cov)
+    lam_all, cs_all, sn_all = cg.kernel_frame(robot_cov)
     e1_all = cs_all.abs() * half_all[:, 0] + sn_all.abs() * half_all[:, 1]  # rotated bounding box
     e2_all = sn_all.abs() * half_all[:, 0] + cs_all.abs() * half_all[:, 1]
     if disk:
@@ -480,16 +473,8 @@ def grid_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGa
             cfg, disk, L, r, H, W, ctr_all[ta], half_all[ta], lam_all[ta], cs_all[ta], sn_all[ta],
             e1_all[ta], e2_all[ta], pos_T[ta], peds, rel[ta], ta,
         )
-        if cfg.normalisation == "paper":
-            A_t = (4.0 * half_all[ta, 0] * half_all[ta, 1]).view(-1, 1)
-            P = M / A_t * I
-        elif cfg.normalisation == "area":
-            P = I
-        elif D is None:  # disk kernel: int_B k = pi r^2 = M, so M I / D = I
-            P = I
-        else:
-            ok = D > 1e-12
-            P = torch.where(ok, M * I / torch.where(ok, D, torch.ones_like(D)), torch.zeros_like(I))
+        # disk kernel: D is None, int_B k = pi r^2 = M, so M I / D = I
+        P = cg.normalise(I, (4.0 * half_all[ta, 0] * half_all[ta, 1]).view(-1, 1), D)
         out[ta] = P.to(dt)
         cells += int(ta.numel()) * H * W
         geo["steps"].append(ta)
