@@ -104,6 +104,14 @@ def test_all_rollouts_in_collision_stop_and_abort_after_the_failure_tolerance():
     cfg = _cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
                 "episode.time_limit_s=5",
                 "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 0.0}]"])
-    summary = run_episode(cfg)
+    ep = Episode(cfg)
+    while not ep.done:
+        ep.step()
+    summary = ep.summary()
     assert summary["outcome"] == "aborted" and summary["success"] is False
     assert summary["n_steps"] == 7 and summary["n_failed_cycles"] == 7 and summary["n_retries"] == 7
+    assert all(r["failed"] and r["retries"] == 1 and r["v_cmd"] == 0.0 for r in ep.rows)
+    # SF: sf sums every step's sf_step; sf_1hz only the 1 Hz ticks (t = 0.05 s only, in 0.35 s)
+    sf_step = [r["sf_step"] for r in ep.rows]
+    assert min(sf_step) > 0.0
+    assert summary["sf"] == pytest.approx(sum(sf_step)) and summary["sf_1hz"] == pytest.approx(sf_step[0])
