@@ -30,8 +30,9 @@ class ControllerConfig:
     """``critics`` maps a registered critic name to its parameters (``weight`` plus the
     keys of that critic's ``Params`` dataclass, checked here); ``risk`` configures the risk
     critic, which runs when ``use_risk`` (so it cannot also be listed in ``critics``);
-    ``path``: the plan's resolution and pruning (Nav2's PathHandler); ``robot_uncertainty`` = none (deterministic robot, DRA/Vanilla) or
-    tube (one-tube UT of the localization belief, DUCCT); ``failure_tolerance_s``: Nav2
+    ``path``: the plan's resolution and pruning (Nav2's PathHandler); ``robot_uncertainty``
+    = none (deterministic robot, DRA/Vanilla) or tube (one-tube UT of the localization
+    belief, DUCCT); ``failure_tolerance_s``: Nav2
     controller server's ``failure_tolerance`` (nav2_bringup's 0.3 s; -1 = never abort): how
     long consecutive failed cycles (every rollout in collision, see ``Controller.step``)
     may last before the episode ends as ``aborted``."""
@@ -71,15 +72,15 @@ class Controller:
             generator = torch.Generator(device=self.device).manual_seed(0)
         self.mppi = Mppi(cfg.mppi, self.device, generator)
         self.goal = torch.as_tensor(np.asarray(goal, dtype=np.float32)[:2], device=self.device)
-        path_t = densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
-                         cfg.path.resolution)
-        self.plan = path_t  # (M, 2) a Nav2-like plan: a point every resolution metres
+        # (M, 2) a Nav2-like plan: a point every cfg.path.resolution metres
+        self.plan = densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
+                            cfg.path.resolution)
         self.blocked_radius = cfg.risk.l_robot + cfg.risk.l_person
         walls = torch.as_tensor(np.asarray(corridor.walls, dtype=np.float32), device=self.device)
         self.critics = []
         for name, params in cfg.critics.items():
             critic = CRITICS[name](**dict(params or {}))
-            critic.path, critic.walls = path_t, walls
+            critic.walls = walls
             self.critics.append(critic)
         if cfg.use_risk:
             self.critics.append(CRITICS["risk"](cfg.risk, generator=generator))
