@@ -16,7 +16,8 @@ free-form ``controller.critics`` mapping expanded from conf/), with:
   is the first ``[...]`` of that text.
 
 tests/harness/test_configdoc.py checks that the committed docs/config.md equals this
-output.
+output: after a schema or conf/ change, regenerate it. Keys that nothing documents are
+listed at the end of the file (document them at their field, or in ``MEANINGS``).
 """
 
 from __future__ import annotations
@@ -98,31 +99,59 @@ MEANINGS = {
     "controller.critics.costmap.inscribed_radius": "robot inscribed radius of the costmap [m]",
     "controller.critics.costmap.obstacle_radius": "pedestrian radius added in the costmap [m]",
     "controller.critics.costmap.collision_cost": "cost of a lethal (colliding) pose",
+    # Nav2 path critics' parameters (kept here for the typed critic parameters; unused keys are ignored)
+    "controller.critics.goal.threshold_to_consider": "goal critic active within this distance of the goal [m]",
+    "controller.critics.path_follow.offset_from_furthest": "PathFollow's target: this many path points beyond "
+                                                           "the furthest one a rollout reached (Nav2)",
+    "controller.critics.path_follow.threshold_to_consider": "PathFollow off within this distance of the goal [m]",
+    "controller.critics.path_align.offset_from_furthest": "PathAlign on only when the furthest reached path point "
+                                                          "is at least this many points ahead (Nav2)",
+    "controller.critics.path_align.trajectory_point_step": "PathAlign scores every N-th rollout point (Nav2)",
+    "controller.critics.path_align.threshold_to_consider": "PathAlign off within this distance of the goal [m]",
+    "controller.critics.path_align.occupancy_check_min_distance": "path length over which "
+                                                                  "max_path_occupancy_ratio is measured [m]",
+    "controller.critics.path_angle.weight": "path-angle critic weight (Nav2 PathAngleCritic)",
+    "controller.critics.path_angle.offset_from_furthest": "PathAngle's target: this many path points beyond the "
+                                                          "furthest one a rollout reached (Nav2)",
+    "controller.critics.path_angle.threshold_to_consider": "PathAngle off within this distance of the goal [m]",
+    "controller.critics.path_angle.max_angle_to_furthest": "PathAngle penalises a heading further than this from "
+                                                           "the target point [rad]",
 }
 
 
 # ----------------------------------------------------------------------------- source reading
 
 def field_comments(cls) -> dict[str, str]:
-    """name -> the inline ``# comment`` of its line in the class body."""
-    try:
-        src = inspect.getsource(cls)
-    except (OSError, TypeError):
-        return {}
-    out = {}
-    for line in src.splitlines():
-        m = re.match(r"^\s{4}(\w+)\s*:[^#]*#\s*(.+)$", line)
-        if m and m.group(1) not in out:
-            out[m.group(1)] = m.group(2).strip()
+    """name -> the inline ``# comment`` of its line in the class body (or a base class')."""
+    out: dict[str, str] = {}
+    for c in (k for k in cls.__mro__ if dataclasses.is_dataclass(k)):
+        try:
+            src = inspect.getsource(c)
+        except (OSError, TypeError):
+            continue
+        for line in src.splitlines():
+            m = re.match(r"^\s{4}(\w+)\s*:[^#]*#\s*(.+)$", line)
+            if m and m.group(1) not in out:
+                out[m.group(1)] = m.group(2).strip()
     return out
 
 
 def docstring_entries(cls) -> dict[str, str]:
     """name -> text of ``name: text`` entries of the class docstring (``a, b: text``
-    documents both)."""
-    doc = inspect.getdoc(cls) or ""
-    if cls.__doc__ is None or doc.startswith(cls.__name__ + "("):  # dataclass' generated signature
+    documents both; base classes' entries where the class has none)."""
+    out: dict[str, str] = {}
+    for base in cls.__mro__[1:]:
+        if dataclasses.is_dataclass(base):
+            for k, v in _own_docstring_entries(base).items():
+                out.setdefault(k, v)
+    return {**out, **_own_docstring_entries(cls)}
+
+
+def _own_docstring_entries(cls) -> dict[str, str]:
+    doc = cls.__doc__ or ""
+    if not doc or doc.startswith(cls.__name__ + "("):  # dataclass' generated signature
         return {}
+    doc = inspect.cleandoc(doc)
     text = " ".join(doc.split("\n\n")[0:]).replace("\n", "\n")
     ms = list(_DOC_ENTRY.finditer(text))
     out = {}
@@ -349,20 +378,38 @@ def rows(conf_dir: Path | None = None) -> list[Row]:
             default = "the rows below" if key == "controller.critics" else _default_cell(key, composed)
             out.append(Row(key, _type_name(tp), _fmt(_default_of(f)), default,
                            "; ".join(rng.get(f.name, [])), unit, meaning))
-            if key == "controller.critics":  # free-form mapping: expand what conf/ sets
+            if key == "controller.critics":  # a mapping: expand what conf/ sets, typed by the critic's Params
                 for sub in _leaves(_get(composed["vanilla"], key), key):
-                    c = _clean(ycom.get(sub) or MEANINGS.get(sub, ""))
-                    u = m.group(1) if (m := _UNIT.search(c)) else ""
-                    out.append(Row(sub, type(_get(composed["vanilla"], sub)).__name__, "—",
-                                   _default_cell(sub, composed), "", u, c))
+                    out.append(_critic_row(sub, composed, ycom))
 
     walk(Config, "")
-    return out
+    return [r for r in out if "." not in r.key] + [r for r in out if "." in r.key]  # top-level keys together
 
 
 def _clean(text: str) -> str:
     """No internal bookkeeping in the reference ("(issue 7: ..." -> "(...")."""
     return re.sub(r"\bissue \d+:\s*", "", text)
+
+
+def _critic_row(key: str, composed: dict, ycom: dict) -> Row:
+    """Row of ``controller.critics.<critic>.<param>``: type, default, range and meaning
+    from the critic's ``Params`` dataclass when it declares one, else from conf/."""
+    from ducct.planning.critics import CRITICS
+
+    _, _, critic, param = key.split(".", 3)
+    params = getattr(CRITICS.get(critic), "Params", None)
+    f = {x.name: x for x in dataclasses.fields(params)}.get(param) if dataclasses.is_dataclass(params) else None
+    if f is not None:
+        tp = _type_name(typing.get_type_hints(params).get(param, f.type))
+        meaning = (field_comments(params).get(param) or docstring_entries(params).get(param) or ycom.get(key)
+                   or MEANINGS.get(key, ""))
+        schema, allowed = _fmt(_default_of(f)), "; ".join(ranges(params).get(param, []))
+    else:
+        tp, meaning, schema, allowed = type(_get(composed["vanilla"], key)).__name__, \
+            ycom.get(key) or MEANINGS.get(key, ""), "—", ""
+    meaning = _clean(meaning)
+    unit = m.group(1) if (m := _UNIT.search(meaning)) else ""
+    return Row(key, tp, schema, _default_cell(key, composed), allowed, unit, meaning)
 
 
 def _leaves(d, prefix: str):
@@ -400,6 +447,9 @@ def render(conf_dir: Path | None = None) -> str:
                       "|:--|:--|:--|:--|:--|:--|:--|"]
         lines.append("| " + " | ".join(_cell(x) for x in (f"`{r.key}`", r.type, r.default, r.schema_default,
                                                          r.allowed, r.unit, r.meaning)) + " |")
+    bare = [r.key for r in rs if not r.meaning]
+    lines += ["", "## Keys without a description", "",
+              ", ".join(f"`{k}`" for k in bare) if bare else "None."]
     return "\n".join(lines) + "\n"
 
 

@@ -39,7 +39,6 @@ def test_every_schema_key_has_a_row_with_a_meaning(rows):
     keys = list(_leaf_keys(Config))
     assert len(keys) > 100 and set(keys) <= set(rows)
     assert [k for k, r in rows.items() if not r.meaning] == []
-    assert set(configdoc.MEANINGS) <= set(rows), "MEANINGS names a key the schema no longer has"
 
 
 def test_rows_hand_checked(rows):
