@@ -76,7 +76,8 @@ class Episode:
         self.sf_samples: list[float] = []
         self.next_sf_t = 0.0
         self.success = False
-        self.aborted = False  # Nav2's FollowPath abort: failed cycles beyond failure_tolerance_s
+        self.aborted = False  # the navigation failed: episode.follow_path_attempts controller aborts
+        self.n_aborts = 0  # controller aborts (Nav2 FollowPath: failed cycles beyond failure_tolerance_s)
         self.n_failing = 0  # consecutive failed cycles
         self.done = False
         self.step_index = 0
@@ -149,8 +150,13 @@ class Episode:
         self.step_index += 1
         self.success = bool(np.linalg.norm(truth.robot_pose[:2] - self.goal) < cfg.episode.goal_radius)
         self.n_failing = self.n_failing + 1 if record.failed else 0
-        tol = cfg.controller.failure_tolerance_s  # Nav2: abort once failing for longer than it
-        self.aborted = not self.success and tol >= 0 and self.n_failing * cfg.world.dt > tol + 1e-9
+        tol = cfg.controller.failure_tolerance_s  # Nav2: the controller aborts once failing for longer than it
+        if not self.success and tol >= 0 and self.n_failing * cfg.world.dt > tol + 1e-9:
+            # the navigator retries FollowPath (its recovery actions are not simulated: the
+            # robot has braked, the controller starts again from a zero warm start)
+            self.n_aborts += 1
+            self.n_failing = 0
+        self.aborted = self.n_aborts >= cfg.episode.follow_path_attempts
         self.done = self.success or self.aborted or truth.t >= cfg.episode.time_limit_s - 1e-9
         self.last_record, self.last_tube = record, tube
         return row
@@ -176,6 +182,7 @@ class Episode:
             "prediction_ms_median": float(steps["prediction_ms"].median()),
             "n_all_rejected": int(steps["all_rejected"].sum()),
             "n_failed_cycles": int(steps["failed"].sum()),
+            "n_controller_aborts": self.n_aborts,
             "n_retries": int(steps["retries"].sum()),
             **{k: int(steps[k].sum()) for k in ("n_nonfinite_inputs", "n_nonfinite_rollouts", "n_warm_start_resets")},
             "nonfinite_inputs_by_channel": dict(self.guard.totals),

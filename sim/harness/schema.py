@@ -47,11 +47,17 @@ class EpisodeConfig:
     goal_radius: float = 2.0
     sf_sample_hz: float = 1.0  # the sampling rate of episode.json's sf_1hz
     sf_atan2_swap: bool = False  # the evaluator's sfm.py atan2(t_x, t_y) argument order
+    # Nav2's default navigator (navigate_to_pose_w_replanning_and_recovery.xml): FollowPath is
+    # retried once (RecoveryNode number_of_retries=1) inside NavigateRecovery (number_of_retries=6),
+    # so the 14th controller abort fails the navigation; 1 = the first abort ends the episode
+    follow_path_attempts: int = 14
 
     def __post_init__(self):
         for key in ("time_limit_s", "goal_radius", "sf_sample_hz"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"episode.{key} must be > 0, got {getattr(self, key)}")
+        if self.follow_path_attempts < 1:
+            raise ValueError(f"episode.follow_path_attempts must be >= 1, got {self.follow_path_attempts}")
 
 
 @dataclass

@@ -106,9 +106,11 @@ def test_all_rollouts_in_collision_stop_and_abort_after_the_failure_tolerance():
     # the 0.8 m lethal zone even with the detection noise (std 0.05 m),
     # from the first rollout step on, so every rollout collides (Nav2's fail_flag); each
     # cycle resets + retries once (retry_attempt_limit 1), then brakes (from rest: zero).
-    # 0.3 s tolerance at dt 0.05: the 7th consecutive failed cycle (0.35 s > 0.3 s) aborts.
+    # 0.3 s tolerance at dt 0.05: the 7th consecutive failed cycle (0.35 s > 0.3 s) aborts
+    # FollowPath; with follow_path_attempts 1 that ends the navigation (the navigator's retries
+    # are tested below).
     cfg = _cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
-                "episode.time_limit_s=5",
+                "episode.time_limit_s=5", "episode.follow_path_attempts=1",
                 "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 0.0}]"])
     ep = Episode(cfg)
     while not ep.done:
@@ -121,3 +123,22 @@ def test_all_rollouts_in_collision_stop_and_abort_after_the_failure_tolerance():
     sf_step = [r["sf_step"] for r in ep.rows]
     assert min(sf_step) > 0.0
     assert summary["sf"] == pytest.approx(sum(sf_step)) and summary["sf_1hz"] == pytest.approx(sf_step[0])
+
+
+def test_the_navigator_retries_follow_path_until_its_attempts_are_spent():
+    """Nav2's default navigator retries an aborted FollowPath. The blocked scene above aborts
+    the controller every 7 failed cycles (the streak restarts after each abort): with 2
+    attempts the navigation fails at the 2nd abort, 14 cycles in; with 3 the third attempt
+    finds a way out (a reversing rollout clears the lethal zone) and the episode goes on."""
+    base = ["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
+            "episode.time_limit_s=5",
+            "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 0.0}]"]
+    out = {}
+    for attempts in (2, 3):
+        ep = Episode(_cfg(base + [f"episode.follow_path_attempts={attempts}"]))
+        while not ep.done:
+            ep.step()
+        out[attempts] = ep.summary()
+    assert out[2]["outcome"] == "aborted" and out[2]["n_controller_aborts"] == 2
+    assert out[2]["n_steps"] == 14 and out[2]["n_failed_cycles"] == 14
+    assert out[3]["outcome"] == "timeout" and out[3]["n_controller_aborts"] == 2 and out[3]["n_steps"] == 100
