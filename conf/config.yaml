@@ -7,6 +7,7 @@ defaults:
   - localization: amcl
   - calibration/localization: standard
   - calibration/prediction: standard
+  - calibration/online: none         # none | aci | aci_cdt (issue 14, docs/online-calibration.md)
   - scenario: c3p3
   - world: default
   - tracking: default

@@ -120,6 +120,12 @@ class GoalDirectedPredictor:
         # tube covariance from Sigma_init is the same for every pedestrian: precompute
         self._cov_init = self.propagate_cov(self.sigma_init[None])[0]  # (T, 4, 4)
         self.last_targets: dict[int, int] = {}
+        self.cov_scale: np.ndarray | None = None  # (T,) online calibration's s_h (issue 14)
+
+    def set_cov_scale(self, scale: np.ndarray | None) -> None:
+        """Multiply the tube's step-h position covariance by scale[h - 1] (T,) from now on
+        (ducct.estimation.online_calibration); None restores the unscaled tube."""
+        self.cov_scale = None if scale is None else np.asarray(scale, dtype=float).reshape(int(self.cfg.T))
 
     # -- covariance -----------------------------------------------------------------
     def propagate_cov(self, S0: np.ndarray) -> np.ndarray:
@@ -189,6 +195,8 @@ class GoalDirectedPredictor:
             cov = self.propagate_cov(P)[:, :, :2, :2]
         else:
             cov = np.broadcast_to(self._cov_init[None, :, :2, :2], (N, T, 2, 2))
+        if self.cov_scale is not None:
+            cov = cov * self.cov_scale[None, :, None, None]
         return mean, cov
 
     def predict(self, tracker: PedestrianTracker, device: str | torch.device | None = None) -> PredictionTube:

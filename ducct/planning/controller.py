@@ -71,6 +71,12 @@ class Controller:
     def reset(self) -> None:
         self.mppi.reset()
 
+    def set_risk_threshold(self, threshold: float) -> None:
+        """Set the chance-constraint rejection threshold 1 - sigma (online CDT, issue 14)."""
+        for critic in self.critics:
+            if critic.name == "risk":
+                critic.threshold = float(threshold)
+
     def robot_cov(self, x0: torch.Tensor, P0: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor]:
         """One-tube position covariance (T+1, 2, 2) along the warm start (paper Sec. IV-A)."""
         T = self.cfg.mppi.T

@@ -19,6 +19,7 @@ import torch
 
 from ducct.estimation.consistency import ConsistencyAccumulator
 from ducct.estimation.localization import AmclLocalizer
+from ducct.estimation.online_calibration import OnlineCalibration
 from ducct.estimation.prediction import GoalDirectedPredictor
 from ducct.estimation.tracking import PedestrianTracker
 from ducct.messages import PlannerInput, PoseBelief
@@ -68,6 +69,9 @@ class Episode:
                                      device=self.device, generator=gen)
         self.consistency = ConsistencyAccumulator(cfg.prediction.T)
         self.l_combined = cfg.controller.risk.l_robot + cfg.controller.risk.l_person
+        oc = cfg.calibration.online  # issue 14: tube ACI (+ CDT of 1 - sigma), from tracks/detections only
+        self.online = None if oc.mode == "none" else OnlineCalibration(
+            oc, cfg.prediction.T, cfg.prediction.dt, cfg.controller.risk.threshold, self.l_combined)
         self.rows: list[dict] = []
         self.cycles = CycleLog(cfg.log.record_every, cfg.log.n_rollouts, truth.ped_ids, cfg.controller.mppi.T) \
             if cfg.log.cycles else None
@@ -90,7 +94,19 @@ class Episode:
         belief = self.belief()
         t_loc = time.perf_counter()
         self.tracker.update(self.frame.detections)
+        online_ms = 0.0
+        if self.online is not None:
+            t_on = time.perf_counter()
+            self.online.before_prediction(self.tracker, self.frame.detections, belief)
+            self.predictor.set_cov_scale(self.online.scales)
+            if self.online.threshold is not None:
+                self.controller.set_risk_threshold(self.online.threshold)
+            online_ms = (time.perf_counter() - t_on) * 1e3
         tube = self.predictor.predict(self.tracker)
+        if self.online is not None:
+            t_on = time.perf_counter()
+            self.online.after_prediction(self.tracker.t if self.tracker.t is not None else truth_now.t, tube)
+            online_ms += (time.perf_counter() - t_on) * 1e3
         t_pred = time.perf_counter()
         self.consistency.add(truth_now, belief, tube)
         det = self.frame.detections
@@ -128,6 +144,9 @@ class Episode:
         row.update(record.timings_ms)
         row["localization_ms"] = (t_loc - t_est) * 1e3
         row["prediction_ms"] = (t_pred - t_loc) * 1e3
+        if self.online is not None:
+            row.update(self.online.row())
+            row["online_ms"] = online_ms
         self.rows.append(row)
         if self.cycles is not None:
             self.cycles.add_step(truth_now.t, truth_now.robot_pose, belief.mean, cov, truth_now.ped_ids,
@@ -158,6 +177,10 @@ class Episode:
             "n_all_rejected": int(steps["all_rejected"].sum()),
         }
         out.update(self.consistency.summary())
+        if self.online is not None:
+            out.update(self.online.summary())
+            out["online_ms_median"] = float(steps["online_ms"].median())
+            out["online_ms_p95"] = float(steps["online_ms"].quantile(0.95))
         return out
 
     def save(self, extra: dict | None = None) -> dict:

@@ -15,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ducct.estimation.calibration import LocalizationCalibration, PredictionCalibration
 from ducct.estimation.localization import AmclConfig
+from ducct.estimation.online_calibration import OnlineCalibrationConfig
 from ducct.estimation.prediction import PredictorConfig
 from ducct.estimation.tracking import TrackerConfig
 from ducct.planning.controller import ControllerConfig
@@ -38,6 +39,7 @@ class LocalizationConfig:
 class CalibrationConfig:
     localization: LocalizationCalibration = field(default_factory=LocalizationCalibration)
     prediction: PredictionCalibration = field(default_factory=PredictionCalibration)
+    online: OnlineCalibrationConfig = field(default_factory=OnlineCalibrationConfig)
 
 
 @dataclass

@@ -16,7 +16,7 @@ Unknown keys raise a ValueError naming them.
 
 score(batch):
   * P_hat = estimate_risk(cfg, batch.states[:, 1:, :2], batch.robot_cov[1:], batch.inp.tube)
-  * batch.risk = P_hat (K, T); batch.reject |= (P_hat > 1 - sigma).any(1)
+  * batch.risk = P_hat (K, T); batch.reject |= (P_hat > self.threshold).any(1), threshold = 1 - sigma unless set online
   * returns weight * sum_t P_hat_{k,t} (K,)
   * batch.extras["risk_stderr"] (K, T) for estimator=mc, batch.extras["risk_info"].
 
@@ -50,6 +50,7 @@ class RiskCritic(Critic):
         self.cfg = cfg
         self.params = dict(params)
         self.seed = int(seed)
+        self.threshold = cfg.threshold  # 1 - sigma; online CDT (issue 14) moves it via Controller.set_risk_threshold
         self._gen: torch.Generator | None = generator
 
     def generator(self, device: torch.device) -> torch.Generator:
@@ -69,7 +70,7 @@ class RiskCritic(Critic):
         res = estimate_risk(self.cfg, pos, rc, tube, gen)
         risk = res.p
         batch.risk = risk
-        batch.reject = batch.reject | (risk > self.cfg.threshold).any(dim=1)
+        batch.reject = batch.reject | (risk > self.threshold).any(dim=1)
         if res.stderr is not None:
             batch.extras["risk_stderr"] = res.stderr
         batch.extras["risk_info"] = res.info
