@@ -63,7 +63,7 @@ class OnlineCalibrationConfig:
     mode: str = "none"
     alpha: float = 0.05  # target miscoverage of the (1 - alpha) chi2_2 ellipse, per horizon step
     step_size: float = 0.05  # eta of the ACI update of log s_h (per scored observation)
-    scale_min: float = 1e-3
+    scale_min: float = 1e-4
     scale_max: float = 1e4
     track_cov: bool = True  # add the tracker's posterior position covariance to the score's
     epsilon: float = 0.01  # CDT target rate of observed near-collision steps
@@ -97,7 +97,7 @@ class TubeAci:
     """
 
     def __init__(self, T: int, dt: float, alpha: float = 0.05, step_size: float = 0.05,
-                 scale_min: float = 1e-3, scale_max: float = 1e4, track_cov: bool = True) -> None:
+                 scale_min: float = 1e-4, scale_max: float = 1e4, track_cov: bool = True) -> None:
         OnlineCalibrationConfig(mode="aci", alpha=alpha, step_size=step_size, scale_min=scale_min,
                                 scale_max=scale_max)  # validates
         self.T, self.dt, self.R = int(T), float(dt), int(T) + 1

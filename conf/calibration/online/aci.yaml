@@ -5,6 +5,6 @@
 mode: aci
 alpha: 0.05        # target miscoverage per horizon step
 step_size: 0.05    # eta: log s_h += eta (misses - alpha * scores) each step
-scale_min: 1.0e-3
+scale_min: 1.0e-4
 scale_max: 1.0e4
 track_cov: true    # add the tracker's posterior position covariance to the score's
