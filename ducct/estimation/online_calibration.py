@@ -4,15 +4,26 @@ chance-constraint level in :mod:`ducct.planning.risk.cdt`.
 
 Score (no ground truth). The tube made at step k for pedestrian i says its position at
 step k + h is N(mu_h, S_h), S_h = s_h(k) Sigma_h the scaled covariance the planner was
-given. When the pedestrian is *detected again* at step k + h (its track was updated
-this step, not coasting), the tracker's posterior N(m, P) is the robot's best
-observation of that position; its error adds to the prediction's, so the score is
+given. When the pedestrian is *detected again* at step k + h, the outcome is compared with
+it (``outcome``):
 
-    d2 = (m - mu_h)^T (S_h + P_pos)^-1 (m - mu_h),   miss = 1[d2 > chi2_2.ppf(1 - alpha)]
+* ``detection`` (default): the raw detection z = x + v, v ~ N(0, R) with the detector's
+  R = std^2 I the tracker also uses. v is fresh noise, independent of everything the
+  prediction was made from, so under a consistent tube z - mu_h ~ N(0, Sigma_h + R):
 
-(``track_cov = false`` drops P_pos). A score is formed only once its outcome exists:
-the tube of step k is scored at h = 1..T at steps k + 1..k + T (never at h = 0, never
-beyond T), per pedestrian id, each (k, h, id) once.
+      d2 = (z - mu_h)^T (S_h + R)^-1 (z - mu_h),   miss = 1[d2 > chi2_2.ppf(1 - alpha)];
+
+* ``track``: the tracker's posterior N(m, P) of a track updated this step, with
+  S_h + P_pos. This is *not* a consistent score: the track at k + h and the prediction
+  from the track at k share the filter's error (by orthogonality Cov(m_{k+h} -
+  F^h m_k) = P_{k+h|k} - P_{k+h|k+h}, a difference, not a sum), so at small h the
+  track-vs-prediction difference understates the true error and ACI shrinks the tube
+  (measured: c3p3 seed 100, 30 s, h = 1: s_1 -> 0.02-0.06 in every setup and the
+  truth coverage at h = 1 of pred=over fell from 0.25 to 0.10). Kept for comparison.
+
+A score is formed only once its outcome exists: the tube of step k is scored at
+h = 1..T at steps k + 1..k + T (never at h = 0, never beyond T), per pedestrian id,
+each (k, h, id) once.
 
 ACI update (Gibbs & Candes 2021, per horizon step and lagged as Dixit et al. 2023): one
 covariance scale per horizon step, updated at every step by all of that step's scores,
@@ -34,10 +45,10 @@ so |coverage_h - (1 - alpha)| <= log(scale_max / scale_min) / (eta n) -> 0 for a
 sequence of scores (no exchangeability; Gibbs & Candes Prop. 4.1 in log-scale form).
 It is a long-run *frequency* guarantee for the scored observations; it says nothing
 about a single step, and it fails (the scale sits on a clip) when no scale in the range
-gives coverage: e.g. an under-confident start where P_pos alone already covers more
-than 1 - alpha at small h drives s_h to scale_min (reported as ``online_clip_low``).
-The scored outcome is the track, not the truth: coverage of the track estimate is what
-the robot can observe; the truth-based NEES_pred (ConsistencyAccumulator) checks it.
+gives coverage (the scale then sits on a clip, counted in ``online_clip_low`` /
+``online_clip_high``). The scored outcome is the detection, not the truth: its coverage
+is what the robot can observe; the truth-based NEES_pred (ConsistencyAccumulator) checks
+that the calibrated tube is also consistent with the truth.
 """
 
 from __future__ import annotations
@@ -53,6 +64,7 @@ from ducct.messages import Detections, PoseBelief, PredictionTube
 from ducct.planning.risk.cdt import ThresholdCdt, near_collision
 
 MODES = ("none", "aci", "aci_cdt")
+OUTCOMES = ("detection", "track")
 LOG_HORIZONS = (1, 10, 40)  # horizon steps whose scale and running coverage go to steps.parquet
 
 
@@ -65,7 +77,7 @@ class OnlineCalibrationConfig:
     step_size: float = 0.05  # eta of the ACI update of log s_h (per scored observation)
     scale_min: float = 1e-4
     scale_max: float = 1e4
-    track_cov: bool = True  # add the tracker's posterior position covariance to the score's
+    outcome: str = "detection"  # detection (z, S_h + R) | track (posterior m, S_h + P_pos; biased, see above)
     epsilon: float = 0.01  # CDT target rate of observed near-collision steps
     cdt_step_size: float = 0.2  # eta of the CDT update of log(1 - sigma)
     threshold_min: float = 1e-9  # bounds of the rejection threshold 1 - sigma
@@ -82,6 +94,8 @@ class OnlineCalibrationConfig:
             v = float(getattr(self, key))
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"calibration.online.{key} = {v} must be > 0")
+        if self.outcome not in OUTCOMES:
+            raise ValueError(f"calibration.online.outcome must be one of {'|'.join(OUTCOMES)}, got {self.outcome!r}")
         if not self.scale_min < self.scale_max:
             raise ValueError(f"calibration.online.scale_min ({self.scale_min}) must be < scale_max ({self.scale_max})")
         if not 0.0 < self.threshold_min < self.threshold_max < 1.0:
@@ -97,13 +111,12 @@ class TubeAci:
     """
 
     def __init__(self, T: int, dt: float, alpha: float = 0.05, step_size: float = 0.05,
-                 scale_min: float = 1e-4, scale_max: float = 1e4, track_cov: bool = True) -> None:
+                 scale_min: float = 1e-4, scale_max: float = 1e4) -> None:
         OnlineCalibrationConfig(mode="aci", alpha=alpha, step_size=step_size, scale_min=scale_min,
                                 scale_max=scale_max)  # validates
         self.T, self.dt, self.R = int(T), float(dt), int(T) + 1
         self.alpha, self.eta = float(alpha), float(step_size)
         self.log_min, self.log_max = math.log(scale_min), math.log(scale_max)
-        self.track_cov = bool(track_cov)
         self.q = -2.0 * math.log(self.alpha)  # chi2(2).ppf(1 - alpha), closed form
         self.log_s = np.zeros(self.T)
         self.n_obs = np.zeros(self.T, dtype=np.int64)
@@ -151,8 +164,9 @@ class TubeAci:
     def observe(self, t: float, ids: np.ndarray, pos: np.ndarray, pos_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Score every stored prediction whose outcome is observed now, then update s_h.
 
-        ids (M,), pos (M, 2) the re-detected tracks' posterior positions, pos_cov (M, 2, 2)
-        their covariances. Returns (n_h, m_h) (T,) scores and misses this step."""
+        ids (M,), pos (M, 2) the observed positions (detections or re-detected tracks'
+        posteriors), pos_cov (M, 2, 2) their noise covariances (R or P_pos), added to the
+        tube's. Returns (n_h, m_h) (T,) scores and misses this step."""
         n_h = np.zeros(self.T, dtype=np.int64)
         m_h = np.zeros(self.T, dtype=np.int64)
         known = np.array([int(i) in self._row for i in np.asarray(ids).reshape(-1)], dtype=bool)
@@ -166,8 +180,7 @@ class TubeAci:
                 r, j = np.nonzero(valid)
                 mu = self._mean[rows[r], slots[j], j]  # (n, 2)
                 S = self._cov[rows[r], slots[j], j]  # (n, 2, 2)
-                if self.track_cov:
-                    S = S + np.asarray(pos_cov, dtype=float)[known][r]
+                S = S + np.asarray(pos_cov, dtype=float)[known][r]
                 d2 = nees(np.asarray(pos, dtype=float)[known][r] - mu, S)
                 n_h = np.bincount(j, minlength=self.T)
                 m_h = np.bincount(j, weights=(d2 > self.q).astype(float), minlength=self.T).astype(np.int64)
@@ -211,7 +224,7 @@ class OnlineCalibration:
         if cfg.mode == "none":
             raise ValueError("OnlineCalibration needs calibration.online.mode aci or aci_cdt")
         self.cfg = cfg
-        self.aci = TubeAci(T, dt, cfg.alpha, cfg.step_size, cfg.scale_min, cfg.scale_max, cfg.track_cov)
+        self.aci = TubeAci(T, dt, cfg.alpha, cfg.step_size, cfg.scale_min, cfg.scale_max)
         self.cdt = ThresholdCdt(threshold0, cfg.epsilon, cfg.cdt_step_size, cfg.threshold_min,
                                 cfg.threshold_max) if cfg.mode == "aci_cdt" else None
         self.l_combined = float(l_combined)
@@ -228,8 +241,14 @@ class OnlineCalibration:
         return None if self.cdt is None else self.cdt.threshold
 
     def before_prediction(self, tracker: PedestrianTracker, det: Detections, belief: PoseBelief) -> None:
-        ids, pos, P = observed_tracks(tracker)
-        self.aci.observe(float(tracker.t if tracker.t is not None else det.t), ids, pos, P)
+        if self.cfg.outcome == "track":
+            ids, pos, P = observed_tracks(tracker)
+        else:  # the detection with the noise the tracker assumes for it
+            std = float(tracker.cfg.measurement_std) if tracker.cfg.measurement_std is not None else float(det.std)
+            ids = np.asarray(det.ids, dtype=int).reshape(-1)
+            pos = np.asarray(det.positions, dtype=float).reshape(-1, 2)
+            P = np.broadcast_to(std * std * np.eye(2), (ids.size, 2, 2))
+        self.aci.observe(float(det.t), ids, pos, P)
         self._scale_hist.append(self.aci.log_s[[h - 1 for h in self.log_h]].copy())
         if self.cdt is not None:
             self._event = near_collision(det, belief, self.l_combined)

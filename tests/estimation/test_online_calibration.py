@@ -230,7 +230,7 @@ def test_calibrator_in_the_loop_sees_messages_only(monkeypatch):
 @pytest.mark.parametrize("kw,needle", [
     (dict(alpha=1.5), "alpha"), (dict(alpha=0.0), "alpha"), (dict(step_size=0.0), "step_size"),
     (dict(step_size=-1.0), "step_size"), (dict(cdt_step_size=0.0), "cdt_step_size"),
-    (dict(epsilon=1.0), "epsilon"), (dict(mode="conformal"), "mode"),
+    (dict(epsilon=1.0), "epsilon"), (dict(mode="conformal"), "mode"), (dict(outcome="truth"), "outcome"),
 ])
 def test_bad_values_are_one_line_errors(kw, needle):
     with pytest.raises(ValueError, match=needle) as exc:

@@ -1,10 +1,10 @@
 # Adaptive conformal inference of the prediction tube, one covariance scale s_h per horizon
-# step, from re-detected tracks only (ducct/estimation/online_calibration.py,
-# docs/online-calibration.md). Target: the (1 - alpha) chi2_2 ellipse of s_h Sigma_h + P_track
-# contains the re-detected track with frequency 1 - alpha at every h.
+# step, from what the robot observes (ducct/estimation/online_calibration.py,
+# docs/online-calibration.md). Target: the (1 - alpha) chi2_2 ellipse of s_h Sigma_h + R
+# contains the pedestrian's next detections with frequency 1 - alpha at every h.
 mode: aci
 alpha: 0.05        # target miscoverage per horizon step
 step_size: 0.05    # eta: log s_h += eta (misses - alpha * scores) each step
 scale_min: 1.0e-4
 scale_max: 1.0e4
-track_cov: true    # add the tracker's posterior position covariance to the score's
+outcome: detection # detection (z vs s_h Sigma_h + R, consistent) | track (posterior vs s_h Sigma_h + P: biased at small h)
