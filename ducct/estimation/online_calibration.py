@@ -74,7 +74,7 @@ class OnlineCalibrationConfig:
 
     mode: str = "none"
     alpha: float = 0.05  # target miscoverage of the (1 - alpha) chi2_2 ellipse, per horizon step
-    step_size: float = 0.05  # eta of the ACI update of log s_h (per scored observation)
+    step_size: float = 0.2  # eta of the ACI update of log s_h (per scored observation; tuned on seed 101)
     scale_min: float = 1e-4
     scale_max: float = 1e4
     outcome: str = "detection"  # detection (z, S_h + R) | track (posterior m, S_h + P_pos; biased, see above)
