@@ -31,11 +31,14 @@ covariance scale per horizon step, updated at every step by all of that step's s
     log s_h <- clip(log s_h + eta (m_h - alpha n_h), log scale_min, log scale_max),
 
 n_h the number of step-h scores this step and m_h their misses (a sequential ACI over
-the observations, applied in one batch). The miss is judged with the scale the planner
-used (the one stored with the tube), so the coverage counted is the coverage of the
-tubes that were planned against. s_h starts at 1, i.e. at whatever
-``calibration/prediction`` gives (standard, under, over), and the predictor multiplies
-Sigma_h by s_h before the planner sees it.
+the observations, applied in one batch). The miss that drives the update is judged with
+the *current* scale, S_h = s_h(now) Sigma_h (the stored tube's covariance times
+s_h(now) / s_h(k)): with the scale the tube was planned with, the misses of the T tubes
+already made keep arriving for T steps after s_h has risen, and the scale overshoots
+(measured: c3p3 standard seed 100, 30 s, s_40 ran to the 1e4 clip and ended at 1108).
+The coverage of the tubes as planned is counted beside it (``online_planned_coverage*``).
+s_h starts at 1, i.e. at whatever ``calibration/prediction`` gives (standard, under,
+over), and the predictor multiplies Sigma_h by s_h before the planner sees it.
 
 Guarantee. Summing the update, while no clip is active,
 
@@ -75,7 +78,7 @@ class OnlineCalibrationConfig:
     mode: str = "none"
     alpha: float = 0.05  # target miscoverage of the (1 - alpha) chi2_2 ellipse, per horizon step
     step_size: float = 0.2  # eta of the ACI update of log s_h (per scored observation; tuned on seed 101)
-    scale_min: float = 1e-4
+    scale_min: float = 1e-6
     scale_max: float = 1e4
     outcome: str = "detection"  # detection (z, S_h + R) | track (posterior m, S_h + P_pos; biased, see above)
     epsilon: float = 0.01  # CDT target rate of observed near-collision steps
@@ -111,7 +114,7 @@ class TubeAci:
     """
 
     def __init__(self, T: int, dt: float, alpha: float = 0.05, step_size: float = 0.05,
-                 scale_min: float = 1e-4, scale_max: float = 1e4) -> None:
+                 scale_min: float = 1e-6, scale_max: float = 1e4) -> None:
         OnlineCalibrationConfig(mode="aci", alpha=alpha, step_size=step_size, scale_min=scale_min,
                                 scale_max=scale_max)  # validates
         self.T, self.dt, self.R = int(T), float(dt), int(T) + 1
@@ -121,12 +124,14 @@ class TubeAci:
         self.log_s = np.zeros(self.T)
         self.n_obs = np.zeros(self.T, dtype=np.int64)
         self.n_miss = np.zeros(self.T, dtype=np.int64)
+        self.n_miss_planned = np.zeros(self.T, dtype=np.int64)
         self.clip_low = np.zeros(self.T, dtype=np.int64)
         self.clip_high = np.zeros(self.T, dtype=np.int64)
         self._row: dict[int, int] = {}
         self._mean = np.zeros((0, self.R, self.T, 2))
         self._cov = np.zeros((0, self.R, self.T, 2, 2))
         self._made = np.zeros((0, self.R), dtype=np.int64)
+        self._s_made = np.ones((0, self.R, self.T))  # s_h the stored tube was scaled with
         self._h = np.arange(1, self.T + 1)
 
     @property
@@ -147,10 +152,11 @@ class TubeAci:
             self._mean = np.concatenate([self._mean, np.zeros((m, self.R, self.T, 2))])
             self._cov = np.concatenate([self._cov, np.zeros((m, self.R, self.T, 2, 2))])
             self._made = np.concatenate([self._made, np.full((m, self.R), -1, dtype=np.int64)])
+            self._s_made = np.concatenate([self._s_made, np.ones((m, self.R, self.T))])
         return np.array([self._row[int(i)] for i in ids], dtype=np.int64)
 
     def record(self, t: float, tube: PredictionTube) -> None:
-        """Keep the tube made at time t (as the planner got it: scaled) for later scoring."""
+        """Keep the tube made at time t, as the planner got it: scaled by the current s_h."""
         k = self.step_of(t)
         slot = k % self.R
         self._made[:, slot] = -1  # whatever was made R steps ago is out of the horizon now
@@ -160,6 +166,7 @@ class TubeAci:
         self._mean[rows, slot] = tube.mean.detach().cpu().numpy()
         self._cov[rows, slot] = tube.cov.detach().cpu().numpy()
         self._made[rows, slot] = k
+        self._s_made[rows, slot] = self.scales
 
     def observe(self, t: float, ids: np.ndarray, pos: np.ndarray, pos_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Score every stored prediction whose outcome is observed now, then update s_h.
@@ -179,11 +186,16 @@ class TubeAci:
             if valid.any():
                 r, j = np.nonzero(valid)
                 mu = self._mean[rows[r], slots[j], j]  # (n, 2)
-                S = self._cov[rows[r], slots[j], j]  # (n, 2, 2)
-                S = S + np.asarray(pos_cov, dtype=float)[known][r]
-                d2 = nees(np.asarray(pos, dtype=float)[known][r] - mu, S)
+                S = self._cov[rows[r], slots[j], j]  # (n, 2, 2) as planned
+                ratio = self.scales[j] / self._s_made[rows[r], slots[j], j]
+                Pz = np.asarray(pos_cov, dtype=float)[known][r]
+                e = np.asarray(pos, dtype=float)[known][r] - mu
+                d2 = nees(e, S * ratio[:, None, None] + Pz)
                 n_h = np.bincount(j, minlength=self.T)
                 m_h = np.bincount(j, weights=(d2 > self.q).astype(float), minlength=self.T).astype(np.int64)
+                d2_planned = nees(e, S + Pz)
+                self.n_miss_planned += np.bincount(j, weights=(d2_planned > self.q).astype(float),
+                                                   minlength=self.T).astype(np.int64)
         self.n_obs += n_h
         self.n_miss += m_h
         raw = self.log_s + self.eta * (m_h - self.alpha * n_h)
@@ -192,10 +204,11 @@ class TubeAci:
         self.log_s = np.clip(raw, self.log_min, self.log_max)
         return n_h, m_h
 
-    def coverage(self) -> np.ndarray:
-        """Running coverage 1 - misses / scores per h (T,), NaN before the first score."""
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(self.n_obs > 0, 1.0 - self.n_miss / np.maximum(self.n_obs, 1), np.nan)
+    def coverage(self, planned: bool = False) -> np.ndarray:
+        """Running coverage 1 - misses / scores per h (T,), NaN before the first score; the
+        misses that drive ACI (current scale) or, ``planned``, those of the tubes as planned."""
+        miss = self.n_miss_planned if planned else self.n_miss
+        return np.where(self.n_obs > 0, 1.0 - miss / np.maximum(self.n_obs, 1), np.nan)
 
 
 def observed_tracks(tracker: PedestrianTracker) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -278,6 +291,9 @@ class OnlineCalibration:
             "online_coverage_by_h": [None if not np.isfinite(c) else float(c) for c in aci.coverage()],
             "online_n_by_h": [int(v) for v in aci.n_obs],
             "online_coverage": float(1.0 - aci.n_miss.sum() / n) if n else float("nan"),
+            "online_planned_coverage_by_h": [None if not np.isfinite(c) else float(c)
+                                             for c in aci.coverage(planned=True)],
+            "online_planned_coverage": float(1.0 - aci.n_miss_planned.sum() / n) if n else float("nan"),
             "online_n_scores": n,
             "online_scale_final_by_h": [float(v) for v in aci.scales],
             "online_clip_low": int(aci.clip_low.sum()), "online_clip_high": int(aci.clip_high.sum()),
@@ -285,6 +301,7 @@ class OnlineCalibration:
         hist = np.exp(np.array(self._scale_hist)) if self._scale_hist else np.ones((1, len(self.log_h)))
         for i, h in enumerate(self.log_h):
             out[f"online_coverage_h{h}"] = out["online_coverage_by_h"][h - 1]
+            out[f"online_planned_coverage_h{h}"] = out["online_planned_coverage_by_h"][h - 1]
             col = hist[:, i]
             out[f"online_scale_h{h}_min"] = float(col.min())
             out[f"online_scale_h{h}_median"] = float(np.median(col))

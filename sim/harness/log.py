@@ -33,6 +33,10 @@ min_dist                that distance [m] (inf with no pedestrians)
 n_detected              pedestrians detected this step
 n_rejected, all_rejected  rollouts rejected by the chance constraint; the fallback flag
 cost_<critic>           MPPI-weighted mean cost of each critic, sum_k w_k S_k^critic
+online_scale_h{h}, online_cov_h{h}  (calibration/online != none) the ACI tube scale s_h and the running
+                        coverage of the re-detections at h in (1, 10, 40); online_threshold,
+                        online_event (aci_cdt): the rejection threshold 1 - sigma and the observed
+                        near-collision flag; online_ms the calibration's time this step
 <stage>_ms              controller timings; cycle_ms is the whole controller cycle
 """
 
