@@ -35,9 +35,10 @@ def _tube(ids, mean, cov):
                           mean=torch.as_tensor(mean, dtype=f), cov=torch.as_tensor(np.array(cov), dtype=f))
 
 
-def _run_stream(c, T=10, N=3, steps=3000, eta=0.05, alpha=0.05, p_std=0.05, seed=100):
+def _run_stream(c, T=10, N=3, steps=3000, eta=0.05, alpha=0.05, p_std=0.05, seed=100, c_after=None, shift_at=None):
     """Stream of steps; returns the ACI, its log-scale trajectory (steps, T) and the
-    per-step (scores, misses) arrays (steps, T)."""
+    per-step (scores, misses) arrays (steps, T). With c_after the mis-scale jumps from c
+    to c_after at step shift_at."""
     rng = np.random.default_rng(seed)
     aci = TubeAci(T, DT, alpha=alpha, step_size=eta)
     X = np.cumsum(rng.normal(0.0, 0.05, (steps + T + 1, N, 2)), axis=0)  # true positions
@@ -51,7 +52,8 @@ def _run_stream(c, T=10, N=3, steps=3000, eta=0.05, alpha=0.05, p_std=0.05, seed
         n_h, m_h = aci.observe(k * DT, ids, pos, np.broadcast_to(P, (N, 2, 2)))
         ns.append(n_h), ms.append(m_h)
         # prediction at step k: mean off the truth by N(0, c Sigma_h), cov as the planner gets it
-        L = np.linalg.cholesky(c * base)
+        ck = c_after if shift_at is not None and k >= shift_at else c
+        L = np.linalg.cholesky(ck * base)
         e = np.einsum("tij,ntj->nti", L, rng.normal(size=(N, T, 2)))
         mean = np.stack([X[k + 1:k + T + 1, i] for i in range(N)]) + e
         cov = np.broadcast_to(aci.scales[:, None, None] * base, (N, T, 2, 2))
@@ -70,13 +72,27 @@ def test_aci_converges_to_target_coverage_from_both_sides(c):
     np.testing.assert_allclose(eta * (aci.n_miss - alpha * aci.n_obs), aci.log_s, atol=1e-9)
     # hence |coverage_h - (1 - alpha)| = |log s_end| / (eta n_h) ~ log(10) / (0.05 * 9000) = 0.005
     assert np.all(np.abs(aci.coverage() - (1 - alpha)) <= 0.01)
-    # after convergence (second half) the coverage of the planned-against tubes is on target
+    # after convergence (second half) the coverage is on target, for the tubes as planned too
     half = ns.shape[0] // 2
     cov2 = 1.0 - ms[half:].sum(0) / ns[half:].sum(0)
     assert np.all(np.abs(cov2 - (1 - alpha)) <= 0.015), cov2
+    assert np.all(np.abs(aci.coverage(planned=True) - (1 - alpha)) <= 0.015)
     # and the scale found is the known mis-scale c (within ACI's step-to-step jitter)
     s_med = np.exp(np.median(hist[half:], axis=0))
     assert np.all((s_med > 0.75 * c) & (s_med < 1.33 * c)), s_med
+
+
+def test_aci_follows_a_sudden_shift_without_lag_overshoot():
+    """The tube turns 100x too small mid-stream (T = 40, 6 pedestrians, eta = 0.2 as in the
+    loop). Misses are judged with the current scale, so s_h climbs to ~100 and stops.
+    Judged with the scale each tube was planned with, the T tubes made before the rise keep
+    pushing it (measured: s_10, s_40 ran into the 1e4 clip, coverage at h = 40 0.86)."""
+    aci, hist, ns, ms = _run_stream(1.0, T=40, N=6, eta=0.2, steps=1500, c_after=100.0, shift_at=500)
+    assert np.all(np.exp(hist[500:]).max(axis=0) < 400.0)
+    s_med = np.exp(np.median(hist[1000:], axis=0))
+    assert np.all((s_med > 75.0) & (s_med < 133.0)), s_med
+    cov3 = 1.0 - ms[1000:].sum(0) / ns[1000:].sum(0)
+    assert np.all(np.abs(cov3 - 0.95) <= 0.02), cov3
 
 
 def test_uncalibrated_tube_misses_target_by_far():
