@@ -241,6 +241,17 @@ def test_calibrator_in_the_loop_sees_messages_only(monkeypatch):
     assert {"online_scale_h1", "online_cov_h10", "online_scale_h40", "online_threshold", "online_ms"} <= set(row)
     s = ep.summary()
     assert len(s["online_coverage_by_h"]) == cfg.prediction.T and s["online_mode"] == "aci_cdt"
+    # the hooks reached the stack: the planner's threshold and tube scale are the calibrator's
+    risk = next(c for c in ep.controller.critics if c.name == "risk")
+    assert risk.threshold == ep.online.threshold != cfg.controller.risk.threshold
+    np.testing.assert_array_equal(ep.predictor.cov_scale, ep.online.scales)
+    # same config and seed: identical online logs (nothing random in the calibrators)
+    ep2 = Episode(cfg)
+    while not ep2.done:
+        ep2.step()
+    cols = [k for k in ep.rows[0] if k.startswith("online_") and k != "online_ms"]
+    np.testing.assert_array_equal(np.array([[r[k] for k in cols] for r in ep.rows], dtype=float),
+                                  np.array([[r[k] for k in cols] for r in ep2.rows], dtype=float))  # NaN == NaN
 
 
 @pytest.mark.parametrize("kw,needle", [
