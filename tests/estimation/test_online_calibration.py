@@ -273,3 +273,15 @@ def test_cli_bad_value_exits_2(arg, tmp_path):
     assert res.returncode == 2
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("ducct-run: error: calibration.online.")
+
+
+def test_observed_tracks_are_the_ones_updated_now():
+    """outcome=track scores only tracks a detection updated this step (not coasting ones)."""
+    from ducct.estimation.online_calibration import observed_tracks
+
+    tr = PedestrianTracker()
+    tr.update(Detections(0.0, np.array([1, 2]), np.array([[1.0, 1.0], [2.0, 2.0]]), 0.05))
+    tr.update(Detections(DT, np.array([2]), np.array([[2.0, 2.0]]), 0.05))  # 1 coasts
+    ids, pos, P = observed_tracks(tr)
+    assert ids.tolist() == [2] and pos.shape == (1, 2) and P.shape == (1, 2, 2)
+    np.testing.assert_allclose(P[0], tr.tracks()[2].P[:2, :2])
