@@ -1,5 +1,5 @@
 """Online calibration of the prediction tube (issue 14): adaptive conformal inference
-per horizon step, from tracks only, plus (``aci_cdt``) the CDT control of the
+per horizon step, from detections only (never the truth), plus (``aci_cdt``) the CDT control of the
 chance-constraint level in :mod:`ducct.planning.risk.cdt`.
 
 Score (no ground truth). The tube made at step k for pedestrian i says its position at
@@ -45,10 +45,10 @@ Guarantee. Summing the update, while no clip is active,
     miss rate over all n step-h scores - alpha = (log s_h,end - log s_h,start) / (eta n),
 
 so |coverage_h - (1 - alpha)| <= log(scale_max / scale_min) / (eta n) -> 0 for any
-sequence of scores (no exchangeability; Gibbs & Candes Prop. 4.1 in log-scale form).
+sequence of scores (no exchangeability; Gibbs & Candes' bound, in log-scale form).
 It is a long-run *frequency* guarantee for the scored observations; it says nothing
-about a single step, and it fails (the scale sits on a clip) when no scale in the range
-gives coverage (the scale then sits on a clip, counted in ``online_clip_low`` /
+about a single step, and it fails when no scale in the range gives coverage (the scale
+then sits on a clip, counted in ``online_clip_low`` /
 ``online_clip_high``). The scored outcome is the detection, not the truth: its coverage
 is what the robot can observe; the truth-based NEES_pred (ConsistencyAccumulator) checks
 that the calibrated tube is also consistent with the truth.
