@@ -36,6 +36,10 @@ failed, retries         every rollout in the costmap's lethal zone after `retrie
                         (Nav2's fail_flag / retry_attempt_limit): the command was a braking step
 sf_step                 social force sum_peds |F_soc(robot -> ped)| after the step (HuNavSim evaluator)
 cost_<critic>           MPPI-weighted mean cost of each critic, sum_k w_k S_k^critic
+online_scale_h{h}, online_cov_h{h}  (calibration/online != none) the ACI tube scale s_h and the running
+                        coverage of the re-detections at h in (1, 10, 40); online_threshold,
+                        online_event (aci_cdt): the rejection threshold 1 - sigma and the observed
+                        near-collision flag; online_ms the calibration's time this step
 <stage>_ms              controller timings; cycle_ms is the whole controller cycle
 """
 

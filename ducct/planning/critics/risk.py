@@ -17,10 +17,11 @@ Unknown keys raise a ValueError naming them.
 score(batch):
   * P_hat = estimate_risk(cfg, batch.states[:, 1:, :2], batch.robot_cov[1:], batch.inp.tube)
   * batch.risk = P_hat (K, T); constraint=reject (the paper): batch.reject |=
-    (P_hat > 1 - sigma).any(1)
+    (P_hat > threshold).any(1), threshold = 1 - sigma unless set online
+    (``calibration/online=aci_cdt``)
   * returns weight * sum_t P_hat_{k,t} (K,), plus for constraint=cost (official
     DRA-MPPI's running cost 20000 * 1[P > 0.05] + 100 * P) constraint_cost * sum_t
-    1[P_hat_{k,t} > 1 - sigma], nothing rejected
+    1[P_hat_{k,t} > threshold], nothing rejected
   * batch.extras["risk_stderr"] (K, T) for estimator=mc, batch.extras["risk_info"].
 
 Without a tube (or with zero pedestrians) the risk is zero and nothing is rejected.
@@ -53,6 +54,7 @@ class RiskCritic(Critic):
         self.cfg = cfg
         self.params = dict(params)
         self.seed = int(seed)
+        self.threshold = cfg.threshold  # 1 - sigma; online CDT (issue 14) moves it via Controller.set_risk_threshold
         self._gen: torch.Generator | None = generator
 
     def generator(self, device: torch.device) -> torch.Generator:
@@ -72,7 +74,7 @@ class RiskCritic(Critic):
         res = estimate_risk(self.cfg, pos, rc, tube, gen)
         risk = res.p
         batch.risk = risk
-        over = risk > self.cfg.threshold  # (K, T)
+        over = risk > self.threshold  # (K, T)
         if res.stderr is not None:
             batch.extras["risk_stderr"] = res.stderr
         batch.extras["risk_info"] = res.info
