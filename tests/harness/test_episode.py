@@ -84,7 +84,10 @@ def test_static_pedestrian_on_centre_line_is_passed_without_contact():
 
 def test_a_crashing_run_is_recorded_as_failed(tmp_path, monkeypatch):
     run = tmp_path / "run"
-    res = subprocess.run([str(EXE), "scenario=c3p3", "episode.time_limit_s=1", "device=cuda:9",
+    # a bad device is refused before the run now (tests/reliability), so crash inside the loop
+    crash = ("import sim.harness.episode as e; e.Episode.step = lambda self: 1 / 0; "
+             "from sim.harness.app import main; main()")
+    res = subprocess.run([sys.executable, "-c", crash, "scenario=c3p3", "episode.time_limit_s=1",
                           f"hydra.run.dir={run}"], capture_output=True, text=True, timeout=300)
     assert res.returncode != 0
     ep = json.loads((run / "episode.json").read_text())
