@@ -162,7 +162,11 @@ def read_hydra_config(run_dir: Path) -> dict | None:
     try:
         from omegaconf import OmegaConf
 
-        return OmegaConf.to_container(OmegaConf.load(path), resolve=False)
+        raw = OmegaConf.load(path)
+        try:  # dt and prediction.T are interpolations (${world.dt}, ${controller.mppi.T})
+            return OmegaConf.to_container(raw, resolve=True)
+        except Exception:  # noqa: BLE001 - an unresolvable value: keep the raw strings
+            return OmegaConf.to_container(raw, resolve=False)
     except Exception:  # noqa: BLE001 - the config only decorates the view
         try:
             import yaml  # type: ignore
