@@ -210,7 +210,8 @@ def validate_overrides(overrides: list[str]) -> str | None:
     base = [f"{k}={v[0]}" for k, v in plain]
     variants = [base] + [base[:i] + [f"{k}={alt}"] + base[i + 1:]
                          for i, (k, v) in enumerate(plain) for alt in v[1:]]
-    launcher = [f"{k}={v[0]}" for k, v in parsed if k.lstrip("+~").startswith("hydra.launcher")]
+    hydra_ovs = [f"{k}={v[0]}" for k, v in parsed if k.lstrip("+~").startswith("hydra")]
+    launcher = any(k.lstrip("+~").startswith(("hydra.launcher", "hydra/launcher")) for k, _ in parsed)
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         for ovs in variants:
             try:
@@ -223,7 +224,7 @@ def validate_overrides(overrides: list[str]) -> str | None:
                 return _with_suggestion(_one_line(exc), [k.lstrip("+~") for k, _ in plain], dcfg=None)
         if launcher:
             try:
-                hcfg = compose(config_name="config", overrides=launcher, return_hydra_config=True)
+                hcfg = compose(config_name="config", overrides=base + hydra_ovs, return_hydra_config=True)
             except Exception as exc:
                 return _one_line(exc)
             n_jobs = hcfg.hydra.launcher.get("n_jobs", 1)

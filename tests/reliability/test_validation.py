@@ -29,7 +29,7 @@ def test_bad_value_is_one_line_error(overrides, needle):
 
 @pytest.mark.parametrize("overrides", [
     [], ["controller=vanilla,dra,ducct"], ["world.dt=0.1"], ["controller.mppi.T=20"],
-    ["-m", "hydra.launcher.n_jobs=2"],
+    ["-m", "hydra.launcher.n_jobs=2"], ["-m", "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10"],
     ["seed=4294967295"], ["world.goal=[7.0,3.0]"],
 ])
 def test_good_values_pass(overrides):
