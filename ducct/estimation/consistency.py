@@ -32,7 +32,7 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
-from scipy import special, stats
+from scipy import stats
 
 
 def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
@@ -53,14 +53,11 @@ def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step
                   x_cap: float = 1000.0) -> float:
     """L2 distance between the NEES histogram density and the chi^2(dof) pdf.
 
-    Bounded memory: up to ``x_cap`` (a multiple of bin_width) the integral is the grid
-    trapezoid of the module docstring, unchanged; when max(NEES) exceeds x_cap, the part
-    beyond it, up to the grid's end x_e, is integrated in closed form (p_hat is constant per
-    bin there): int_X^x_e (f - p)^2 = int f^2 - 2 sum_b p_b (F(b_hi) - F(b_lo)) + sum_b p_b^2 w_b,
-    int_X^x_e f^2 = Gamma(dof-1) [gamma.sf(X, dof-1) - gamma.sf(x_e, dof-1)] / (2^dof Gamma(dof/2)^2)
-    (dof >= 2), bins clipped to x_e and only the occupied ones summed, so memory is
-    O(n + x_cap / grid_step). It differs from the dense trapezoid only by the trapezoid's
-    O(grid_step p_b^2) error at the tail bins' edges."""
+    Bounded memory, same value: up to ``x_cap`` (a multiple of bin_width) the grid is
+    evaluated as in the module docstring; beyond it the chi^2 pdf is below 1e-200, so each
+    grid point contributes p_hat^2 of its bin and the trapezoid sum is the number of grid
+    points per occupied bin times p_b^2 (as sim/harness/report/nees.py's sparse
+    histogram). Memory O(n + x_cap / grid_step), whatever max(NEES) is."""
     x = np.asarray(nees_samples, dtype=float).ravel()
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -73,27 +70,27 @@ def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step
         idx = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, hist.size - 1)
         diff = stats.chi2.pdf(grid, dof) - hist[idx]
         return float(np.sqrt(np.trapezoid(diff * diff, grid)))
-    if dof < 2:
-        raise ValueError("l2_divergence: the closed-form tail needs dof >= 2")
+    # beyond x_cap: the pdf is < 1e-200 (zero in the square), so each grid point contributes
+    # p_hat^2 of its bin: count the grid points per occupied bin instead of building the grid
     n_head = int(round(x_cap / bin_width))
     X = n_head * bin_width
     dens = 1.0 / (x.size * bin_width)  # one sample's density in its bin
     edges = np.arange(0.0, X + bin_width + 1e-12, bin_width)[: n_head + 1]
     hist = np.histogram(x[x < X], bins=edges)[0] * dens
-    grid = np.arange(0.0, X + 0.5 * grid_step, grid_step)
+    J = int(round(X / grid_step))
+    grid = np.arange(J + 1) * grid_step
     idx = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, n_head - 1)
-    diff = stats.chi2.pdf(grid, dof) - hist[idx]
-    head = float(np.trapezoid(diff * diff, grid))
-    x_end = (np.ceil((xmax + grid_step) / grid_step) - 1) * grid_step  # the dense grid's last point
+    f = (stats.chi2.pdf(grid, dof) - np.where(grid < X, hist[idx], 0.0)) ** 2
+    n_grid = np.ceil((xmax + grid_step) / grid_step)  # len(np.arange(0, xmax + step, step))
     tb, counts = np.unique(np.floor(x[x >= X] / bin_width), return_counts=True)  # float: no int overflow
     p = counts * dens
-    lo = tb * bin_width
-    hi = lo + np.clip(x_end - lo, 0.0, bin_width)
-    f2 = float(np.exp(special.gammaln(dof - 1) - dof * np.log(2.0) - 2 * special.gammaln(dof / 2))
-               * (stats.gamma.sf(X, dof - 1) - stats.gamma.sf(x_end, dof - 1)))
-    cross = float(np.sum(p * (stats.chi2.sf(lo, dof) - stats.chi2.sf(hi, dof))))
-    tail = f2 - 2.0 * cross + float(np.sum(p * p * (hi - lo)))
-    return float(np.sqrt(max(head + tail, 0.0)))
+    ratio = bin_width / grid_step
+    j_lo = np.maximum(np.ceil(tb * ratio - 1e-9), J)  # grid point J = x_cap is in the first tail bin
+    j_hi = np.minimum(np.ceil((tb + 1) * ratio - 1e-9) - 1, n_grid - 1)
+    total = float(f.sum()) + float(np.sum(p * p * np.clip(j_hi - j_lo + 1, 0, np.ceil(ratio) + 1)))
+    last_bin = np.floor((n_grid - 1) * grid_step / bin_width + 1e-9)
+    f_last = float(np.sum(p[tb == last_bin]) ** 2)
+    return float(np.sqrt(max(grid_step * (total - 0.5 * (f[0] + f_last)), 0.0)))
 
 
 def _stats(v: np.ndarray, dof: int) -> tuple[float, float]:

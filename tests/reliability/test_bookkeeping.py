@@ -33,8 +33,7 @@ def test_l2_unchanged_for_normal_values(scale):
 def test_closed_form_tail_matches_the_dense_grid(outliers):
     """With the cap lowered below the outliers, head grid + closed-form tail = dense grid."""
     x = np.concatenate([np.random.default_rng(2).chisquare(2, 2000), outliers])
-    # equal to the trapezoid's O(grid_step p^2) error at the tail bins (measured 6e-6 relative)
-    assert l2_divergence(x, x_cap=100.0) == pytest.approx(l2_reference(x), rel=2e-5)
+    assert l2_divergence(x, x_cap=100.0) == pytest.approx(l2_reference(x), rel=1e-9)
 
 
 def test_huge_outlier_is_bounded():
