@@ -30,8 +30,8 @@ def test_l2_unchanged_for_normal_values(scale):
 
 
 @pytest.mark.parametrize("outliers", [[150.0], [400.0, 731.3], [999.0, 120.0, 120.1]])
-def test_closed_form_tail_matches_the_dense_grid(outliers):
-    """With the cap lowered below the outliers, head grid + closed-form tail = dense grid."""
+def test_sparse_tail_matches_the_dense_grid(outliers):
+    """With the cap lowered below the outliers, head grid + counted tail = dense grid."""
     x = np.concatenate([np.random.default_rng(2).chisquare(2, 2000), outliers])
     assert l2_divergence(x, x_cap=100.0) == pytest.approx(l2_reference(x), rel=1e-9)
 
