@@ -269,9 +269,10 @@ def _with_suggestion(msg: str, keys: list[str], dcfg=None) -> str:
 
 
 def _appended_key_error(keys: list[str], dcfg) -> str | None:
-    """A ``+key`` appended where the schema declares its fields is a typo (error with the
-    closest field); under a free-form dict (a critic's parameters) it is refused when it
-    is a near-miss of an existing key (difflib ratio >= 0.75)."""
+    """A ``+key`` appended where the schema declares its fields is a typo: an error with
+    the closest field. Under a free-form dict (a critic's parameters) the typed critic
+    parameters (``ducct/planning/critics/base.py``) refuse unknown keys when the config is
+    built, with the critic's valid keys."""
     import difflib
 
     from omegaconf import OmegaConf
@@ -283,18 +284,12 @@ def _appended_key_error(keys: list[str], dcfg) -> str | None:
         key = key.lstrip("+")
         parent, _, leaf = key.rpartition(".")
         node = OmegaConf.select(schema, parent) if parent else schema
-        structured = node is not None and OmegaConf.is_config(node) and OmegaConf.get_type(node) not in (dict, None)
-        if structured:
-            names = list(node.keys())
-            cutoff = 0.0
-        else:
-            live = OmegaConf.select(dcfg, parent) if parent else dcfg
-            names = [str(k) for k in live.keys() if str(k) != leaf] if OmegaConf.is_dict(live) else []
-            cutoff = 0.75
-        close = difflib.get_close_matches(leaf, names, n=1, cutoff=cutoff)
-        if structured or close:
-            hint = f"did you mean {close[0]}?" if close else f"valid: {', '.join(names)}"
-            return f"unknown key +{key} ({hint})"
+        if node is None or not OmegaConf.is_config(node) or OmegaConf.get_type(node) in (dict, None):
+            continue
+        names = list(node.keys())
+        close = difflib.get_close_matches(leaf, names, n=1, cutoff=0.0)
+        hint = f"did you mean {close[0]}?" if close else f"valid: {', '.join(names)}"
+        return f"unknown key +{key} ({hint})"
     return None
 
 
