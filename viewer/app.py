@@ -20,10 +20,11 @@ import numpy as np
 from viewer import geometry as g
 from viewer.data import RunData, WorldInfo
 from viewer.hud import RiskPlot, metrics_line, metrics_markdown, risk_plot
-from viewer.scene import COLORS, LAYERS, NODES, Image, Lines, Points, Pose, SceneFrame, ViewOptions, build_frame
+from viewer.scene import COLORS, FLOOR_RGB, LAYERS, NODES, Image, Lines, Points, Pose, SceneFrame, ViewOptions, build_frame
 from viewer.scene import static_walls
 
 HUD_GAP, HUD_HEIGHT = 0.6, 3.6  # the risk plot lies at y in [-GAP-HEIGHT, -GAP]
+HEAT_CELL_OVERLAP = 1.08  # a heat cell's square a little wider than the grid step: no seams between cells
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
 
 
@@ -100,7 +101,7 @@ class SceneNodes:
         info, scene = self.info, self.scene
         L, W = info.length, info.width
         verts = np.array([[0, 0, -0.01], [L, 0, -0.01], [L, W, -0.01], [0, W, -0.01]], dtype=np.float32)
-        scene.add_mesh_simple("/world/floor", verts, np.array([[0, 1, 2], [0, 2, 3]]), color=(238, 238, 232),
+        scene.add_mesh_simple("/world/floor", verts, np.array([[0, 1, 2], [0, 2, 3]]), color=FLOOR_RGB,
                               side="double", cast_shadow=False, receive_shadow=False)
         walls = static_walls(info)
         scene.add_line_segments("/world/walls", walls.points, walls.colors, thickness=walls.thickness,
@@ -196,15 +197,18 @@ class SceneNodes:
             else:
                 h.points = data.points
                 h.colors = data.colors
-        elif isinstance(data, Image):
-            w, hh = data.size
+        elif isinstance(data, Image):  # heat maps: square points, drawn in the frame they arrive (Image.cells)
+            pts, cols, side = data.cells()
+            if not len(pts):
+                if h is not None:
+                    h.visible = False
+                return
             if h is None:
-                h = scene.add_image(name, data.rgba, w, hh, format="png", position=data.centre,
-                                    cast_shadow=False, receive_shadow=False)
+                h = scene.add_point_cloud(name, pts, cols, point_size=0.5 * side * HEAT_CELL_OVERLAP,
+                                          point_shape="square", precision="float32", point_shading="flat")
             else:
-                h.image = data.rgba
-                h.render_width, h.render_height = w, hh
-                h.position = data.centre
+                h.points, h.colors = pts, cols
+                h.point_size = 0.5 * side * HEAT_CELL_OVERLAP
         else:  # pragma: no cover
             raise TypeError(f"{name}: unknown node data {type(data).__name__}")
         self.handles[name] = h

@@ -40,9 +40,12 @@ LAYERS = {
     "hud": "risk plot + metrics (in scene)",
 }
 
-# viser draws a point of point_size s as a disc 2 s across (ThreeAssets.tsx: px = s / tan(fov/2) * height / z),
-# so 0.25 shows the pedestrians' physical body, 0.5 m across (sim ped_radius 0.25 m).
-PED_POINT_SIZE = 0.25
+# Pedestrians are drawn as an outline of their body (sim ped_radius 0.25 m), so the
+# occupancy field under them stays visible and can be checked against the marker.
+PED_RADIUS = 0.25
+PED_RING_N = 32
+
+FLOOR_RGB = (238, 238, 232)  # the corridor floor under the heat maps (their alpha is composited over it)
 
 Z = {"field": 0.002, "robot_occ": 0.004, "ped_tubes": 0.010, "robot_tube": 0.014, "rollouts": 0.018,
      "trail": 0.020, "nominal": 0.026, "footprint": 0.030, "est_cov": 0.032, "peds": 0.05, "robot": 0.06}
@@ -108,6 +111,27 @@ class Image:
     def __len__(self) -> int:
         return int(self.rgba.shape[0] * self.rgba.shape[1])
 
+    def cells(self, background=FLOOR_RGB) -> tuple[np.ndarray, np.ndarray, float]:
+        """The visible cells as square points: centres (N, 3) float32, colours (N, 3) uint8
+        (alpha composited over ``background``, the corridor floor) and the cell side [m].
+
+        The viewer uploads heat maps this way, not as textures: viser decodes an image
+        texture asynchronously and drops a decode that a newer frame overtakes, so during
+        playback a texture can stay several frames (1-3 m of pedestrian motion) behind
+        the synchronously drawn markers. Point arrays are drawn in the frame they arrive.
+        """
+        ny, nx = self.rgba.shape[:2]
+        j, i = np.nonzero(self.rgba[..., 3] > 0)
+        side_x, side_y = (self.x1 - self.x0) / max(nx, 1), (self.y1 - self.y0) / max(ny, 1)
+        pts = np.empty((len(i), 3), dtype=np.float32)
+        pts[:, 0] = self.x0 + (i + 0.5) * side_x
+        pts[:, 1] = self.y0 + (j + 0.5) * side_y
+        pts[:, 2] = self.z
+        rgba = self.rgba[j, i].astype(np.float32)
+        a = rgba[:, 3:4] / 255.0
+        rgb = a * rgba[:, :3] + (1.0 - a) * np.asarray(background, np.float32)
+        return pts, np.clip(np.rint(rgb), 0, 255).astype(np.uint8), float(max(side_x, side_y))
+
 
 @dataclass
 class ViewOptions:
@@ -146,7 +170,7 @@ NODES: dict[str, tuple[str, str]] = {
     "/plan/robot_tube": ("robot_tube", "lines"),
     "/plan/footprint": ("footprint", "lines"),
     "/plan/robot_occ": ("footprint", "image"),
-    "/peds/true": ("pedestrians", "points"),
+    "/peds/true": ("pedestrians", "lines"),
     "/peds/tubes": ("ped_tubes", "lines"),
     "/peds/tube_h": ("ped_tubes", "lines"),
     "/field/p_joint": ("field", "image"),
@@ -211,11 +235,9 @@ def build_frame(snap: Snapshot, info: WorldInfo, opts: ViewOptions) -> SceneFram
     ped = np.asarray(snap.ped_pos, dtype=np.float64).reshape(-1, 2)
     present = np.isfinite(ped).all(axis=1)
     if opts.on("pedestrians") and present.any():
-        pts = np.zeros((int(present.sum()), 3), dtype=np.float32)
-        pts[:, :2] = ped[present]
-        pts[:, 2] = Z["peds"]
-        nodes["/peds/true"] = Points(pts, np.tile(np.array(COLORS["peds"], np.uint8), (len(pts), 1)),
-                                     size=PED_POINT_SIZE)
+        k = int(present.sum())
+        rings = g.ellipse_polylines(ped[present], np.tile(np.eye(2) * PED_RADIUS ** 2, (k, 1, 1)), 1.0, PED_RING_N)
+        nodes["/peds/true"] = _lines(g.closed_polyline_segments(rings), Z["peds"], COLORS["peds"], 3.0)
 
     status = {"step": snap.step, "t": snap.t, "p_hat": snap.p_hat, "c_t": snap.c_t, "min_dist": snap.min_dist,
               "cycle_step": None, "n_rejected": None, "all_rejected": None, "p_exec": None,

@@ -17,7 +17,7 @@ from omegaconf import OmegaConf
 from sim.harness.app import CONF_DIR
 from sim.harness.episode import run_episode
 from sim.harness.schema import register_configs, to_config
-from viewer.scene import NODES, ViewOptions, build_frame
+from viewer.scene import NODES, PED_RING_N, ViewOptions, build_frame
 
 register_configs()
 
@@ -63,7 +63,7 @@ def test_replay_scene_from_a_recorded_episode(real_run):
         assert frame.nodes["/field/p_joint"].values.max() > 0.0
     truth = run.robot_pose[19]
     assert (frame.nodes["/robot/true"].x, frame.nodes["/robot/true"].y) == pytest.approx(tuple(truth[:2]))
-    assert frame.nodes["/peds/true"].points.shape[0] == int(np.isfinite(run.ped_pos[19]).all(1).sum())
+    assert frame.count("/peds/true") == int(np.isfinite(run.ped_pos[19]).all(1).sum()) * PED_RING_N
     # replay stepping changes what is shown
     f0 = build_frame(run.snapshot(0), run.info, ViewOptions(horizon=10))
     assert not np.allclose(f0.nodes["/plan/rollouts"].points, frame.nodes["/plan/rollouts"].points)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from viewer import geometry as g
-from viewer.scene import LAYERS, NODES, Image, Lines, Points, Pose, ViewOptions, build_frame
+from viewer.scene import LAYERS, NODES, PED_RING_N, Image, Lines, Points, Pose, ViewOptions, build_frame
 
 R, T, P = 12, 20, 5  # the fixture's recorded rollouts, horizon, pedestrians
 
@@ -49,7 +49,7 @@ def test_frame_nodes_counts_and_shapes(run_data):
     assert len(frame.nodes["/plan/robot_tube"]) == len(range(0, T + 1, 5)) * 24
     assert len(frame.nodes["/plan/footprint"]) == 8  # square + 1-sigma-grown outline
     assert len(frame.nodes["/estimate/cov"]) == 48
-    assert frame.nodes["/peds/true"].points.shape == (int(np.isfinite(snap.ped_pos).all(1).sum()), 3)
+    assert frame.count("/peds/true") == int(np.isfinite(snap.ped_pos).all(1).sum()) * PED_RING_N  # one ring each
 
     field = frame.nodes["/field/p_joint"]
     assert field.values.shape == (120, 800) and field.rgba.shape == (120, 800, 4)   # 40 x 6 m at 5 cm

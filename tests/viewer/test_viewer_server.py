@@ -34,13 +34,15 @@ def test_replay_creates_real_viser_nodes(replay):
     for name in NODES:
         assert name in h, name
     assert isinstance(h["/plan/rollouts"], viser.LineSegmentsHandle)
-    assert isinstance(h["/peds/true"], viser.PointCloudHandle)
-    assert isinstance(h["/field/p_joint"], viser.ImageHandle)
+    assert isinstance(h["/peds/true"], viser.LineSegmentsHandle)
+    # heat maps are square point clouds (drawn in the frame they arrive; a texture decodes late)
+    assert isinstance(h["/field/p_joint"], viser.PointCloudHandle)
     assert isinstance(h["/robot/true"], viser.MeshHandle)
     assert isinstance(h["/hud/risk_plot"], viser.ImageHandle)
     assert h["/plan/rollouts"].points.shape == (12 * 20, 2, 3)
-    assert h["/field/p_joint"].render_width == pytest.approx(40.0)
-    assert h["/field/p_joint"].image.shape == (120, 800, 4)
+    field = replay.frame.nodes["/field/p_joint"]
+    assert h["/field/p_joint"].points.shape == (int((field.rgba[..., 3] > 0).sum()), 3)
+    assert h["/field/p_joint"].point_size == pytest.approx(0.5 * 0.05 * 1.08)
     assert replay.url == f"http://127.0.0.1:{replay.port}"
 
 
@@ -49,11 +51,11 @@ def test_replay_stepping_changes_the_nodes(replay):
     replay.show(4)
     rollouts_a = h["/plan/rollouts"].points.copy()
     robot_a = np.array(h["/robot/true"].position)
-    field_a = h["/field/p_joint"].image.copy()
+    field_a = h["/field/p_joint"].points.copy()
     replay.show(60)
     assert not np.allclose(rollouts_a, h["/plan/rollouts"].points)
     assert np.array(h["/robot/true"].position)[0] > robot_a[0] + 1.0
-    assert not np.array_equal(field_a, h["/field/p_joint"].image)
+    assert not np.array_equal(field_a, h["/field/p_joint"].points)
     assert replay.time_slider.value == pytest.approx(replay.run.t[60])
     # the GUI slider drives the frame shown
     replay.time_slider.value = float(replay.run.t[20])
@@ -242,16 +244,16 @@ def test_live_with_a_client_draws_the_episode(free_port, monkeypatch):
         frame = live.frame
         assert frame.status["step"] == 4 and frame.status["t"] == pytest.approx(0.2)
         assert frame.nodes["/plan/rollouts"].points.shape == (16 * 20, 2, 3)  # strided to log.n_rollouts
-        assert frame.nodes["/peds/true"].points.shape == (3, 3)
+        assert frame.count("/peds/true") == 3 * 32
         assert frame.count("/peds/tube_h") == 3 * 24
         h = live.nodes.handles
         assert h["/field/p_joint"].visible and h["/plan/rollouts"].points.shape == (320, 2, 3)
         assert len(live.uplot.data[0]) == 5
         # the horizon slider redraws the field at that step
-        field_1 = h["/field/p_joint"].image.copy()
+        field_1 = h["/field/p_joint"].points.copy()
         live.horizon.value = 20
         assert _wait_for(lambda: live.opts.horizon == 20)
-        assert not np.array_equal(field_1, h["/field/p_joint"].image)
+        assert not np.array_equal(field_1, h["/field/p_joint"].points)
     finally:
         live.close()
 
