@@ -34,7 +34,7 @@ def _viser():
     return viser
 
 
-def start_server(host: str = "0.0.0.0", port: int = 8080, label: str | None = None):
+def start_server(host: str = "127.0.0.1", port: int = 8080, label: str | None = None):
     """A ViserServer without viser's own banner (we print one line with the real port).
 
     viser binds the next free port when ``port`` is busy; ``server.get_port()`` says which.
@@ -50,7 +50,10 @@ def start_server(host: str = "0.0.0.0", port: int = 8080, label: str | None = No
 
 
 CAMERA_FOV_DEG = 30.0  # narrow, so the near top-down view has little perspective
-SCREEN_ASPECT = 16.0 / 9.0
+# The narrowest page the default view is fitted to (1400 x 900); wider pages get margins.
+SCREEN_ASPECT = 1400.0 / 900.0
+PANEL_FRACTION = 0.74  # share of a 1400-px page left of viser's control panel
+FOLLOW_SPAN_M = 14.0
 
 
 def _distance_for_width(width_m: float) -> float:
@@ -60,7 +63,7 @@ def _distance_for_width(width_m: float) -> float:
 def top_down_camera(info: WorldInfo, panel: bool = True) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """(position, look_at) of a near top-down view of the corridor, labels and risk plot;
     with ``panel`` the view is shifted so the GUI panel on the right covers nothing."""
-    frac = 0.78 if panel else 0.96
+    frac = PANEL_FRACTION if panel else 0.96
     need = (info.length + 2.0) / frac
     cx = 0.5 * info.length + (0.5 * need * (1.0 - frac) if panel else 0.0)
     cy = 0.5 * ((info.width + 1.6) + (-HUD_GAP - HUD_HEIGHT))
@@ -68,7 +71,7 @@ def top_down_camera(info: WorldInfo, panel: bool = True) -> tuple[tuple[float, f
     return (cx, cy - 0.03 * dist, dist), (cx, cy, 0.0)
 
 
-def follow_camera(x: float, y: float, span: float = 14.0, panel: bool = True):
+def follow_camera(x: float, y: float, span: float = FOLLOW_SPAN_M, panel: bool = True):
     """A closer top-down view of (x, y), about ``span`` metres across; with ``panel`` the
     point sits left of the page centre, clear of the GUI panel on the right."""
     dist = _distance_for_width(span)
@@ -76,8 +79,9 @@ def follow_camera(x: float, y: float, span: float = 14.0, panel: bool = True):
     return (cx, y - 0.03 * dist, dist), (cx, y, 0.0)
 
 
-def set_initial_camera(server, info: WorldInfo, panel: bool = True) -> None:
-    pos, look = top_down_camera(info, panel)
+def set_initial_camera(server, info: WorldInfo, panel: bool = True, at: tuple[float, float] | None = None) -> None:
+    """The page's opening view: the whole corridor, or ``at`` = (x, y) followed (FOLLOW_SPAN_M across)."""
+    pos, look = top_down_camera(info, panel) if at is None else follow_camera(at[0], at[1], panel=panel)
     server.initial_camera.fov = math.radians(CAMERA_FOV_DEG)
     server.initial_camera.position = pos
     server.initial_camera.look_at = look
@@ -254,7 +258,7 @@ def add_risk_uplot(gui, t, p_hat, c_t):
 class ReplayApp:
     """A run folder in the browser: ``ReplayApp(load_run(d)).serve_forever()``."""
 
-    def __init__(self, run: RunData, port: int = 8080, host: str = "0.0.0.0", opts: ViewOptions | None = None,
+    def __init__(self, run: RunData, port: int = 8080, host: str = "127.0.0.1", opts: ViewOptions | None = None,
                  play_thread: bool = True):
         self.run = run
         self.opts = opts or ViewOptions()
@@ -432,11 +436,14 @@ class ReplayApp:
 
 # ============================================================================ export
 
-def export_frames(run: RunData, max_frames: int = 300, stride: int | None = None) -> np.ndarray:
+def export_frames(run: RunData, max_frames: int = 300, stride: int | None = None, t_start: float = 0.0) -> np.ndarray:
     """The step indices an export records: every recorded cycle (or every step without
-    a record), thinned by ``stride`` (default: just enough to stay within max_frames),
-    always including the last step."""
+    a record) from ``t_start`` [s] on, thinned by ``stride`` (default: just enough to stay
+    within max_frames), always including the last step."""
     base = run.cycle_step if run.n_cycles else np.arange(run.n_steps)
+    base = base[run.t[base] >= t_start - 1e-9]
+    if not len(base):
+        base = np.array([run.n_steps - 1])
     if stride is None:
         stride = max(1, int(math.ceil(len(base) / max(1, max_frames))))
     steps = base[::stride]
@@ -446,7 +453,8 @@ def export_frames(run: RunData, max_frames: int = 300, stride: int | None = None
 
 
 def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = None, max_frames: int = 300,
-                stride: int | None = None, speed: float = 1.0, dark_mode: bool = False) -> dict:
+                stride: int | None = None, speed: float = 1.0, dark_mode: bool = False, t_start: float = 0.0,
+                follow: bool = False) -> dict:
     """Record the replay with viser's scene serializer and write one self-contained HTML.
 
     The file is viser's own client build (a single HTML page with its JS inlined)
@@ -455,14 +463,17 @@ def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = N
     timeline (play/pause, speed, scrubbing). GUI panels are not part of a scene
     recording, so the export shows the scene only — including the in-scene risk plot
     with its moving cursor, the status line and the metrics line. Options are frozen
-    at export time (horizon step, layers). Returns a summary dict.
+    at export time (horizon step, layers). The recording starts at ``t_start`` [s]; a
+    scene recording carries no camera, so ``follow`` opens the view on the robot at
+    that time (FOLLOW_SPAN_M across) rather than moving with it. Returns a summary dict.
     """
     opts = opts or ViewOptions()
     out_path = Path(out_path)
-    steps = export_frames(run, max_frames, stride)
+    steps = export_frames(run, max_frames, stride, t_start)
     server = start_server("127.0.0.1", 0)
     try:
-        set_initial_camera(server, run.info, panel=False)
+        at = tuple(map(float, run.robot_pose[steps[0], :2])) if follow else None
+        set_initial_camera(server, run.info, panel=False, at=at)
         nodes = SceneNodes(server, run.info)
         nodes.layer_visible.update({k: opts.on(k) for k in LAYERS})
         nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title),

@@ -62,6 +62,9 @@ class _Cdp:
         self.ws.close()
 
 
+CANVAS_SIZE_JS = """(() => { const c = document.querySelector('canvas');
+  return c ? [c.clientWidth, c.clientHeight] : null; })()"""
+
 HIDE_NOTIFICATIONS_JS = """(() => { const s = document.createElement('style');
   s.textContent = '[class*="mantine-Notification"], [class*="mantine-Notifications"] { display: none !important; }';
   document.head.appendChild(s); return true; })()"""
@@ -77,7 +80,8 @@ def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900
     ``wait_s`` seconds of real time; with ``until`` (a predicate on the PNG bytes) a
     screenshot is taken every second until it holds or ``wait_s`` has passed
     (``"ready"`` in the result says which). Every wait is bounded; Chromium is killed
-    in any case. Returns {"path", "title", "ready", "waited_s"}.
+    in any case. Returns {"path", "title", "ready", "waited_s", "canvas"} (the WebGL
+    canvas's [width, height] in CSS pixels, to turn pixels into metres).
     """
     chromium = chromium or find_chromium()
     if chromium is None:
@@ -117,6 +121,7 @@ def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900
             page.evaluate(HIDE_NOTIFICATIONS_JS)
             time.sleep(0.3)
         title = page.evaluate("document.title")
+        canvas = page.evaluate(CANVAS_SIZE_JS)
         png = base64.b64decode(page.call("Page.captureScreenshot", format="png", timeout=timeout_s)["data"])
         if until is not None and not ready:
             ready = bool(until(png))
@@ -124,7 +129,8 @@ def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900
         out_png.write_bytes(png)
         page.close()
         browser.close()
-        return {"path": str(out_png), "title": title, "ready": ready, "waited_s": time.monotonic() - t0}
+        return {"path": str(out_png), "title": title, "ready": ready, "waited_s": time.monotonic() - t0,
+                "canvas": canvas}
     finally:
         proc.terminate()
         try:
@@ -172,6 +178,73 @@ def colour_share(png: bytes | str | Path, rgb: tuple[int, int, int], tol: int = 
     src = io.BytesIO(png) if isinstance(png, (bytes, bytearray)) else png
     img = np.asarray(Image.open(src).convert("RGB")).astype(int)
     return float((np.abs(img - np.asarray(rgb)).max(axis=-1) <= tol).mean())
+
+
+def metres_per_pixel(camera_distance: float, fov_rad: float, canvas_height_px: int) -> float:
+    """Ground-plane scale of a (near) top-down perspective view: the vertical field of view
+    spans 2 d tan(fov / 2) metres at distance d over the canvas height."""
+    import math
+
+    return 2.0 * camera_distance * math.tan(0.5 * fov_rad) / float(canvas_height_px)
+
+
+def colour_blobs(png, rgb: tuple[int, int, int], tol: int, min_px: int = 4):
+    """Centroids (n, 2) [px: column, row] and sizes (n,) of the 8-connected blobs of
+    pixels within ``tol`` of ``rgb``, blobs under ``min_px`` pixels dropped."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+    from scipy import ndimage
+
+    src = io.BytesIO(png) if isinstance(png, (bytes, bytearray)) else png
+    img = np.asarray(Image.open(src).convert("RGB")).astype(int)
+    mask = np.abs(img - np.asarray(rgb)).max(axis=-1) <= tol
+    lab, n = ndimage.label(mask, structure=np.ones((3, 3)))
+    if n == 0:
+        return np.zeros((0, 2)), np.zeros(0, int)
+    idx = np.arange(1, n + 1)
+    sizes = np.asarray(ndimage.sum(mask, lab, idx), dtype=int)
+    rc = np.asarray(ndimage.center_of_mass(mask, lab, idx), dtype=float).reshape(-1, 2)
+    keep = sizes >= min_px
+    return rc[keep][:, ::-1], sizes[keep]
+
+
+def heat_to_marker_offsets(png, marker_rgb, heat_rgb, m_per_px: float, marker_tol: int = 45,
+                           heat_tol: int = 25, join_px: int = 3) -> np.ndarray:
+    """Per pedestrian whose field peak is on the page: the distance [m] between the centroid
+    of its peak-colour pixels and the centroid of its marker ring (the ring's centre).
+
+    Marker and peak pixels closer than ``join_px`` form one group (a ring crossing the
+    peak splits it into pieces; the pieces' joint centroid is still the peak's centre); a
+    group of peak pixels with no ring in it (a field drawn away from every pedestrian)
+    counts as infinitely far.
+    """
+    import io
+
+    import numpy as np
+    from PIL import Image
+    from scipy import ndimage
+
+    src = io.BytesIO(png) if isinstance(png, (bytes, bytearray)) else png
+    img = np.asarray(Image.open(src).convert("RGB")).astype(int)
+    ring = np.abs(img - np.asarray(marker_rgb)).max(axis=-1) <= marker_tol
+    peak = np.abs(img - np.asarray(heat_rgb)).max(axis=-1) <= heat_tol
+    grown = ndimage.binary_dilation(ring | peak, iterations=join_px)
+    lab, n = ndimage.label(grown, structure=np.ones((3, 3)))
+    out = []
+    for k in range(1, n + 1):
+        member = lab == k
+        pk, rg = peak & member, ring & member
+        if pk.sum() < 4:
+            continue
+        if rg.sum() < 20:
+            out.append(np.inf)
+            continue
+        c_pk = np.array(ndimage.center_of_mass(pk))
+        c_rg = np.array(ndimage.center_of_mass(rg))
+        out.append(float(np.linalg.norm(c_pk - c_rg)) * m_per_px)
+    return np.asarray(out)
 
 
 def image_stats(png: str | Path) -> dict:

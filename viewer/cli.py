@@ -18,7 +18,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="ducct-view", description="Replay a DUCCT run folder in the browser (viser).")
     p.add_argument("run_dir", help="a run folder (episode.json, steps.parquet, record.npz, .hydra/)")
     p.add_argument("--port", type=int, default=8080, help="HTTP/websocket port (next free one if busy; default 8080)")
-    p.add_argument("--host", default="0.0.0.0", help="address to bind (default 0.0.0.0)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1: this machine only; 0.0.0.0 exposes the page)")
     p.add_argument("--export", metavar="FILE.html", help="write a self-contained HTML replay instead of serving")
     p.add_argument("--horizon", type=int, default=1, help="prediction step shown by the field/tubes (1..T; default 1)")
     p.add_argument("--max-frames", type=int, default=300, help="export: at most this many frames (default 300)")
@@ -44,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
         opts = _options(args)
     except RunFolderError as exc:
         print(f"ducct-view: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    if not 1 <= args.port <= 65535:
+        print(f"ducct-view: error: --port {args.port} is outside 1-65535", file=sys.stderr)
         sys.exit(2)
     if args.speed <= 0 or args.max_frames < 1 or (args.stride is not None and args.stride < 1):
         print("ducct-view: error: --speed, --max-frames and --stride must be positive", file=sys.stderr)

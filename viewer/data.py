@@ -341,7 +341,22 @@ def load_run(run_dir: str | Path) -> RunData:
         shapes = _check_shapes(record)
         if shapes:
             raise RunFolderError(f"{run_dir}/record.npz: {shapes}")
+    _check_run_id(run_dir, episode, steps, record)
     return RunData(run_dir, episode, steps, record, config)
+
+
+RUN_ID_KEY = "ducct_run_id"  # = sim.harness.log.RUN_ID_KEY (steps.parquet metadata)
+
+
+def _check_run_id(run_dir: Path, episode: dict, steps, record: dict | None) -> None:
+    """The run id the episode wrote into episode.json, steps.parquet and record.npz must
+    agree (files copied in from another run do not); files from before run ids are let be."""
+    ids = {"episode.json": episode.get("run_id"), "steps.parquet": steps.attrs.get(RUN_ID_KEY),
+           "record.npz": None if record is None or "run_id" not in record else str(record["run_id"])}
+    ref = ids["episode.json"]
+    for name, rid in ids.items():
+        if ref is not None and rid is not None and rid != ref:
+            raise RunFolderError(f"{run_dir}/{name}: belongs to another run (run id {rid}, episode.json has {ref})")
 
 
 def _failed_run(run_dir: Path) -> str | None:

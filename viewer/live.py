@@ -93,7 +93,7 @@ def snapshot_from_episode(episode, row: dict, trail: np.ndarray, step: int, n_ro
 class LiveViewer:
     """A viser server fed by the episode loop; call it with each step's info dict."""
 
-    def __init__(self, info: WorldInfo | None = None, port: int = 8080, host: str = "0.0.0.0",
+    def __init__(self, info: WorldInfo | None = None, port: int = 8080, host: str = "127.0.0.1",
                  n_rollouts: int = 48, min_interval_s: float = 0.1, plot_interval_s: float = 1.0,
                  hud_every: int = 5,
                  pace: bool = True, announce: bool = True):
@@ -312,6 +312,6 @@ def make_live_callback(cfg) -> LiveViewer:
     the episode on the first step). Call ``.close()`` after the episode."""
     viewer_cfg = getattr(cfg, "viewer", None)
     port = int(getattr(viewer_cfg, "port", 8080) or 8080)
-    host = str(getattr(viewer_cfg, "host", "0.0.0.0") or "0.0.0.0")
+    host = str(getattr(viewer_cfg, "host", "127.0.0.1") or "127.0.0.1")
     n_roll = int(getattr(getattr(cfg, "log", None), "n_rollouts", 48) or 48)
     return LiveViewer(world_info_from_config(cfg), port=port, host=host, n_rollouts=n_roll)

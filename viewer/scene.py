@@ -47,7 +47,8 @@ PED_RING_N = 32
 
 FLOOR_RGB = (238, 238, 232)  # the corridor floor under the heat maps (their alpha is composited over it)
 
-Z = {"field": 0.002, "robot_occ": 0.004, "ped_tubes": 0.010, "robot_tube": 0.014, "rollouts": 0.018,
+Z = {"robot_occ": 0.002, "field": 0.004,  # the field above the robot footprint: both opaque cells
+     "ped_tubes": 0.010, "robot_tube": 0.014, "rollouts": 0.018,
      "trail": 0.020, "nominal": 0.026, "footprint": 0.030, "est_cov": 0.032, "peds": 0.05, "robot": 0.06}
 
 

@@ -41,7 +41,7 @@ def take(run: RunData, out_dir: Path, horizon: int = 10, port: int = 8090, size=
     from viewer.scene import COLORS, ViewOptions
 
     def drawn(png: bytes) -> bool:
-        return colour_share(png, COLORS["peds"], tol=30) > 1e-4
+        return colour_share(png, COLORS["peds"], tol=45) > 1e-4  # the rings are lines: drawn a little off colour
 
     out_dir.mkdir(parents=True, exist_ok=True)
     results = {}

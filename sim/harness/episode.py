@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+import uuid
 from dataclasses import asdict
 from pathlib import Path
 from typing import Callable
@@ -164,12 +165,13 @@ class Episode:
         summary = self.summary()
         if extra:
             summary.update(extra)
+        summary["run_id"] = run_id = uuid.uuid4().hex  # in each file: the viewer checks they belong together
         if self.out_dir is not None:
             self.out_dir.mkdir(parents=True, exist_ok=True)
-            write_parquet(self.out_dir / "steps.parquet", horizon_labels(pd.DataFrame(self.rows)))
+            write_parquet(self.out_dir / "steps.parquet", horizon_labels(pd.DataFrame(self.rows)), run_id)
             self.consistency.save(self.out_dir)
             if self.cycles is not None:
-                self.cycles.save(self.out_dir / "record.npz")
+                self.cycles.save(self.out_dir / "record.npz", run_id)
             write_json(self.out_dir / "episode.json", summary)  # last: marks the run complete
         return summary
 

@@ -61,9 +61,16 @@ def _json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o)}")
 
 
-def write_parquet(path: Path, frame: pd.DataFrame) -> None:
+RUN_ID_KEY = "ducct_run_id"  # the run id in steps.parquet's schema metadata and record.npz
+
+
+def write_parquet(path: Path, frame: pd.DataFrame, run_id: str | None = None) -> None:
+    """Write atomically; ``run_id`` goes into the file's schema metadata (RUN_ID_KEY)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
+    if run_id is not None:
+        frame = frame.copy()
+        frame.attrs[RUN_ID_KEY] = run_id  # pandas stores attrs in the parquet schema metadata
     frame.to_parquet(tmp, index=False)
     os.replace(tmp, path)
 
@@ -137,8 +144,10 @@ class CycleLog:
         for k, v in row.items():
             self.cycles.setdefault(k, []).append(v)
 
-    def save(self, path: Path) -> None:
+    def save(self, path: Path, run_id: str | None = None) -> None:
         arrays = {k: np.stack(v) if v else np.zeros(0) for k, v in self.steps.items()}
+        if run_id is not None:
+            arrays["run_id"] = np.array(run_id)
         arrays.update({k: np.stack([np.asarray(x) for x in v]) for k, v in self.cycles.items()})
         arrays["ped_ids"] = self.ped_ids
         arrays["critic_names"] = np.array(self.critic_names or [], dtype=str)

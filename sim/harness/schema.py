@@ -67,8 +67,18 @@ class LogConfig:
 
 @dataclass
 class ViewerConfig:
+    """live: serve the running episode; host: address to bind (127.0.0.1: this machine only;
+    0.0.0.0 exposes it); port 1-65535 (the next free one if busy); keep_serving: after the
+    episode ends, keep the page up until Ctrl-C."""
+
     live: bool = False
     port: int = 8080
+    host: str = "127.0.0.1"
+    keep_serving: bool = False
+
+    def __post_init__(self):
+        if not 1 <= self.port <= 65535:
+            raise ValueError(f"viewer.port must be in 1-65535, got {self.port}")
 
 
 @dataclass

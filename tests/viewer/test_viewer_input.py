@@ -128,3 +128,29 @@ def test_a_failed_run_says_so(tmp_path):
         load_run(tmp_path)
     msg = str(info.value)
     assert "the run failed" in msg and "RuntimeError: CUDA error" in msg and "\n" not in msg
+
+
+def test_a_record_copied_from_another_run_is_refused(synth_run_dir, tmp_path):
+    """Each file carries the episode's run id; a record.npz from another run is a one-line error."""
+    from viewer_synth import write_synthetic_run
+
+    run = _copy(synth_run_dir, tmp_path / "run")
+    other = write_synthetic_run(tmp_path / "other", n_steps=80, n_peds=5, K=48, R=12, T=20, run_id="another-run")
+    shutil.copy(other / "record.npz", run / "record.npz")  # same shapes: only the id tells them apart
+    with pytest.raises(RunFolderError, match=r"record.npz: belongs to another run \(run id another-run, "
+                                             r"episode.json has synthetic-run-0\)"):
+        load_run(run)
+    res = _cli(str(run))
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "belongs to another run" in res.stderr
+
+
+def test_runs_from_before_run_ids_still_load(tmp_path):
+    from viewer_synth import write_synthetic_run
+
+    assert load_run(write_synthetic_run(tmp_path / "old", n_steps=20, n_peds=2, K=8, R=4, T=10, run_id=None)).n_steps == 20
+
+
+@pytest.mark.parametrize("port", ["0", "70000", "-1"])
+def test_a_port_outside_the_range_is_one_line(synth_run_dir, port):
+    res = _cli(str(synth_run_dir), "--port", port)
+    assert res.returncode == 2 and res.stderr.strip() == f"ducct-view: error: --port {port} is outside 1-65535"

@@ -203,7 +203,7 @@ def test_live_without_client_does_nothing_expensive(free_port, capsys, monkeypat
 
     live = make_live_callback(_live_cfg(free_port))
     try:
-        assert f"http://localhost:{live.port}" in capsys.readouterr().out
+        assert f"http://127.0.0.1:{live.port}" in capsys.readouterr().out
 
         def boom(*a, **k):
             raise AssertionError("built a frame with no browser connected")

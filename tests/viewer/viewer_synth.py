@@ -38,8 +38,9 @@ def _rollout(x0: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -> np.ndar
 
 def write_synthetic_run(run_dir: str | Path, n_steps: int = 120, n_peds: int = 6, K: int = 64, R: int = 16,
                         T: int = 40, dt: float = 0.05, record_every: int = 2, seed: int = 0,
-                        controller: str = "ducct") -> Path:
-    """Write episode.json, steps.parquet, record.npz and .hydra/config.yaml into run_dir."""
+                        controller: str = "ducct", run_id: str | None = "synthetic-run-0") -> Path:
+    """Write episode.json, steps.parquet, record.npz and .hydra/config.yaml into run_dir
+    (each with ``run_id``, as the episode writes them; None: a run from before run ids)."""
     rng = np.random.default_rng(seed)
     run_dir = Path(run_dir)
     (run_dir / ".hydra").mkdir(parents=True, exist_ok=True)
@@ -134,8 +135,8 @@ def write_synthetic_run(run_dir: str | Path, n_steps: int = 120, n_peds: int = 6
         rows.append(row)
 
     steps = pd.DataFrame(rows)
-    write_parquet(run_dir / "steps.parquet", steps)
-    log.save(run_dir / "record.npz")
+    write_parquet(run_dir / "steps.parquet", steps, run_id)
+    log.save(run_dir / "record.npz", run_id)
     (run_dir / ".hydra" / "config.yaml").write_text(
         "seed: 0\ndevice: cpu\n"
         f"controller:\n  name: {controller}\n  mppi:\n    K: {K}\n    T: {T}\n    dt: {dt}\n"
@@ -151,5 +152,6 @@ def write_synthetic_run(run_dir: str | Path, n_steps: int = 120, n_peds: int = 6
         "outcome": "timeout", "success": False, "n_steps": n_steps, "td_s": float("nan"),
         "av_mps": 0.8, "cr_pct": 100.0 * float(c.mean()), "sf": 12.5, "apr": float(np.nanmean(p)),
         "brier": float(np.nanmean((p - c) ** 2)), "log_loss": 0.1, "synthetic": True,
+        **({} if run_id is None else {"run_id": run_id}),
     })
     return run_dir
