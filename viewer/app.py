@@ -10,6 +10,7 @@ viser's scene serializer and writes one self-contained HTML file.
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -45,8 +46,39 @@ def start_server(host: str = "127.0.0.1", port: int = 8080, label: str | None = 
 
     viser = _viser()
     logging.getLogger("websockets").setLevel(logging.WARNING)  # under Hydra's INFO root logger
+    for name in SHUTDOWN_NOISE_LOGGERS:
+        logger = logging.getLogger(name)
+        if not any(isinstance(f, _ShutdownNoise) for f in logger.filters):
+            logger.addFilter(_ShutdownNoise())
     with contextlib.redirect_stdout(io.StringIO()):
         return viser.ViserServer(host=host, port=port, label=label, verbose=False)
+
+
+SHUTDOWN_NOISE_LOGGERS = ("websockets", "websockets.server", "websockets.asyncio.server", "asyncio")
+
+
+class _ShutdownNoise(logging.Filter):
+    """Drop the tracebacks of a browser tab that drops its socket while the server stops
+    (an aborted handshake, a callback submitted to the already-closed worker pool): they
+    are the expected end of a session, not errors."""
+
+    NOISE = ("opening handshake failed", "connection rejected", "cannot schedule new futures after shutdown",
+             "did not receive a valid HTTP request")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        if record.exc_info and record.exc_info[1] is not None:
+            text += f" {record.exc_info[1]}"
+        return not any(n in text for n in self.NOISE)
+
+
+def stop_server(server) -> None:
+    """Stop a viser server quietly (viser prints "(viser) Server stopped")."""
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        server.stop()
 
 
 CAMERA_FOV_DEG = 30.0  # narrow, so the near top-down view has little perspective
@@ -267,7 +299,7 @@ class ReplayApp:
         try:
             self._setup(host, play_thread)
         except BaseException:
-            self.server.stop()  # never leave a server listening behind a failed start
+            stop_server(self.server)  # never leave a server listening behind a failed start
             raise
 
     def _setup(self, host: str, play_thread: bool) -> None:
@@ -431,7 +463,7 @@ class ReplayApp:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
-        self.server.stop()
+        stop_server(self.server)
 
 
 # ============================================================================ export
@@ -489,7 +521,7 @@ def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = N
         serializer.insert_sleep(0.5)
         html = serializer.as_html(dark_mode=dark_mode)
     finally:
-        server.stop()
+        stop_server(server)
     tmp = out_path.with_name(f".{out_path.name}.tmp")
     tmp.write_text(html, encoding="utf-8")
     tmp.replace(out_path)

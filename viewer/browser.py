@@ -211,14 +211,17 @@ def colour_blobs(png, rgb: tuple[int, int, int], tol: int, min_px: int = 4):
 
 
 def heat_to_marker_offsets(png, marker_rgb, heat_rgb, m_per_px: float, marker_tol: int = 45,
-                           heat_tol: int = 25, join_px: int = 3) -> np.ndarray:
+                           heat_tol: int = 25, join_px: int = 12, x_max_frac: float = 1.0,
+                           min_peak_px: int = 30) -> np.ndarray:
     """Per pedestrian whose field peak is on the page: the distance [m] between the centroid
     of its peak-colour pixels and the centroid of its marker ring (the ring's centre).
 
     Marker and peak pixels closer than ``join_px`` form one group (a ring crossing the
     peak splits it into pieces; the pieces' joint centroid is still the peak's centre); a
     group of peak pixels with no ring in it (a field drawn away from every pedestrian)
-    counts as infinitely far.
+    counts as infinitely far. Only columns left of ``x_max_frac`` of the width are read
+    (the control panel covers the rest); groups cut by an edge, and specks under
+    ``min_peak_px`` pixels (the axes gizmo's yellow), are skipped.
     """
     import io
 
@@ -228,6 +231,7 @@ def heat_to_marker_offsets(png, marker_rgb, heat_rgb, m_per_px: float, marker_to
 
     src = io.BytesIO(png) if isinstance(png, (bytes, bytearray)) else png
     img = np.asarray(Image.open(src).convert("RGB")).astype(int)
+    img = img[:, : int(round(x_max_frac * img.shape[1]))]
     ring = np.abs(img - np.asarray(marker_rgb)).max(axis=-1) <= marker_tol
     peak = np.abs(img - np.asarray(heat_rgb)).max(axis=-1) <= heat_tol
     grown = ndimage.binary_dilation(ring | peak, iterations=join_px)
@@ -236,7 +240,7 @@ def heat_to_marker_offsets(png, marker_rgb, heat_rgb, m_per_px: float, marker_to
     for k in range(1, n + 1):
         member = lab == k
         pk, rg = peak & member, ring & member
-        if pk.sum() < 4:
+        if pk.sum() < min_peak_px or member[:, -1].any() or member[:, 0].any() or member[0].any() or member[-1].any():
             continue
         if rg.sum() < 20:
             out.append(np.inf)

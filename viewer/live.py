@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from viewer.app import (SceneNodes, add_risk_uplot, follow_camera, risk_uplot_data, set_initial_camera, start_server,
-                        status_markdown)
+                        status_markdown, stop_server)
 from viewer.data import CycleData, Snapshot, WorldInfo, world_info_from_config
 from viewer.hud import risk_plot
 from viewer.scene import LAYERS, SceneFrame, ViewOptions, build_frame
@@ -300,16 +300,38 @@ class LiveViewer:
             self.nodes.set_hud(risk_plot(t, p, c, t_end=t_end, title=self.info.title))
         self._n_plots += 1
 
+    def finish(self, keep_serving: bool = False, wait=None) -> None:
+        """After the episode: the final plots; with ``keep_serving`` the page stays up (the
+        last frame, pause/step inert) until Ctrl-C (or ``wait()`` returns, for tests); then close."""
+        try:
+            if self._n:
+                self._update_plots()
+            if keep_serving:
+                print(f"ducct live viewer: episode over, still serving {self.url}   Ctrl-C to stop", flush=True)
+                try:
+                    (wait or _sleep_forever)()
+                except KeyboardInterrupt:
+                    pass
+        finally:
+            self.close()
+
     def close(self) -> None:
+        if self._closed:
+            return
         self._closed = True
         self._resume.set()
-        self.server.stop()
+        stop_server(self.server)
+
+
+def _sleep_forever() -> None:
+    while True:
+        time.sleep(3600)
 
 
 def make_live_callback(cfg) -> LiveViewer:
     """The ``on_step`` callback for ``run_episode`` from a Config (``cfg.viewer.port``,
     ``cfg.log.n_rollouts``; corridor size and footprint from the config, refined from
-    the episode on the first step). Call ``.close()`` after the episode."""
+    the episode on the first step). Call ``.finish(cfg.viewer.keep_serving)`` after the episode."""
     viewer_cfg = getattr(cfg, "viewer", None)
     port = int(getattr(viewer_cfg, "port", 8080) or 8080)
     host = str(getattr(viewer_cfg, "host", "127.0.0.1") or "127.0.0.1")

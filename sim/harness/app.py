@@ -121,7 +121,11 @@ def _task(dcfg: DictConfig) -> bool:
         on_step = make_live_callback(cfg)
     try:
         summary = run_episode(cfg, out_dir, on_step=on_step, progress=single and sys.stderr.isatty(), extra=extra)
-    except Exception as exc:  # a crash is a recorded failure, never a silent navigation failure
+    except BaseException as exc:  # a crash is a recorded failure, never a silent navigation failure
+        if on_step is not None:
+            on_step.close()
+        if not isinstance(exc, Exception):
+            raise
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "error.txt").write_text(traceback.format_exc())
         write_json(out_dir / "episode.json", {"outcome": "failed", "success": False,
@@ -133,6 +137,8 @@ def _task(dcfg: DictConfig) -> bool:
         report_sweep_progress(Path(hc.sweep.dir), "failed")
         return False
     print_summary(summary, out_dir)
+    if on_step is not None:  # the live viewer: keep serving if asked (viewer.keep_serving), then a clean stop
+        on_step.finish(cfg.viewer.keep_serving)
     if not single:
         report_sweep_progress(Path(hc.sweep.dir), summary["outcome"])
     return bool(summary["success"])

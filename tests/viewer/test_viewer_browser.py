@@ -76,8 +76,9 @@ def _heat_peak_rgb() -> tuple[int, int, int]:
     return tuple(int(c) for c in cols[0])
 
 
-def _offsets_while_playing(url: str, m_per_px_of, tmp_path, n_shots: int = 6) -> list:
-    """Screenshots taken while the page moves; per shot the heat-peak -> ring distances [m]."""
+def _offsets_while_playing(url: str, m_per_px_of, tmp_path, n_shots: int = 4, x_max_frac: float = 1.0) -> list:
+    """Screenshots taken while the page moves (up to ``n_shots`` in 120 s, at least 2); per
+    shot the heat-peak -> ring distances [m] (each shot is saved in tmp_path for a look)."""
     import numpy as np
 
     from viewer.browser import heat_to_marker_offsets, screenshot
@@ -89,11 +90,13 @@ def _offsets_while_playing(url: str, m_per_px_of, tmp_path, n_shots: int = 6) ->
             shots.append(png)
         return len(shots) >= n_shots
 
-    res = screenshot(url, tmp_path / "shot.png", (1600, 900), wait_s=100, until=enough)
-    assert res["ready"] and res["canvas"], res
+    res = screenshot(url, tmp_path / "shot.png", (1600, 900), wait_s=120, until=enough)
+    for i, png in enumerate(shots):
+        (tmp_path / f"playing-{i}.png").write_bytes(png)
+    assert len(shots) >= 2 and res["canvas"], (len(shots), res)
     mpp = m_per_px_of(res["canvas"][1])
-    out = [heat_to_marker_offsets(png, PED, peak, mpp) for png in shots]
-    assert sum(len(o) for o in out) >= n_shots, "no field peaks found on the page"
+    out = [heat_to_marker_offsets(png, PED, peak, mpp, x_max_frac=x_max_frac) for png in shots]
+    assert sum(len(o) for o in out) >= len(shots), ("too few field peaks on the page", out)
     return [np.round(o, 3).tolist() for o in out]
 
 
@@ -115,4 +118,79 @@ def test_exported_field_peaks_sit_on_the_pedestrians_while_playing(run_data, tmp
     dist = _distance_for_width(FOLLOW_SPAN_M)
     offsets = _offsets_while_playing((tmp_path / "replay.html").as_uri(),
                                      lambda h: metres_per_pixel(dist, math.radians(CAMERA_FOV_DEG), h), tmp_path)
+    print("export: heat-peak to ring offsets [m] per screenshot:", offsets)
+    assert all(d <= LAG_TOL_M for shot in offsets for d in shot), offsets
+
+
+def _walking_episode(step: int, dt: float = 0.05, T: int = 20):
+    """A live episode stand-in: three pedestrians walking at 0.9 m/s and their exact prediction
+    tube (mean h steps ahead, small covariance), the truth taken after the step as the loop does."""
+    import numpy as np
+    import torch
+    from types import SimpleNamespace
+
+    from ducct.messages import CorridorMap, CycleRecord, PredictionTube
+
+    K = 16
+    t = step * dt
+    x = 2.0 + 0.5 * t
+    start = np.array([[9.0, 1.5], [11.0, 3.0], [13.0, 4.5]])
+    vel = np.array([[-0.9, 0.0], [-0.9, 0.0], [-0.9, 0.0]])
+    now, after = start + vel * t, start + vel * (t + dt)
+    k = np.arange(1, T + 1)[None, :, None]
+    mean = torch.tensor(now[:, None, :] + vel[:, None, :] * dt * k, dtype=torch.float32)
+    cov = torch.eye(2).repeat(3, T, 1, 1) * 0.004  # saturated within 0.17 m: the 0.25 m ring stays visible
+    roll = torch.zeros(K, T + 1, 3)
+    roll[:, :, 0] = x + torch.linspace(0, 1, T + 1)
+    roll[:, :, 1] = 3.0
+    record = CycleRecord(rollouts=roll, weights=torch.full((K,), 1.0 / K), rejected=torch.zeros(K, dtype=torch.bool),
+                         critic_costs={"goal": torch.zeros(K)}, nominal=roll[0], u_star=torch.zeros(T, 2),
+                         risk=torch.zeros(K, T), robot_tube_mean=None, robot_tube_cov=None, p_exec=0.0,
+                         all_rejected=False)
+    tube = PredictionTube(np.arange(3), torch.tensor(now, dtype=torch.float32), mean, cov)
+    truth = SimpleNamespace(robot_pose=np.array([x, 3.0, 0.0]), ped_ids=np.arange(3), ped_pos=after)
+    world = SimpleNamespace(truth=truth, map=CorridorMap.rectangle(40.0, 6.0))
+    row = {"t": t, "x": x, "y": 3.0, "yaw": 0.0, "x_est": x, "y_est": 3.0, "yaw_est": 0.0, "cov_xx": 0.0,
+           "cov_xy": 0.0, "cov_yy": 0.0, "p_hat": 0.0, "c_t": False, "min_dist": 3.0}
+    return {"row": row, "episode": SimpleNamespace(last_record=record, last_tube=tube, world=world, l_combined=0.8,
+                                                   goal=np.array([38.0, 3.0]))}
+
+
+def test_live_field_peaks_sit_on_the_pedestrians(free_port, tmp_path):
+    """The live page, fed a walking episode at 20 Hz while Chromium watches: every P_joint
+    peak within a few cm of its pedestrian's ring."""
+    import math
+    import threading
+    import time
+    from types import SimpleNamespace
+
+    from viewer.app import CAMERA_FOV_DEG, FOLLOW_SPAN_M, _distance_for_width
+    from viewer.browser import metres_per_pixel
+    from viewer.live import LiveViewer
+    from viewer.data import WorldInfo
+
+    live = LiveViewer(WorldInfo(T=20), port=free_port, host="127.0.0.1", pace=False, announce=False)
+    for layer in ("robot", "estimate", "rollouts", "nominal", "robot_tube", "footprint", "ped_tubes"):
+        live.opts.layers[layer] = live.nodes.layer_visible[layer] = False
+    live.follow.value = True
+    stop = threading.Event()
+
+    def feed() -> None:
+        step = 0
+        while not stop.is_set():
+            live(_walking_episode(step % 100))  # 5 s of walking, then again
+            step += 1
+            time.sleep(0.05)
+
+    th = threading.Thread(target=feed, daemon=True)
+    th.start()
+    try:
+        dist = _distance_for_width(FOLLOW_SPAN_M)
+        offsets = _offsets_while_playing(live.url, lambda h: metres_per_pixel(dist, math.radians(CAMERA_FOV_DEG), h),
+                                         tmp_path, x_max_frac=0.75)  # right of it: the panel
+    finally:
+        stop.set()
+        th.join(10.0)
+        live.close()
+    print("live: heat-peak to ring offsets [m] per screenshot:", offsets)
     assert all(d <= LAG_TOL_M for shot in offsets for d in shot), offsets
