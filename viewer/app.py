@@ -291,9 +291,10 @@ class ReplayApp:
     """A run folder in the browser: ``ReplayApp(load_run(d)).serve_forever()``."""
 
     def __init__(self, run: RunData, port: int = 8080, host: str = "127.0.0.1", opts: ViewOptions | None = None,
-                 play_thread: bool = True):
+                 play_thread: bool = True, t_start: float = 0.0, follow: bool = False):
         self.run = run
         self.opts = opts or ViewOptions()
+        self.t_start, self.follow_start = float(t_start), bool(follow)
         self.requested_port = port
         self.server = start_server(host, port, f"DUCCT replay: {run.info.title}")
         try:
@@ -306,7 +307,9 @@ class ReplayApp:
         run = self.run
         self.port = self.server.get_port()
         self.host = host
-        set_initial_camera(self.server, run.info)
+        step0 = int(np.clip(np.searchsorted(run.t, self.t_start - 1e-9), 0, run.n_steps - 1))
+        at = tuple(map(float, run.robot_pose[step0, :2])) if self.follow_start else None
+        set_initial_camera(self.server, run.info, at=at)
         self.nodes = SceneNodes(self.server, run.info)
         self.nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title),
                            metrics_line(run.episode, run.info.title))
@@ -317,7 +320,7 @@ class ReplayApp:
         self.frame: SceneFrame | None = None
         self._stop = threading.Event()
         self._build_gui()
-        self.show(0)
+        self.show(step0)
         self._thread = None
         if play_thread:  # without it, playback moves only through advance() (tests)
             self._thread = threading.Thread(target=self._play_loop, daemon=True, name="ducct-view-play")
@@ -340,7 +343,7 @@ class ReplayApp:
             self.step_buttons = gui.add_button_group("step", ("◀◀ 10", "◀ 1", "1 ▶", "10 ▶▶"))
             self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1x")
             self.loop = gui.add_checkbox("loop", initial_value=False)
-            self.follow = gui.add_checkbox("follow robot", initial_value=False)
+            self.follow = gui.add_checkbox("follow robot", initial_value=self.follow_start)
             self.status_md = gui.add_markdown("")
         with gui.add_folder("Horizon"):
             T = max(run.info.T, 1)
@@ -398,7 +401,7 @@ class ReplayApp:
         self.play_button.label = "Pause" if playing else "Play"
 
     def _follow_camera(self) -> None:
-        if not self.follow.value or self.frame is None:
+        if not hasattr(self, "follow") or not self.follow.value or self.frame is None:
             return
         x, y = self.run.robot_pose[self.step, :2]
         pos, look = follow_camera(float(x), float(y))
@@ -464,6 +467,28 @@ class ReplayApp:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
         stop_server(self.server)
+
+
+def screenshot_run(run: RunData, out_png: str | Path, opts: ViewOptions | None = None, t: float = 0.0,
+                   follow: bool = False, size: tuple[int, int] = (1400, 900), wait_s: float = 120.0) -> dict:
+    """A PNG of the replay page at time ``t`` [s], taken by headless Chromium
+    (:func:`viewer.browser.screenshot`) from a server on a free 127.0.0.1 port, once the
+    WebGL scene shows the corridor walls (and the pedestrians, when the frame has any)."""
+    from viewer.browser import colour_share, screenshot
+
+    app = ReplayApp(run, port=0, host="127.0.0.1", opts=opts, play_thread=False, t_start=t, follow=follow)
+    peds = app.frame is not None and app.frame.count("/peds/true") > 0
+
+    def drawn(png: bytes) -> bool:
+        return colour_share(png, COLORS["walls"], tol=20) > 1e-4 and (
+            not peds or colour_share(png, COLORS["peds"], tol=45) > 1e-5)
+
+    try:
+        res = screenshot(app.url, out_png, size, wait_s=wait_s, until=drawn)
+    finally:
+        app.close()
+    res.update(step=app.step, t=float(run.t[app.step]))
+    return res
 
 
 # ============================================================================ export

@@ -1,4 +1,4 @@
-"""``ducct-view RUN_DIR [--port P] [--export FILE.html]``: replay a finished run.
+"""``ducct-view RUN_DIR [--port P] [--t S] [--follow] [--export FILE.html | --screenshot FILE.png]``: replay a finished run.
 
 Bad input (a folder that is not a run, a truncated log) prints one line naming what
 is missing and exits 2. A busy port moves to the next free one; the printed URL says
@@ -25,6 +25,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--max-frames", type=int, default=300, help="export: at most this many frames (default 300)")
     p.add_argument("--stride", type=int, default=None, help="export: every k-th recorded cycle (default: fit max-frames)")
     p.add_argument("--speed", type=float, default=1.0, help="export: playback speed factor (default 1)")
+    p.add_argument("--t", type=float, default=0.0, metavar="S",
+                   help="start time [s] of the replay, the export or the screenshot (default 0)")
+    p.add_argument("--follow", action="store_true",
+                   help="camera on the robot (replay: follows it; export/screenshot: opens on it at --t)")
+    p.add_argument("--screenshot", metavar="FILE.png",
+                   help="write a PNG of the replay page at --t (headless Chromium) instead of serving")
+    p.add_argument("--size", default="1400x900", help="screenshot: page size WxH in pixels (default 1400x900)")
     p.add_argument("--hide", default="", help=f"comma-separated layers to hide ({', '.join(LAYERS)})")
     return p.parse_args(argv)
 
@@ -53,10 +60,16 @@ def main(argv: list[str] | None = None) -> int:
         print("ducct-view: error: --speed, --max-frames and --stride must be positive", file=sys.stderr)
         sys.exit(2)
 
+    if not 0.0 <= args.t <= float(run.t[-1]) + 1e-9:
+        print(f"ducct-view: error: --t {args.t} is outside the run (0-{run.t[-1]:.2f} s)", file=sys.stderr)
+        sys.exit(2)
+    if args.screenshot:
+        return _screenshot(run, args, opts)
     if args.export:
         from viewer.app import export_html
 
-        out = export_html(run, args.export, opts, max_frames=args.max_frames, stride=args.stride, speed=args.speed)
+        out = export_html(run, args.export, opts, max_frames=args.max_frames, stride=args.stride, speed=args.speed,
+                          t_start=args.t, follow=args.follow)
         print(f"ducct-view: wrote {out['path']} ({out['frames']} frames, {out['duration_s']:.1f} s, "
               f"{out['bytes'] / 1e6:.1f} MB); open it in a browser, no Python needed")
         return 0
@@ -64,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     from viewer.app import ReplayApp
 
     try:
-        app = ReplayApp(run, port=args.port, host=args.host, opts=opts)
+        app = ReplayApp(run, port=args.port, host=args.host, opts=opts, t_start=args.t, follow=args.follow)
     except OSError as exc:
         print(f"ducct-view: error: cannot serve on {args.host}:{args.port} ({exc})", file=sys.stderr)
         sys.exit(2)
@@ -73,6 +86,27 @@ def main(argv: list[str] | None = None) -> int:
           f"at {app.url}{note}   Ctrl-C to stop", flush=True)
     app.serve_forever()
     return 0
+
+
+def _screenshot(run, args, opts) -> int:
+    from viewer.app import screenshot_run
+    from viewer.browser import find_chromium
+
+    try:
+        w, h = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        w = h = 0
+    if w < 200 or h < 200:
+        print(f"ducct-view: error: --size {args.size!r} is not WxH (at least 200x200)", file=sys.stderr)
+        sys.exit(2)
+    if find_chromium() is None:
+        print("ducct-view: error: --screenshot needs Chromium (apt-get install -y chromium, or DUCCT_CHROMIUM=/path)",
+              file=sys.stderr)
+        sys.exit(2)
+    res = screenshot_run(run, args.screenshot, opts, t=args.t, follow=args.follow, size=(w, h))
+    drawn = "" if res["ready"] else " (the scene had not finished drawing when the wait ran out)"
+    print(f"ducct-view: wrote {res['path']} (t = {res['t']:.2f} s, step {res['step']}){drawn}")
+    return 0 if res["ready"] else 1
 
 
 if __name__ == "__main__":

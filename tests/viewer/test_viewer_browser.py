@@ -194,3 +194,26 @@ def test_live_field_peaks_sit_on_the_pedestrians(free_port, tmp_path):
         live.close()
     print("live: heat-peak to ring offsets [m] per screenshot:", offsets)
     assert all(d <= LAG_TOL_M for shot in offsets for d in shot), offsets
+
+
+def test_cli_screenshot_frames_the_whole_corridor_left_of_the_panel(synth_run_dir, tmp_path):
+    """``ducct-view RUN --screenshot F.png --t S``: a 1400 x 900 PNG of the replay at t = S in
+    which both end walls of the corridor are on the page and clear of the control panel."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import numpy as np
+    from PIL import Image
+
+    out = tmp_path / "shot.png"
+    res = subprocess.run([sys.executable, "-m", "viewer.cli", str(synth_run_dir), "--screenshot", str(out), "--t", "2"],
+                         cwd=Path(__file__).resolve().parents[2], capture_output=True, text=True, timeout=170)
+    assert res.returncode == 0, res.stderr
+    assert "(t = 2.00 s, step 40)" in res.stdout
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert img.shape == (900, 1400, 3)
+    wall = (np.abs(img - np.asarray(WALLS)).max(axis=-1) <= 20).sum(axis=0) > 100  # columns of a vertical wall
+    cols = np.flatnonzero(wall)
+    assert len(cols), "no corridor end wall on the page"
+    assert cols.min() > 5 and cols.max() < 0.74 * 1400, (cols.min(), cols.max())  # the panel starts at ~76 %
