@@ -217,3 +217,36 @@ def test_cli_screenshot_frames_the_whole_corridor_left_of_the_panel(synth_run_di
     cols = np.flatnonzero(wall)
     assert len(cols), "no corridor end wall on the page"
     assert cols.min() > 5 and cols.max() < 0.74 * 1400, (cols.min(), cols.max())  # the panel starts at ~76 %
+
+
+SHUTDOWN_SCRIPT = """
+import shutil, subprocess, tempfile, time
+from viewer.browser import FLAGS, find_chromium
+from viewer.data import WorldInfo
+from viewer.live import LiveViewer
+live = LiveViewer(WorldInfo(), port={port}, host="127.0.0.1", announce=False)
+profile = tempfile.mkdtemp()
+browser = subprocess.Popen([find_chromium(), *FLAGS, "--user-data-dir=" + profile, live.url],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+t0 = time.time()
+while not live.server.get_clients() and time.time() - t0 < 90:
+    time.sleep(0.2)
+print("clients", len(live.server.get_clients()), flush=True)
+live.finish(keep_serving=False)  # the episode is over while the page is open
+browser.terminate()
+browser.wait(20)
+shutil.rmtree(profile, ignore_errors=True)
+print("closed", flush=True)
+"""
+
+
+def test_live_stops_without_a_traceback_while_a_browser_is_connected(free_port):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    res = subprocess.run([sys.executable, "-c", SHUTDOWN_SCRIPT.format(port=free_port)], capture_output=True,
+                         text=True, timeout=150, cwd=Path(__file__).resolve().parents[2])
+    assert res.returncode == 0, res.stderr
+    assert "clients 1" in res.stdout and "closed" in res.stdout, res.stdout
+    assert "Traceback" not in res.stderr and "RuntimeError" not in res.stderr, res.stderr

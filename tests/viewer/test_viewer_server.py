@@ -363,3 +363,37 @@ def test_live_redraws_the_in_scene_risk_plot_less_often_than_the_panel_chart(fre
         assert live.nodes.risk.t1 >= live._t[-1]  # the cursor stays inside the plot until the next redraw
     finally:
         live.close()
+
+
+# ----------------------------------------------------------------------------- options, keep serving, shutdown
+
+def test_export_and_replay_start_at_t(run_data, free_port, tmp_path):
+    from viewer.app import ReplayApp, export_frames, follow_camera
+
+    steps = export_frames(run_data, 300, t_start=2.0)
+    assert run_data.t[steps[0]] == pytest.approx(2.0) and steps[-1] == run_data.n_steps - 1
+    app = ReplayApp(run_data, port=free_port, host="127.0.0.1", play_thread=False, t_start=2.0, follow=True)
+    try:
+        assert app.step == 40 and app.follow.value
+        pos, look = follow_camera(*map(float, run_data.robot_pose[40, :2]))
+        assert np.allclose(app.server.initial_camera.look_at, look)
+    finally:
+        app.close()
+
+
+def test_keep_serving_holds_the_page_until_told_then_stops(free_port):
+    from viewer.live import make_live_callback
+
+    live = make_live_callback(_live_cfg(free_port))
+    waited = []
+    live(_fake_episode(0))
+    live.finish(keep_serving=True, wait=lambda: waited.append(_port_open(live.port)))
+    assert waited == [True]  # still serving after the episode, while waiting
+    assert not _port_open(live.port)  # then closed
+    live.close()  # a second close is harmless
+
+
+def _port_open(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(2.0)
+        return s.connect_ex(("127.0.0.1", port)) == 0
