@@ -20,8 +20,8 @@ import numpy as np
 
 from viewer import geometry as g
 from viewer.data import RunData, WorldInfo
-from viewer.hud import RiskPlot, metrics_line, metrics_markdown, risk_plot
-from viewer.scene import COLORS, FLOOR_RGB, LAYERS, NODES, Image, Lines, Points, Pose, SceneFrame, ViewOptions, build_frame
+from viewer.hud import RiskPlot, colour_bars, metrics_line, metrics_markdown, risk_plot
+from viewer.scene import COLORS, FLOOR_RGB, LAYERS, NODES, ROLLOUT_COLOURINGS, Image, Lines, Points, Pose, SceneFrame, ViewOptions, build_frame
 from viewer.scene import static_walls
 
 HUD_GAP, HUD_HEIGHT = 0.6, 3.6  # the risk plot lies at y in [-GAP-HEIGHT, -GAP]
@@ -162,6 +162,13 @@ class SceneNodes:
                                                 anchor="bottom-left", font_screen_scale=1.0)
             self.metrics_label = scene.add_label("/hud/metrics", "", position=(0.0, W + 1.2, 0.1),
                                                  anchor="bottom-left", font_screen_scale=0.9)
+            bars = colour_bars()  # static: below the risk plot
+            bw = min(L, 20.0)
+            bh = bw * bars.shape[0] / bars.shape[1]
+            self.handles["/hud/colour_bars"] = scene.add_image(
+                "/hud/colour_bars", bars, bw, bh, format="png",
+                position=(0.5 * bw, -HUD_GAP - HUD_HEIGHT - 0.1 - 0.5 * bh, 0.0), cast_shadow=False,
+                receive_shadow=False)
 
     def set_hud(self, plot: RiskPlot | None, metrics: str = "") -> None:
         """Place (or replace) the in-scene risk plot below the corridor and the metrics line."""
@@ -204,7 +211,7 @@ class SceneNodes:
                 s = frame.status
                 self._hud_cursor(s["t"])
                 self.status_label.text = status_line(s)
-                for key in ("/hud/risk_plot", "/hud/cursor"):
+                for key in ("/hud/risk_plot", "/hud/cursor", "/hud/colour_bars"):
                     if key in self.handles:
                         self.handles[key].visible = self.layer_visible.get("hud", True)
                 self.status_label.visible = self.metrics_label.visible = self.layer_visible.get("hud", True)
@@ -311,7 +318,7 @@ class ReplayApp:
         at = tuple(map(float, run.robot_pose[step0, :2])) if self.follow_start else None
         set_initial_camera(self.server, run.info, at=at)
         self.nodes = SceneNodes(self.server, run.info)
-        self.nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title),
+        self.nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title, horizons=run.p_hat_h),
                            metrics_line(run.episode, run.info.title))
         self._lock = threading.RLock()
         self.step = 0
@@ -351,6 +358,8 @@ class ReplayApp:
             self.tube_stride = gui.add_slider("tube ellipse every", min=1, max=max(1, T // 2), step=1,
                                               initial_value=int(opts.tube_stride))
             self.n_sigma = gui.add_slider("ellipse n-sigma", min=1.0, max=3.0, step=0.5, initial_value=opts.n_sigma)
+            self.rollout_colour = gui.add_dropdown("rollouts coloured by", ROLLOUT_COLOURINGS,
+                                                   initial_value=opts.rollout_colour)
         with gui.add_folder("Layers"):
             self.layer_boxes = {k: gui.add_checkbox(label, initial_value=opts.on(k)) for k, label in LAYERS.items()}
         with gui.add_folder("Risk"):
@@ -378,9 +387,10 @@ class ReplayApp:
         def rerender(_event=None) -> None:
             self.opts.read_controls(self.horizon, self.tube_stride, self.n_sigma, self.layer_boxes,
                                     self.nodes.layer_visible)
+            self.opts.rollout_colour = str(self.rollout_colour.value)
             self.show(self.step)
 
-        for handle in (self.horizon, self.tube_stride, self.n_sigma, *self.layer_boxes.values()):
+        for handle in (self.horizon, self.tube_stride, self.n_sigma, self.rollout_colour, *self.layer_boxes.values()):
             handle.on_update(rerender)
 
         @self.follow.on_update
@@ -533,7 +543,7 @@ def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = N
         set_initial_camera(server, run.info, panel=False, at=at)
         nodes = SceneNodes(server, run.info)
         nodes.layer_visible.update({k: opts.on(k) for k in LAYERS})
-        nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title),
+        nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title, horizons=run.p_hat_h),
                       metrics_line(run.episode, run.info.title))
         nodes.apply(build_frame(run.snapshot(int(steps[0])), run.info, opts))
         serializer = server.get_scene_serializer()

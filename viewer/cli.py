@@ -8,10 +8,11 @@ which port was taken.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from viewer.data import RunFolderError, load_run
-from viewer.scene import LAYERS, ViewOptions
+from viewer.scene import LAYERS, ROLLOUT_COLOURINGS, ViewOptions
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -32,12 +33,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--screenshot", metavar="FILE.png",
                    help="write a PNG of the replay page at --t (headless Chromium) instead of serving")
     p.add_argument("--size", default="1400x900", help="screenshot: page size WxH in pixels (default 1400x900)")
+    p.add_argument("--rollouts-by", choices=ROLLOUT_COLOURINGS, default="weight",
+                   help="colour the rollouts by log-weight or by their peak per-step risk (default weight)")
+    p.add_argument("--n-sigma", type=float, default=1.0, help="scale of the covariance ellipses (default 1)")
     p.add_argument("--hide", default="", help=f"comma-separated layers to hide ({', '.join(LAYERS)})")
     return p.parse_args(argv)
 
 
 def _options(args: argparse.Namespace) -> ViewOptions:
-    opts = ViewOptions(horizon=max(1, args.horizon))
+    if not (math.isfinite(args.n_sigma) and args.n_sigma > 0):
+        raise RunFolderError(f"--n-sigma must be a positive number, got {args.n_sigma}")
+    opts = ViewOptions(horizon=max(1, args.horizon), n_sigma=args.n_sigma, rollout_colour=args.rollouts_by)
     for name in filter(None, (s.strip() for s in args.hide.split(","))):
         if name not in LAYERS:
             raise RunFolderError(f"--hide: unknown layer {name!r} (choose from {', '.join(LAYERS)})")

@@ -206,6 +206,9 @@ class RunData:
             self.ped_pos = np.zeros((self.n_steps, 0, 2))
             self.critic_names = []
         self.p_hat = _col(steps, "p_hat", np.nan)
+        # per-horizon executed risk, {h: (S,)} from the p_hat_h{h} columns
+        self.p_hat_h = {int(c[7:]): steps[c].to_numpy(dtype=float) for c in steps.columns
+                        if c.startswith("p_hat_h") and c[7:].isdigit()}
         self.c_t = _col(steps, "c_t", False).astype(bool)
         self.min_dist = _col(steps, "min_dist", np.inf)
 

@@ -33,7 +33,7 @@ from viewer.app import (SceneNodes, add_risk_uplot, follow_camera, risk_uplot_da
                         status_markdown, stop_server)
 from viewer.data import CycleData, Snapshot, WorldInfo, world_info_from_config
 from viewer.hud import risk_plot
-from viewer.scene import LAYERS, SceneFrame, ViewOptions, build_frame
+from viewer.scene import LAYERS, ROLLOUT_COLOURINGS, SceneFrame, ViewOptions, build_frame
 
 
 def _np(x):
@@ -167,6 +167,7 @@ class LiveViewer:
             self.horizon = gui.add_slider("horizon step", min=1, max=T, step=1, initial_value=1)
             self.tube_stride = gui.add_slider("tube ellipse every", min=1, max=max(1, T // 2), step=1, initial_value=5)
             self.n_sigma = gui.add_slider("ellipse n-sigma", min=1.0, max=3.0, step=0.5, initial_value=1.0)
+            self.rollout_colour = gui.add_dropdown("rollouts coloured by", ROLLOUT_COLOURINGS, initial_value="weight")
         with gui.add_folder("Layers"):
             self.layer_boxes = {k: gui.add_checkbox(label, initial_value=True) for k, label in LAYERS.items()}
         with gui.add_folder("Risk"):
@@ -191,9 +192,10 @@ class LiveViewer:
         def rerender(_event=None) -> None:
             self.opts.read_controls(self.horizon, self.tube_stride, self.n_sigma, self.layer_boxes,
                                     self.nodes.layer_visible)
+            self.opts.rollout_colour = str(self.rollout_colour.value)
             self._draw()
 
-        for handle in (self.horizon, self.tube_stride, self.n_sigma, *self.layer_boxes.values()):
+        for handle in (self.horizon, self.tube_stride, self.n_sigma, self.rollout_colour, *self.layer_boxes.values()):
             handle.on_update(rerender)
 
     def _init_from_episode(self, episode) -> None:

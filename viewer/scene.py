@@ -49,7 +49,8 @@ FLOOR_RGB = (238, 238, 232)  # the corridor floor under the heat maps (their alp
 
 Z = {"robot_occ": 0.002, "field": 0.004,  # the field above the robot footprint: both opaque cells
      "ped_tubes": 0.010, "robot_tube": 0.014, "rollouts": 0.018,
-     "trail": 0.020, "nominal": 0.026, "footprint": 0.030, "est_cov": 0.032, "peds": 0.05, "robot": 0.06}
+     "trail": 0.020, "nominal": 0.026, "footprint": 0.030, "peds": 0.05, "robot": 0.06,
+     "est_cov": 0.07}  # the belief outline above the robot glyph: a few cm of covariance stays visible
 
 
 @dataclass
@@ -138,13 +139,15 @@ class Image:
 class ViewOptions:
     """What to draw. horizon: the prediction step 1..T shown by the field, the highlighted
     tube ellipses and the footprint; tube_stride: an ellipse every k-th horizon step;
-    field_res: occupancy grid cell [m]; n_sigma: ellipse scale."""
+    field_res: occupancy grid cell [m]; n_sigma: ellipse scale; rollout_colour: "weight" or
+    "risk" (:func:`risk_colors`)."""
 
     horizon: int = 1
     tube_stride: int = 5
     field_res: float = 0.05
     n_sigma: float = 1.0
     ellipse_n: int = 24
+    rollout_colour: str = "weight"  # "weight" (log-weight) or "risk" (the rollout's peak per-step risk, log)
     layers: dict[str, bool] = field(default_factory=lambda: {k: True for k in LAYERS})
 
     def on(self, layer: str) -> bool:
@@ -195,6 +198,23 @@ class SceneFrame:
     def count(self, name: str) -> int:
         node = self.nodes.get(name)
         return 0 if node is None or isinstance(node, Pose) else len(node)
+
+
+RISK_DECADES = (-6.0, 0.0)  # rollout risk colour scale: log10 P from 1e-6 (dark) to 1 (yellow)
+ROLLOUT_COLOURINGS = ("weight", "risk")
+
+
+def risk_colors(risk: np.ndarray, rejected: np.ndarray) -> np.ndarray:
+    """Rollout colours (R, 3) uint8 by the rollout's peak per-step risk max_t P̂(r, t), (R, T)
+    -> log10 on [1e-6, 1] along the field's heat ramp; rejected red; no risk (NaN): grey."""
+    r = np.asarray(risk, dtype=np.float64)
+    peak = np.nanmax(np.where(np.isfinite(r), r, -np.inf), axis=1) if r.ndim == 2 and r.shape[1] else np.full(len(r), -np.inf)
+    lo, hi = RISK_DECADES
+    v = (np.log10(np.clip(peak, 10.0 ** lo, 1.0)) - lo) / (hi - lo)
+    col = g._lerp_colors(g.HEAT_STOPS, v).round().astype(np.uint8)
+    col[~np.isfinite(peak)] = (150, 150, 150)
+    col[np.asarray(rejected, dtype=bool)] = g.REJECTED
+    return col
 
 
 def static_walls(info: WorldInfo) -> Lines:
@@ -258,7 +278,8 @@ def _plan_nodes(nodes, cyc, info: WorldInfo, opts: ViewOptions, h: int, status: 
     if opts.on("rollouts") and len(cyc.rollouts):
         paths = np.asarray(cyc.rollouts, dtype=np.float64)[..., :2]       # (R, T+1, 2)
         seg = g.batch_polyline_segments(paths)                               # (R*T, 2, 2)
-        col = g.weight_colors(cyc.weights, cyc.rejected)                     # (R, 3)
+        col = (risk_colors(cyc.risk, cyc.rejected) if opts.rollout_colour == "risk"
+               else g.weight_colors(cyc.weights, cyc.rejected))               # (R, 3)
         order = np.argsort(np.nan_to_num(cyc.weights, nan=0.0))              # best drawn last
         seg = seg.reshape(len(paths), -1, 2, 2)[order].reshape(-1, 2, 2)
         colors = np.repeat(col[order], paths.shape[1] - 1, axis=0)

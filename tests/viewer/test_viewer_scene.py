@@ -155,3 +155,24 @@ def test_field_colours():
     alpha = img[0, 2:6, 3].astype(int)
     assert (np.diff(alpha) > 0).all() and alpha[-1] == round(0.85 * 255)
     assert tuple(img[0, 5, :3]) == tuple(g.HEAT_STOPS[-1].astype(np.uint8))  # p = 1: the top colour
+
+
+def test_rollouts_coloured_by_risk_on_a_log_scale():
+    from viewer import geometry as g
+    from viewer.scene import risk_colors
+
+    risk = np.array([[1e-4, 1e-3, 0.0],     # peak 1e-3: half way on [1e-6, 1] -> between heat stops 2 and 3
+                     [0.0, 0.0, 0.0],       # below the floor: the darkest stop
+                     [np.nan] * 3,          # no risk: grey
+                     [0.5, 2.0, 0.1]])      # clipped to 1: the top stop
+    col = risk_colors(risk, np.array([False, False, False, False]))
+    assert col[0].tolist() == [212, 80, 60]   # (188, 55, 84) / 2 + (237, 105, 37) / 2, rounded half to even
+    assert col[1].tolist() == g.HEAT_STOPS[0].tolist() and col[3].tolist() == g.HEAT_STOPS[-1].tolist()
+    assert col[2].tolist() == [150, 150, 150]
+    assert risk_colors(risk, np.array([True, False, False, False]))[0].tolist() == g.REJECTED.tolist()
+
+
+def test_the_belief_outline_is_drawn_above_the_robot_glyph():
+    from viewer.scene import Z
+
+    assert Z["est_cov"] > Z["robot"]
