@@ -154,3 +154,25 @@ def test_runs_from_before_run_ids_still_load(tmp_path):
 def test_a_port_outside_the_range_is_one_line(synth_run_dir, port):
     res = _cli(str(synth_run_dir), "--port", port)
     assert res.returncode == 2 and res.stderr.strip() == f"ducct-view: error: --port {port} is outside 1-65535"
+
+
+def test_live_port_outside_the_range_is_refused_before_the_run(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "sim.harness.app", "viewer.live=true", "viewer.port=70000",
+                          f"hydra.run.dir={tmp_path / 'run'}"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2
+    assert res.stderr.strip() == "ducct-run: error: viewer.port must be in 1-65535, got 70000"
+    assert not (tmp_path / "run" / "episode.json").exists()
+
+
+def test_servers_bind_this_machine_only_by_default():
+    import inspect
+
+    from viewer.app import ReplayApp
+    from viewer.cli import parse_args
+    from viewer.live import LiveViewer
+
+    from sim.harness.schema import ViewerConfig
+
+    assert parse_args(["x"]).host == "127.0.0.1" and ViewerConfig().host == "127.0.0.1"
+    for cls in (ReplayApp, LiveViewer):
+        assert inspect.signature(cls).parameters["host"].default == "127.0.0.1"
