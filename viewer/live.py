@@ -116,6 +116,7 @@ class LiveViewer:
         self._t: list[float] = []
         self._p: list[float] = []
         self._c: list[bool] = []
+        self._p_h: dict[int, list[float]] = {}
         self._n = 0
         self._last_draw = -math.inf
         self._last_plot = -math.inf
@@ -234,6 +235,9 @@ class LiveViewer:
         self._t.append(float(row["t"]))
         self._p.append(float(row.get("p_hat", math.nan)))
         self._c.append(bool(row.get("c_t", False)))
+        for key in row:  # per-horizon executed risk p_hat_h{h}, for the risk plot
+            if key.startswith("p_hat_h") and key[7:].isdigit():
+                self._p_h.setdefault(int(key[7:]), []).append(float(row[key]))
         step = self._n
         self._n += 1
         if not self.server.get_clients():
@@ -299,7 +303,8 @@ class LiveViewer:
         self.uplot.data = risk_uplot_data(t, p, c)
         if self._n_plots % self.hud_every == 0:
             t_end = max(float(t[-1]) + self.hud_every * self.plot_interval_s, 10.0)
-            self.nodes.set_hud(risk_plot(t, p, c, t_end=t_end, title=self.info.title))
+            horizons = {h: np.asarray(v) for h, v in self._p_h.items() if len(v) == len(t)}
+            self.nodes.set_hud(risk_plot(t, p, c, t_end=t_end, title=self.info.title, horizons=horizons))
         self._n_plots += 1
 
     def finish(self, keep_serving: bool = False, wait=None) -> None:
