@@ -10,6 +10,7 @@ viser's scene serializer and writes one self-contained HTML file.
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -19,11 +20,12 @@ import numpy as np
 
 from viewer import geometry as g
 from viewer.data import RunData, WorldInfo
-from viewer.hud import RiskPlot, metrics_line, metrics_markdown, risk_plot
-from viewer.scene import COLORS, LAYERS, NODES, Image, Lines, Points, Pose, SceneFrame, ViewOptions, build_frame
+from viewer.hud import RiskPlot, colour_bars, metrics_line, metrics_markdown, risk_plot
+from viewer.scene import COLORS, FLOOR_RGB, LAYERS, NODES, ROLLOUT_COLOURINGS, Image, Lines, Points, Pose, SceneFrame, ViewOptions, build_frame
 from viewer.scene import static_walls
 
 HUD_GAP, HUD_HEIGHT = 0.6, 3.6  # the risk plot lies at y in [-GAP-HEIGHT, -GAP]
+HEAT_CELL_OVERLAP = 1.08  # a heat cell's square a little wider than the grid step: no seams between cells
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
 
 
@@ -33,7 +35,7 @@ def _viser():
     return viser
 
 
-def start_server(host: str = "0.0.0.0", port: int = 8080, label: str | None = None):
+def start_server(host: str = "127.0.0.1", port: int = 8080, label: str | None = None):
     """A ViserServer without viser's own banner (we print one line with the real port).
 
     viser binds the next free port when ``port`` is busy; ``server.get_port()`` says which.
@@ -44,12 +46,46 @@ def start_server(host: str = "0.0.0.0", port: int = 8080, label: str | None = No
 
     viser = _viser()
     logging.getLogger("websockets").setLevel(logging.WARNING)  # under Hydra's INFO root logger
+    for name in SHUTDOWN_NOISE_LOGGERS:
+        logger = logging.getLogger(name)
+        if not any(isinstance(f, _ShutdownNoise) for f in logger.filters):
+            logger.addFilter(_ShutdownNoise())
     with contextlib.redirect_stdout(io.StringIO()):
         return viser.ViserServer(host=host, port=port, label=label, verbose=False)
 
 
+SHUTDOWN_NOISE_LOGGERS = ("websockets", "websockets.server", "websockets.asyncio.server", "asyncio")
+
+
+class _ShutdownNoise(logging.Filter):
+    """Drop the tracebacks of a browser tab that drops its socket while the server stops
+    (an aborted handshake, a callback submitted to the already-closed worker pool): they
+    are the expected end of a session, not errors."""
+
+    NOISE = ("opening handshake failed", "connection rejected", "cannot schedule new futures after shutdown",
+             "did not receive a valid HTTP request")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        if record.exc_info and record.exc_info[1] is not None:
+            text += f" {record.exc_info[1]}"
+        return not any(n in text for n in self.NOISE)
+
+
+def stop_server(server) -> None:
+    """Stop a viser server quietly (viser prints "(viser) Server stopped")."""
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        server.stop()
+
+
 CAMERA_FOV_DEG = 30.0  # narrow, so the near top-down view has little perspective
-SCREEN_ASPECT = 16.0 / 9.0
+# The narrowest page the default view is fitted to (1400 x 900); wider pages get margins.
+SCREEN_ASPECT = 1400.0 / 900.0
+PANEL_FRACTION = 0.74  # share of a 1400-px page left of viser's control panel
+FOLLOW_SPAN_M = 14.0
 
 
 def _distance_for_width(width_m: float) -> float:
@@ -59,7 +95,7 @@ def _distance_for_width(width_m: float) -> float:
 def top_down_camera(info: WorldInfo, panel: bool = True) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """(position, look_at) of a near top-down view of the corridor, labels and risk plot;
     with ``panel`` the view is shifted so the GUI panel on the right covers nothing."""
-    frac = 0.78 if panel else 0.96
+    frac = PANEL_FRACTION if panel else 0.96
     need = (info.length + 2.0) / frac
     cx = 0.5 * info.length + (0.5 * need * (1.0 - frac) if panel else 0.0)
     cy = 0.5 * ((info.width + 1.6) + (-HUD_GAP - HUD_HEIGHT))
@@ -67,7 +103,7 @@ def top_down_camera(info: WorldInfo, panel: bool = True) -> tuple[tuple[float, f
     return (cx, cy - 0.03 * dist, dist), (cx, cy, 0.0)
 
 
-def follow_camera(x: float, y: float, span: float = 14.0, panel: bool = True):
+def follow_camera(x: float, y: float, span: float = FOLLOW_SPAN_M, panel: bool = True):
     """A closer top-down view of (x, y), about ``span`` metres across; with ``panel`` the
     point sits left of the page centre, clear of the GUI panel on the right."""
     dist = _distance_for_width(span)
@@ -75,8 +111,9 @@ def follow_camera(x: float, y: float, span: float = 14.0, panel: bool = True):
     return (cx, y - 0.03 * dist, dist), (cx, y, 0.0)
 
 
-def set_initial_camera(server, info: WorldInfo, panel: bool = True) -> None:
-    pos, look = top_down_camera(info, panel)
+def set_initial_camera(server, info: WorldInfo, panel: bool = True, at: tuple[float, float] | None = None) -> None:
+    """The page's opening view: the whole corridor, or ``at`` = (x, y) followed (FOLLOW_SPAN_M across)."""
+    pos, look = top_down_camera(info, panel) if at is None else follow_camera(at[0], at[1], panel=panel)
     server.initial_camera.fov = math.radians(CAMERA_FOV_DEG)
     server.initial_camera.position = pos
     server.initial_camera.look_at = look
@@ -100,7 +137,7 @@ class SceneNodes:
         info, scene = self.info, self.scene
         L, W = info.length, info.width
         verts = np.array([[0, 0, -0.01], [L, 0, -0.01], [L, W, -0.01], [0, W, -0.01]], dtype=np.float32)
-        scene.add_mesh_simple("/world/floor", verts, np.array([[0, 1, 2], [0, 2, 3]]), color=(238, 238, 232),
+        scene.add_mesh_simple("/world/floor", verts, np.array([[0, 1, 2], [0, 2, 3]]), color=FLOOR_RGB,
                               side="double", cast_shadow=False, receive_shadow=False)
         walls = static_walls(info)
         scene.add_line_segments("/world/walls", walls.points, walls.colors, thickness=walls.thickness,
@@ -125,6 +162,13 @@ class SceneNodes:
                                                 anchor="bottom-left", font_screen_scale=1.0)
             self.metrics_label = scene.add_label("/hud/metrics", "", position=(0.0, W + 1.2, 0.1),
                                                  anchor="bottom-left", font_screen_scale=0.9)
+            bars = colour_bars()  # static: below the risk plot
+            bw = min(L, 20.0)
+            bh = bw * bars.shape[0] / bars.shape[1]
+            self.handles["/hud/colour_bars"] = scene.add_image(
+                "/hud/colour_bars", bars, bw, bh, format="png",
+                position=(0.5 * bw, -HUD_GAP - HUD_HEIGHT - 0.1 - 0.5 * bh, 0.0), cast_shadow=False,
+                receive_shadow=False)
 
     def set_hud(self, plot: RiskPlot | None, metrics: str = "") -> None:
         """Place (or replace) the in-scene risk plot below the corridor and the metrics line."""
@@ -167,7 +211,7 @@ class SceneNodes:
                 s = frame.status
                 self._hud_cursor(s["t"])
                 self.status_label.text = status_line(s)
-                for key in ("/hud/risk_plot", "/hud/cursor"):
+                for key in ("/hud/risk_plot", "/hud/cursor", "/hud/colour_bars"):
                     if key in self.handles:
                         self.handles[key].visible = self.layer_visible.get("hud", True)
                 self.status_label.visible = self.metrics_label.visible = self.layer_visible.get("hud", True)
@@ -196,15 +240,18 @@ class SceneNodes:
             else:
                 h.points = data.points
                 h.colors = data.colors
-        elif isinstance(data, Image):
-            w, hh = data.size
+        elif isinstance(data, Image):  # heat maps: square points, drawn in the frame they arrive (Image.cells)
+            pts, cols, side = data.cells()
+            if not len(pts):
+                if h is not None:
+                    h.visible = False
+                return
             if h is None:
-                h = scene.add_image(name, data.rgba, w, hh, format="png", position=data.centre,
-                                    cast_shadow=False, receive_shadow=False)
+                h = scene.add_point_cloud(name, pts, cols, point_size=0.5 * side * HEAT_CELL_OVERLAP,
+                                          point_shape="square", precision="float32", point_shading="flat")
             else:
-                h.image = data.rgba
-                h.render_width, h.render_height = w, hh
-                h.position = data.centre
+                h.points, h.colors = pts, cols
+                h.point_size = 0.5 * side * HEAT_CELL_OVERLAP
         else:  # pragma: no cover
             raise TypeError(f"{name}: unknown node data {type(data).__name__}")
         self.handles[name] = h
@@ -250,25 +297,28 @@ def add_risk_uplot(gui, t, p_hat, c_t):
 class ReplayApp:
     """A run folder in the browser: ``ReplayApp(load_run(d)).serve_forever()``."""
 
-    def __init__(self, run: RunData, port: int = 8080, host: str = "0.0.0.0", opts: ViewOptions | None = None,
-                 play_thread: bool = True):
+    def __init__(self, run: RunData, port: int = 8080, host: str = "127.0.0.1", opts: ViewOptions | None = None,
+                 play_thread: bool = True, t_start: float = 0.0, follow: bool = False):
         self.run = run
         self.opts = opts or ViewOptions()
+        self.t_start, self.follow_start = float(t_start), bool(follow)
         self.requested_port = port
         self.server = start_server(host, port, f"DUCCT replay: {run.info.title}")
         try:
             self._setup(host, play_thread)
         except BaseException:
-            self.server.stop()  # never leave a server listening behind a failed start
+            stop_server(self.server)  # never leave a server listening behind a failed start
             raise
 
     def _setup(self, host: str, play_thread: bool) -> None:
         run = self.run
         self.port = self.server.get_port()
         self.host = host
-        set_initial_camera(self.server, run.info)
+        step0 = int(np.clip(np.searchsorted(run.t, self.t_start - 1e-9), 0, run.n_steps - 1))
+        at = tuple(map(float, run.robot_pose[step0, :2])) if self.follow_start else None
+        set_initial_camera(self.server, run.info, at=at)
         self.nodes = SceneNodes(self.server, run.info)
-        self.nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title),
+        self.nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title, horizons=run.p_hat_h),
                            metrics_line(run.episode, run.info.title))
         self._lock = threading.RLock()
         self.step = 0
@@ -277,7 +327,7 @@ class ReplayApp:
         self.frame: SceneFrame | None = None
         self._stop = threading.Event()
         self._build_gui()
-        self.show(0)
+        self.show(step0)
         self._thread = None
         if play_thread:  # without it, playback moves only through advance() (tests)
             self._thread = threading.Thread(target=self._play_loop, daemon=True, name="ducct-view-play")
@@ -300,7 +350,7 @@ class ReplayApp:
             self.step_buttons = gui.add_button_group("step", ("◀◀ 10", "◀ 1", "1 ▶", "10 ▶▶"))
             self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1x")
             self.loop = gui.add_checkbox("loop", initial_value=False)
-            self.follow = gui.add_checkbox("follow robot", initial_value=False)
+            self.follow = gui.add_checkbox("follow robot", initial_value=self.follow_start)
             self.status_md = gui.add_markdown("")
         with gui.add_folder("Horizon"):
             T = max(run.info.T, 1)
@@ -308,6 +358,8 @@ class ReplayApp:
             self.tube_stride = gui.add_slider("tube ellipse every", min=1, max=max(1, T // 2), step=1,
                                               initial_value=int(opts.tube_stride))
             self.n_sigma = gui.add_slider("ellipse n-sigma", min=1.0, max=3.0, step=0.5, initial_value=opts.n_sigma)
+            self.rollout_colour = gui.add_dropdown("rollouts coloured by", ROLLOUT_COLOURINGS,
+                                                   initial_value=opts.rollout_colour)
         with gui.add_folder("Layers"):
             self.layer_boxes = {k: gui.add_checkbox(label, initial_value=opts.on(k)) for k, label in LAYERS.items()}
         with gui.add_folder("Risk"):
@@ -335,9 +387,10 @@ class ReplayApp:
         def rerender(_event=None) -> None:
             self.opts.read_controls(self.horizon, self.tube_stride, self.n_sigma, self.layer_boxes,
                                     self.nodes.layer_visible)
+            self.opts.rollout_colour = str(self.rollout_colour.value)
             self.show(self.step)
 
-        for handle in (self.horizon, self.tube_stride, self.n_sigma, *self.layer_boxes.values()):
+        for handle in (self.horizon, self.tube_stride, self.n_sigma, self.rollout_colour, *self.layer_boxes.values()):
             handle.on_update(rerender)
 
         @self.follow.on_update
@@ -358,7 +411,7 @@ class ReplayApp:
         self.play_button.label = "Pause" if playing else "Play"
 
     def _follow_camera(self) -> None:
-        if not self.follow.value or self.frame is None:
+        if not hasattr(self, "follow") or not self.follow.value or self.frame is None:
             return
         x, y = self.run.robot_pose[self.step, :2]
         pos, look = follow_camera(float(x), float(y))
@@ -423,16 +476,41 @@ class ReplayApp:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
-        self.server.stop()
+        stop_server(self.server)
+
+
+def screenshot_run(run: RunData, out_png: str | Path, opts: ViewOptions | None = None, t: float = 0.0,
+                   follow: bool = False, size: tuple[int, int] = (1400, 900), wait_s: float = 120.0) -> dict:
+    """A PNG of the replay page at time ``t`` [s], taken by headless Chromium
+    (:func:`viewer.browser.screenshot`) from a server on a free 127.0.0.1 port, once the
+    WebGL scene shows the corridor walls (and the pedestrians, when the frame has any)."""
+    from viewer.browser import colour_share, screenshot
+
+    app = ReplayApp(run, port=0, host="127.0.0.1", opts=opts, play_thread=False, t_start=t, follow=follow)
+    peds = app.frame is not None and app.frame.count("/peds/true") > 0
+
+    def drawn(png: bytes) -> bool:
+        return colour_share(png, COLORS["walls"], tol=20) > 1e-4 and (
+            not peds or colour_share(png, COLORS["peds"], tol=45) > 1e-5)
+
+    try:
+        res = screenshot(app.url, out_png, size, wait_s=wait_s, until=drawn)
+    finally:
+        app.close()
+    res.update(step=app.step, t=float(run.t[app.step]))
+    return res
 
 
 # ============================================================================ export
 
-def export_frames(run: RunData, max_frames: int = 300, stride: int | None = None) -> np.ndarray:
+def export_frames(run: RunData, max_frames: int = 300, stride: int | None = None, t_start: float = 0.0) -> np.ndarray:
     """The step indices an export records: every recorded cycle (or every step without
-    a record), thinned by ``stride`` (default: just enough to stay within max_frames),
-    always including the last step."""
+    a record) from ``t_start`` [s] on, thinned by ``stride`` (default: just enough to stay
+    within max_frames), always including the last step."""
     base = run.cycle_step if run.n_cycles else np.arange(run.n_steps)
+    base = base[run.t[base] >= t_start - 1e-9]
+    if not len(base):
+        base = np.array([run.n_steps - 1])
     if stride is None:
         stride = max(1, int(math.ceil(len(base) / max(1, max_frames))))
     steps = base[::stride]
@@ -442,7 +520,8 @@ def export_frames(run: RunData, max_frames: int = 300, stride: int | None = None
 
 
 def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = None, max_frames: int = 300,
-                stride: int | None = None, speed: float = 1.0, dark_mode: bool = False) -> dict:
+                stride: int | None = None, speed: float = 1.0, dark_mode: bool = False, t_start: float = 0.0,
+                follow: bool = False) -> dict:
     """Record the replay with viser's scene serializer and write one self-contained HTML.
 
     The file is viser's own client build (a single HTML page with its JS inlined)
@@ -451,17 +530,20 @@ def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = N
     timeline (play/pause, speed, scrubbing). GUI panels are not part of a scene
     recording, so the export shows the scene only — including the in-scene risk plot
     with its moving cursor, the status line and the metrics line. Options are frozen
-    at export time (horizon step, layers). Returns a summary dict.
+    at export time (horizon step, layers). The recording starts at ``t_start`` [s]; a
+    scene recording carries no camera, so ``follow`` opens the view on the robot at
+    that time (FOLLOW_SPAN_M across) rather than moving with it. Returns a summary dict.
     """
     opts = opts or ViewOptions()
     out_path = Path(out_path)
-    steps = export_frames(run, max_frames, stride)
+    steps = export_frames(run, max_frames, stride, t_start)
     server = start_server("127.0.0.1", 0)
     try:
-        set_initial_camera(server, run.info, panel=False)
+        at = tuple(map(float, run.robot_pose[steps[0], :2])) if follow else None
+        set_initial_camera(server, run.info, panel=False, at=at)
         nodes = SceneNodes(server, run.info)
         nodes.layer_visible.update({k: opts.on(k) for k in LAYERS})
-        nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title),
+        nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title, horizons=run.p_hat_h),
                       metrics_line(run.episode, run.info.title))
         nodes.apply(build_frame(run.snapshot(int(steps[0])), run.info, opts))
         serializer = server.get_scene_serializer()
@@ -474,7 +556,7 @@ def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = N
         serializer.insert_sleep(0.5)
         html = serializer.as_html(dark_mode=dark_mode)
     finally:
-        server.stop()
+        stop_server(server)
     tmp = out_path.with_name(f".{out_path.name}.tmp")
     tmp.write_text(html, encoding="utf-8")
     tmp.replace(out_path)

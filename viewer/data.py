@@ -212,6 +212,9 @@ class RunData:
             self.ped_pos = np.zeros((self.n_steps, 0, 2))
             self.critic_names = []
         self.p_hat = _col(steps, "p_hat", np.nan)
+        # per-horizon executed risk, {h: (S,)} from the p_hat_h{h} columns
+        self.p_hat_h = {int(c[7:]): steps[c].to_numpy(dtype=float) for c in steps.columns
+                        if c.startswith("p_hat_h") and c[7:].isdigit()}
         self.c_t = _col(steps, "c_t", False).astype(bool)
         self.min_dist = _col(steps, "min_dist", np.inf)
 
@@ -347,7 +350,22 @@ def load_run(run_dir: str | Path) -> RunData:
         shapes = _check_shapes(record)
         if shapes:
             raise RunFolderError(f"{run_dir}/record.npz: {shapes}")
+    _check_run_id(run_dir, episode, steps, record)
     return RunData(run_dir, episode, steps, record, config)
+
+
+RUN_ID_KEY = "ducct_run_id"  # = sim.harness.log.RUN_ID_KEY (steps.parquet metadata)
+
+
+def _check_run_id(run_dir: Path, episode: dict, steps, record: dict | None) -> None:
+    """The run id the episode wrote into episode.json, steps.parquet and record.npz must
+    agree (files copied in from another run do not); files from before run ids are let be."""
+    ids = {"episode.json": episode.get("run_id"), "steps.parquet": steps.attrs.get(RUN_ID_KEY),
+           "record.npz": None if record is None or "run_id" not in record else str(record["run_id"])}
+    ref = ids["episode.json"]
+    for name, rid in ids.items():
+        if ref is not None and rid is not None and rid != ref:
+            raise RunFolderError(f"{run_dir}/{name}: belongs to another run (run id {rid}, episode.json has {ref})")
 
 
 def _failed_run(run_dir: Path) -> str | None:

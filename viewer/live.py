@@ -30,10 +30,10 @@ import time
 import numpy as np
 
 from viewer.app import (SceneNodes, add_risk_uplot, follow_camera, risk_uplot_data, set_initial_camera, start_server,
-                        status_markdown)
+                        status_markdown, stop_server)
 from viewer.data import CycleData, Snapshot, WorldInfo, world_info_from_config
 from viewer.hud import risk_plot
-from viewer.scene import LAYERS, SceneFrame, ViewOptions, build_frame
+from viewer.scene import LAYERS, ROLLOUT_COLOURINGS, SceneFrame, ViewOptions, build_frame
 
 
 def _np(x):
@@ -93,7 +93,7 @@ def snapshot_from_episode(episode, row: dict, trail: np.ndarray, step: int, n_ro
 class LiveViewer:
     """A viser server fed by the episode loop; call it with each step's info dict."""
 
-    def __init__(self, info: WorldInfo | None = None, port: int = 8080, host: str = "0.0.0.0",
+    def __init__(self, info: WorldInfo | None = None, port: int = 8080, host: str = "127.0.0.1",
                  n_rollouts: int = 48, min_interval_s: float = 0.1, plot_interval_s: float = 1.0,
                  hud_every: int = 5,
                  pace: bool = True, announce: bool = True):
@@ -116,6 +116,7 @@ class LiveViewer:
         self._t: list[float] = []
         self._p: list[float] = []
         self._c: list[bool] = []
+        self._p_h: dict[int, list[float]] = {}
         self._n = 0
         self._last_draw = -math.inf
         self._last_plot = -math.inf
@@ -167,6 +168,7 @@ class LiveViewer:
             self.horizon = gui.add_slider("horizon step", min=1, max=T, step=1, initial_value=1)
             self.tube_stride = gui.add_slider("tube ellipse every", min=1, max=max(1, T // 2), step=1, initial_value=5)
             self.n_sigma = gui.add_slider("ellipse n-sigma", min=1.0, max=3.0, step=0.5, initial_value=1.0)
+            self.rollout_colour = gui.add_dropdown("rollouts coloured by", ROLLOUT_COLOURINGS, initial_value="weight")
         with gui.add_folder("Layers"):
             self.layer_boxes = {k: gui.add_checkbox(label, initial_value=True) for k, label in LAYERS.items()}
         with gui.add_folder("Risk"):
@@ -191,9 +193,10 @@ class LiveViewer:
         def rerender(_event=None) -> None:
             self.opts.read_controls(self.horizon, self.tube_stride, self.n_sigma, self.layer_boxes,
                                     self.nodes.layer_visible)
+            self.opts.rollout_colour = str(self.rollout_colour.value)
             self._draw()
 
-        for handle in (self.horizon, self.tube_stride, self.n_sigma, *self.layer_boxes.values()):
+        for handle in (self.horizon, self.tube_stride, self.n_sigma, self.rollout_colour, *self.layer_boxes.values()):
             handle.on_update(rerender)
 
     def _init_from_episode(self, episode) -> None:
@@ -232,6 +235,9 @@ class LiveViewer:
         self._t.append(float(row["t"]))
         self._p.append(float(row.get("p_hat", math.nan)))
         self._c.append(bool(row.get("c_t", False)))
+        for key in row:  # per-horizon executed risk p_hat_h{h}, for the risk plot
+            if key.startswith("p_hat_h") and key[7:].isdigit():
+                self._p_h.setdefault(int(key[7:]), []).append(float(row[key]))
         step = self._n
         self._n += 1
         if not self.server.get_clients():
@@ -297,21 +303,44 @@ class LiveViewer:
         self.uplot.data = risk_uplot_data(t, p, c)
         if self._n_plots % self.hud_every == 0:
             t_end = max(float(t[-1]) + self.hud_every * self.plot_interval_s, 10.0)
-            self.nodes.set_hud(risk_plot(t, p, c, t_end=t_end, title=self.info.title))
+            horizons = {h: np.asarray(v) for h, v in self._p_h.items() if len(v) == len(t)}
+            self.nodes.set_hud(risk_plot(t, p, c, t_end=t_end, title=self.info.title, horizons=horizons))
         self._n_plots += 1
 
+    def finish(self, keep_serving: bool = False, wait=None) -> None:
+        """After the episode: the final plots; with ``keep_serving`` the page stays up (the
+        last frame, pause/step inert) until Ctrl-C (or ``wait()`` returns, for tests); then close."""
+        try:
+            if self._n:
+                self._update_plots()
+            if keep_serving:
+                print(f"ducct live viewer: episode over, still serving {self.url}   Ctrl-C to stop", flush=True)
+                try:
+                    (wait or _sleep_forever)()
+                except KeyboardInterrupt:
+                    pass
+        finally:
+            self.close()
+
     def close(self) -> None:
+        if self._closed:
+            return
         self._closed = True
         self._resume.set()
-        self.server.stop()
+        stop_server(self.server)
+
+
+def _sleep_forever() -> None:
+    while True:
+        time.sleep(3600)
 
 
 def make_live_callback(cfg) -> LiveViewer:
     """The ``on_step`` callback for ``run_episode`` from a Config (``cfg.viewer.port``,
     ``cfg.log.n_rollouts``; corridor size and footprint from the config, refined from
-    the episode on the first step). Call ``.close()`` after the episode."""
+    the episode on the first step). Call ``.finish(cfg.viewer.keep_serving)`` after the episode."""
     viewer_cfg = getattr(cfg, "viewer", None)
     port = int(getattr(viewer_cfg, "port", 8080) or 8080)
-    host = str(getattr(viewer_cfg, "host", "0.0.0.0") or "0.0.0.0")
+    host = str(getattr(viewer_cfg, "host", "127.0.0.1") or "127.0.0.1")
     n_roll = int(getattr(getattr(cfg, "log", None), "n_rollouts", 48) or 48)
     return LiveViewer(world_info_from_config(cfg), port=port, host=host, n_rollouts=n_roll)

@@ -7,6 +7,7 @@ one deliberate exception, and it is chosen by config).
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from dataclasses import asdict
@@ -214,15 +215,19 @@ class Episode:
         return out
 
     def save(self, extra: dict | None = None) -> dict:
+        # in each file, so the viewer can check they belong together; from the typed config,
+        # so a rerun of the same config and seed writes identical logs, id included
+        run_id = hashlib.sha256(repr(self.cfg).encode()).hexdigest()[:32]
         if self.out_dir is not None:  # the logs first: they survive a failing summary
             self.out_dir.mkdir(parents=True, exist_ok=True)
-            write_parquet(self.out_dir / "steps.parquet", horizon_labels(pd.DataFrame(self.rows)))
+            write_parquet(self.out_dir / "steps.parquet", horizon_labels(pd.DataFrame(self.rows)), run_id)
             self.consistency.save(self.out_dir)
             if self.cycles is not None:
-                self.cycles.save(self.out_dir / "record.npz")
+                self.cycles.save(self.out_dir / "record.npz", run_id)
         summary = self.summary()
         if extra:
             summary.update(extra)
+        summary["run_id"] = run_id
         if self.out_dir is not None:
             write_json(self.out_dir / "episode.json", summary)  # last: marks the run complete
         return summary
