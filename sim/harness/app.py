@@ -142,7 +142,8 @@ def _task(dcfg: DictConfig) -> bool:
 
         on_step = make_live_callback(cfg)
     try:
-        summary = run_episode(cfg, out_dir, on_step=on_step, progress=single and sys.stderr.isatty(), extra=extra)
+        progress = ("bar" if sys.stderr.isatty() else "lines") if single else False
+        summary = run_episode(cfg, out_dir, on_step=on_step, progress=progress, extra=extra)
     except BaseException as exc:  # a crash is a recorded failure, never a silent navigation failure
         if on_step is not None:
             on_step.close()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -244,24 +245,34 @@ def horizon_labels(steps: pd.DataFrame) -> pd.DataFrame:
 
 
 def run_episode(cfg: Config, out_dir: Path | None = None, on_step: StepCallback | None = None,
-                progress: bool = False, extra: dict | None = None) -> dict:
-    """Run one episode to success or the time limit; write the run folder; return the summary."""
+                progress: bool | str = False, extra: dict | None = None, line_every_s: float = 10.0) -> dict:
+    """Run one episode to success or the time limit; write the run folder; return the summary.
+
+    progress: False; True / "bar" (a rich progress bar, for a terminal); "lines" (one plain
+    line on stderr every ``line_every_s`` simulated seconds, for a log file or a pipe)."""
     ep = Episode(cfg, out_dir)
     bar = None
-    if progress:
+    mode = "bar" if progress is True else progress or None
+    if mode == "bar":
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
         bar = Progress(TextColumn("episode"), BarColumn(), TextColumn("{task.fields[status]}"),
                        TimeRemainingColumn(), transient=True)
         task = bar.add_task("ep", total=cfg.episode.time_limit_s, status="")
         bar.start()
+    next_line, t_wall = line_every_s, time.perf_counter()
     try:
         while not ep.done:
             row = ep.step()
             if on_step is not None:
                 on_step({"row": row, "episode": ep})
+            gx = ep.goal[0] - row["x"]
             if bar is not None and ep.step_index % 10 == 0:
-                gx = ep.goal[0] - row["x"]
                 bar.update(task, completed=row["t"], status=f"t={row['t']:.1f}s  {gx:.1f} m to go")
+            if mode == "lines" and row["t"] + 1e-9 >= next_line:
+                next_line += line_every_s
+                wall = time.perf_counter() - t_wall
+                print(f"episode: t={row['t']:.1f}/{cfg.episode.time_limit_s:g} s simulated, {gx:.1f} m to go, "
+                      f"{wall:.0f} s wall ({row['t'] / max(wall, 1e-9):.1f}x real time)", file=sys.stderr, flush=True)
     finally:
         if bar is not None:
             bar.stop()

@@ -142,3 +142,15 @@ def test_the_navigator_retries_follow_path_until_its_attempts_are_spent():
     assert out[2]["outcome"] == "aborted" and out[2]["n_controller_aborts"] == 2
     assert out[2]["n_steps"] == 14 and out[2]["n_failed_cycles"] == 14
     assert out[3]["outcome"] == "timeout" and out[3]["n_controller_aborts"] == 2 and out[3]["n_steps"] == 100
+
+
+def test_progress_lines_for_a_pipe(capsys):
+    """Without a terminal a single run prints a plain progress line every line_every_s
+    simulated seconds on stderr (a log file sees the run advance)."""
+    cfg = _cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
+                "episode.time_limit_s=1.5"])
+    run_episode(cfg, progress="lines", line_every_s=0.5)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("episode: t=")]
+    # rows carry the cycle's start time: 0.5 and 1.0 s (the last cycle starts at 1.45 s)
+    assert [ln.split()[1] for ln in lines] == ["t=0.5/1.5", "t=1.0/1.5"]
+    assert all("m to go" in ln and "x real time" in ln for ln in lines)
