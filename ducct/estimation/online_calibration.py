@@ -75,16 +75,16 @@ LOG_HORIZONS = (1, 10, 40)  # horizon steps whose scale and running coverage go 
 class OnlineCalibrationConfig:
     """``calibration/online``: none | aci | aci_cdt (conf/calibration/online/*.yaml)."""
 
-    mode: str = "none"
+    mode: str = "none"  # none | aci (tube scales) | aci_cdt (tube scales and the risk threshold)
     alpha: float = 0.05  # target miscoverage of the (1 - alpha) chi2_2 ellipse, per horizon step
     step_size: float = 0.2  # eta of the ACI update of log s_h (per scored observation; tuned on seed 101)
-    scale_min: float = 1e-6
-    scale_max: float = 1e4
+    scale_min: float = 1e-6  # bounds of each horizon step's covariance scale s_h
+    scale_max: float = 1e4  # upper bound of each horizon step's covariance scale s_h
     outcome: str = "detection"  # detection (z, S_h + R) | track (posterior m, S_h + P_pos; biased, see above)
     epsilon: float = 0.01  # CDT target rate of observed near-collision steps
     cdt_step_size: float = 0.2  # eta of the CDT update of log(1 - sigma)
     threshold_min: float = 1e-9  # bounds of the rejection threshold 1 - sigma
-    threshold_max: float = 0.5
+    threshold_max: float = 0.5  # upper bound of the rejection threshold 1 - sigma
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:

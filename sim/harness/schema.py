@@ -49,10 +49,8 @@ class EpisodeConfig:
     goal_radius: float = 2.0
     sf_sample_hz: float = 1.0  # the sampling rate of episode.json's sf_1hz
     sf_atan2_swap: bool = False  # the evaluator's sfm.py atan2(t_x, t_y) argument order
-    # Nav2's default navigator (navigate_to_pose_w_replanning_and_recovery.xml): FollowPath is
-    # retried once (RecoveryNode number_of_retries=1) inside NavigateRecovery (number_of_retries=6),
-    # so the 14th controller abort fails the navigation; 1 = the first abort ends the episode
-    follow_path_attempts: int = 14
+    # Nav2's default navigator retries FollowPath once inside 6 NavigateRecovery rounds: 14
+    follow_path_attempts: int = 14  # controller aborts that fail the navigation (1: the first one does)
 
     def __post_init__(self):
         for key in ("time_limit_s", "goal_radius", "sf_sample_hz"):

@@ -77,7 +77,7 @@ class RiskConfig:
     exact_nodes: Gauss-Legendre nodes per piece of the exact model's quadrature.
     exact_robot_nodes: exact model, Sigma_p > 0 and >= 2 relevant pedestrians: Gauss-Hermite
         nodes per axis of the expectation over the robot position that couples the
-        pedestrians (0: treat them as independent, the approximation before issue 11).
+        pedestrians (0: treat them as independent, the earlier approximation).
     exact_couple_tol: a pedestrian enters the conditioned product at (k, t) only if its
         P_o there exceeds this; the others are independent factors (their coupling error
         is below their P_o), and entries with fewer than two above it keep the product.
