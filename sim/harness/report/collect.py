@@ -184,6 +184,17 @@ def _load_yaml(path: Path):
         return yaml.load(fh, Loader=_YAML_LOADER)
 
 
+def _resolved(cfg: dict) -> dict:
+    """A saved run config with its interpolations (``${world.dt}``) resolved; as written
+    when one does not resolve (a config from an older schema)."""
+    from omegaconf import OmegaConf
+
+    try:
+        return OmegaConf.to_container(OmegaConf.create(cfg), resolve=True)
+    except Exception:  # omegaconf's InterpolationResolutionError and kin
+        return cfg
+
+
 def parse_overrides(overrides) -> dict[str, str]:
     """["controller=dra", "+a.b=1"] -> {"controller": "dra", "a.b": "1"} (prefix +/~/++ dropped)."""
     out = {}
@@ -266,6 +277,7 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
         cfg = _load_yaml(hyd / "config.yaml")
         if not isinstance(cfg, dict):
             raise ValueError("not a mapping")
+        cfg = _resolved(cfg)
     except Exception as exc:  # yaml.YAMLError, OSError, ValueError
         corrupt.append((str(hyd / "config.yaml"), _reason(exc)))
         row["status"] = "corrupt"
