@@ -90,3 +90,12 @@ def fake_nees(rng: np.random.Generator, scale_loc=1.0, scale_pred=1.0, n=300, T=
     pred = pd.DataFrame({"kind": "pred", "h": np.repeat(np.arange(1, T + 1), n // T).astype(float),
                          "value": rng.chisquare(2, (n // T) * T) * scale_pred})
     return pd.concat([loc, pred], ignore_index=True)
+
+
+def table_cell(table, row_keys, col_label, nth=0):
+    """The Cell of the row whose key cells read row_keys, in the nth column labelled col_label."""
+    cols = [i for i, c in enumerate(table.columns) if c[0] == col_label]
+    for row in table.rows:
+        if [c.text for c in row[:len(row_keys)]] == list(row_keys):
+            return row[cols[nth]]
+    raise KeyError(row_keys)

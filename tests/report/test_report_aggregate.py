@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from report_fakes import episode, failed_episode, make_run
+from report_fakes import episode, failed_episode, make_run, table_cell as _cell
 
 from sim.harness import reference
 from sim.harness.report.aggregate import DDOF, aggregate, best_rows
@@ -106,14 +106,6 @@ def test_best_rows_direction_ties_nan():
     assert not best_rows(v, 0).any()
     assert not best_rows(pd.Series([np.nan, np.nan]), -1).any()
 
-
-def _cell(table, row_keys, col_label, nth=0):
-    """The Cell of the row whose key cells read row_keys, in the nth column labelled col_label."""
-    cols = [i for i, c in enumerate(table.columns) if c[0] == col_label]
-    for row in table.rows:
-        if [c.text for c in row[:len(row_keys)]] == list(row_keys):
-            return row[cols[nth]]
-    raise KeyError(row_keys)
 
 
 def test_baseline_table_bold_and_paper(sweep):

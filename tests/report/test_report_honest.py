@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from report_fakes import episode, fake_nees, fake_steps, make_run
+from report_fakes import episode, fake_nees, fake_steps, make_run, table_cell as _cell
 
 from sim.harness import reference
 from sim.harness.report.aggregate import aggregate
@@ -18,13 +18,6 @@ from sim.harness.report.tables import NO_RISK, NOT_PAPER, ablation_table, baseli
 SHORT = {"world": {"goal": [7.0, 3.0]}, "episode": {"time_limit_s": 8.0}}
 PAPER = {"world": {"goal": [38.0, 3.0]}, "episode": {"time_limit_s": 150.0}, "controller": {"mppi": {"K": 400}}}
 
-
-def _cell(table, row_keys, col_label, nth=0):
-    cols = [i for i, c in enumerate(table.columns) if c[0] == col_label]
-    for row in table.rows:
-        if [c.text for c in row[:len(row_keys)]] == list(row_keys):
-            return row[cols[nth]]
-    raise KeyError(row_keys)
 
 
 @pytest.fixture
