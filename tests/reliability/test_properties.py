@@ -32,11 +32,12 @@ def psd2(draw, zero_ok=True):
 
 
 def both(fn, **strategies):
-    """The property as a fast default test and a 1000-example slow test."""
-    fast = settings(max_examples=FAST, deadline=None, suppress_health_check=[HealthCheck.too_slow])(
-        given(**strategies)(fn))
-    slow = pytest.mark.slow(settings(max_examples=LONG, deadline=None,
-                                     suppress_health_check=[HealthCheck.too_slow])(given(**strategies)(fn)))
+    """The property as a fast default test and a 1000-example slow test. Both are
+    derandomized (examples drawn from a seed fixed by the test's name), so a run is
+    reproducible and CI never meets an example the last local run did not."""
+    common = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+    fast = settings(max_examples=FAST, **common)(given(**strategies)(fn))
+    slow = pytest.mark.slow(settings(max_examples=LONG, **common)(given(**strategies)(fn)))
     return fast, slow
 
 
@@ -159,7 +160,11 @@ def _critics(name, pose, P_factor, peds, ped_cov):
         assert torch.isfinite(c).all(), critic
         if critic != "control":  # the control cost gamma u^T S^-1 eps is signed
             assert (c >= 0).all(), critic
-    assert torch.isfinite(rec.weights).all() and abs(float(rec.weights.sum()) - 1) < 1e-4
+    assert torch.isfinite(rec.weights).all()
+    if rec.failed:  # every rollout in collision: Nav2 brakes, no rollout is weighted
+        assert (rec.weights == 0).all() and math.isnan(rec.p_exec) and u[0] <= max(0.0, cfg.mppi.v_min) + 1e-6
+    else:
+        assert abs(float(rec.weights.sum()) - 1) < 1e-4
 
 
 test_critics_finite, test_critics_finite_long = both(
