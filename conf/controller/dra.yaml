@@ -11,4 +11,4 @@ critics:
 risk:
   kernel: disk
   normalisation: self   # DRA's: pi r^2 x mean of P_joint over the samples inside the disk
-  weight: 100.0   # lambda_risk (not given in the paper); tuned on c9p9 seed 0: 30/100/300 -> 100, same for dra and ducct
+  weight: 100.0   # lambda_risk (not given in the paper); re-tuned on seeds 100-104, c3p3+c9p9: 30/100/300 -> 100 (docs/results/tune-lambda-s100-104), same for dra and ducct

@@ -10,4 +10,4 @@ critics:
   costmap: {include_pedestrians: false}
 risk:
   kernel: erf
-  weight: 100.0   # lambda_risk (not given in the paper); tuned on c9p9 seed 0: 30/100/300 -> 100, same for dra and ducct
+  weight: 100.0   # lambda_risk (not given in the paper); re-tuned on seeds 100-104, c3p3+c9p9: 30/100/300 -> 100 (docs/results/tune-lambda-s100-104), same for dra and ducct
