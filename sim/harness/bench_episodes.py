@@ -7,9 +7,11 @@ controller x scenario in this process, one torch thread, and reports per row
 * ``ms_step``: wall milliseconds per 20 Hz step (= 50 / rtf);
 * the median milliseconds per step of every stage of the loop: ``physics`` (pymunk
   sub-steps and the social force), ``sensors`` (odometry, lidar, detections),
-  ``localization``, ``tracking``, ``prediction``, ``consistency`` (NEES bookkeeping),
-  ``controller`` (the whole cycle), and ``other`` (the episode's own bookkeeping:
-  metrics, the logged row), plus the controller's own stages as it reports them
+  ``localization``, ``tracking``, ``online`` (only with online calibration, e.g.
+  ``--override calibration/online=aci``: the calibrator's per-cycle cost, the
+  episode's own ``online_ms`` of steps.parquet), ``prediction``, ``consistency`` (NEES
+  bookkeeping), ``controller`` (the whole cycle), and ``other`` (the episode's own
+  bookkeeping: metrics, the logged row), plus the controller's own stages as it reports them
   (``tube``, ``rollout`` = sampling + clamping + rollout, each critic, ``weights``);
 * ``core_Msteps``: the MPPI core's throughput in million rollout-steps per second,
   K * T / (median of rollout + weights), i.e. sampling, clamping, the rollout, the
@@ -31,7 +33,9 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 
-STAGES = ("physics", "sensors", "localization", "tracking", "prediction", "consistency", "controller", "other")
+STAGES = ("physics", "sensors", "localization", "tracking", "online", "prediction", "consistency", "controller",
+          "other")
+OPTIONAL = ("online",)  # stages only some configurations have (a row without them leaves the cell empty)
 
 
 class _Timer:
@@ -75,16 +79,21 @@ def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrid
     timer.wrap(ep.controller, "step", "controller")
     per_stage: dict[str, list[float]] = defaultdict(list)
     ctrl_stages: dict[str, list[float]] = defaultdict(list)
+    stages = [k for k in STAGES if k not in OPTIONAL]
     t_start = time.perf_counter()
     while not ep.done:
         timer.now.clear()
         t0 = time.perf_counter()
-        ep.step()
+        logged = ep.step()
         total = time.perf_counter() - t0
         s = dict(timer.now)
         s["physics"] = s.pop("world", 0.0) - s.get("sensors", 0.0)
+        if "online_ms" in logged:  # online calibration: the episode times it itself (steps.parquet online_ms)
+            s["online"] = logged["online_ms"] * 1e-3
+            if "online" not in stages:
+                stages.insert(stages.index("prediction"), "online")
         s["other"] = total - sum(s.values())
-        for k in STAGES:
+        for k in stages:
             per_stage[k].append(s.get(k, 0.0) * 1e3)
         for k, v in ep.last_record.timings_ms.items():
             if k != "cycle_ms":
@@ -107,6 +116,7 @@ def format_rows(rows: list[dict]) -> str:
     ctrl_keys = sorted({k for r in rows for k in r if k.startswith("ctrl.")})
     cols = [("controller", "{}"), ("scenario", "{}"), ("sim_s", "{:.0f}"), ("rtf", "{:.2f}"), ("ms_step", "{:.2f}"),
             ("core_Msteps", "{:.2f}")] + [(f"{k}_ms", "{:.2f}") for k in STAGES] + [(k, "{:.2f}") for k in ctrl_keys]
+    cols = [(c, f) for c, f in cols if c.removesuffix("_ms") not in OPTIONAL or any(c in r for r in rows)]
     body = [["" if r.get(c) is None else f.format(r[c]) for c, f in cols] for r in rows]
     heads = [c.removesuffix("_ms") for c, _ in cols]
     w = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(heads)]
