@@ -37,10 +37,12 @@ def failed_episode(error="RuntimeError: boom") -> dict:
 def make_run(root: Path, num: int, controller="ducct", scenario="c3p3", seed=0, loc="standard", pred="standard",
              ep: dict | str | None = None, steps: pd.DataFrame | None = None, nees: pd.DataFrame | None = None,
              risk: dict | None = None, overrides: list[str] | None = None, choices: bool = True,
-             config: dict | None = None) -> Path:
+             config: dict | None = None, online: str | None = None, alpha: float = 0.05) -> Path:
     """One run folder root/num with .hydra/{config,overrides,hydra}.yaml and the files
     given (``ep`` a dict is written as JSON, a str verbatim, None: no episode.json);
-    ``config`` is merged into the stored config (nested dicts merged key by key)."""
+    ``config`` is merged into the stored config (nested dicts merged key by key);
+    ``online``: the ``calibration/online`` choice (none | aci | aci_cdt) as a swept
+    override with its ``alpha``; None: a config without calibration.online."""
     run = Path(root) / str(num)
     (run / ".hydra").mkdir(parents=True, exist_ok=True)
     rk = {"estimator": "grid", "model": "paper", "region": "box", "footprint": "paper", "normalisation": "paper",
@@ -52,12 +54,16 @@ def make_run(root: Path, num: int, controller="ducct", scenario="c3p3", seed=0, 
            "calibration": {"localization": {"alpha": [LOC_ALPHA[loc]] * 5},
                            "prediction": {"sigma_init": s_init, "kappa_pred": kappa}},
            "scenario": {"name": scenario}, "localization": {"kind": "amcl"}}
+    if online is not None:
+        cfg["calibration"]["online"] = {"mode": online, "alpha": alpha}
     _merge(cfg, config or {})
     ovs = [f"controller={controller}", f"scenario={scenario}", f"seed={seed}",
-           f"calibration/localization={loc}", f"calibration/prediction={pred}", *(overrides or [])]
-    hyd = {"hydra": {"job": {"num": num}, "runtime": {"choices": {
-        "controller": controller, "scenario": scenario, "calibration/localization": loc,
-        "calibration/prediction": pred, "localization": "amcl"} if choices else {}}}}
+           f"calibration/localization={loc}", f"calibration/prediction={pred}",
+           *([f"calibration/online={online}"] if online is not None else []), *(overrides or [])]
+    chosen = {"controller": controller, "scenario": scenario, "calibration/localization": loc,
+              "calibration/prediction": pred, "localization": "amcl",
+              **({"calibration/online": online} if online is not None else {})}
+    hyd = {"hydra": {"job": {"num": num}, "runtime": {"choices": chosen if choices else {}}}}
     (run / ".hydra" / "config.yaml").write_text(yaml.safe_dump(cfg))
     (run / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(ovs))
     (run / ".hydra" / "hydra.yaml").write_text(yaml.safe_dump(hyd))

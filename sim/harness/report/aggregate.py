@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ducct.estimation.online_calibration import LOG_HORIZONS
 from sim.harness.report.collect import COMPLETE, COUNTED
 
 DDOF = 1
@@ -46,6 +47,20 @@ METRICS = {
     "apr": Metric("apr", "apr_pct", "APR [%]", r"APR [\%]", 0, "{:.2f}", "apr", risk=True),
     "brier": Metric("brier", "brier", "BS [1] ↓", r"BS [1] $\downarrow$", -1, "{:.4f}", "brier", risk=True),
     "ll": Metric("ll", "log_loss", "LL [nats] ↓", r"LL [nats] $\downarrow$", -1, "{:.4f}", "ll", risk=True),
+    # online calibration (calibration/online; episode.json online_*): coverage and NEES aim at a
+    # value (1 - alpha, 2), not an extreme, so they are not ranked
+    "ocov": Metric("ocov", "online_coverage", "cov [1]", "cov [1]", 0, "{:.3f}", None),
+    **{f"ocov_h{h}": Metric(f"ocov_h{h}", f"online_coverage_h{h}", f"cov h={h} [1]", f"cov $h={h}$ [1]", 0,
+                            "{:.3f}", None) for h in LOG_HORIZONS},
+    "otarget": Metric("otarget", "online_target", "target 1−α [1]", r"target $1-\alpha$ [1]", 0, "{:.3f}", None,
+                      std=False),
+    "tcov": Metric("tcov", "truth_coverage", "truth cov [1]", "truth cov [1]", 0, "{:.3f}", None),
+    "nees_pred": Metric("nees_pred", "nees_pred_mean", "NEES_pred [1]", r"NEES$_{\text{pred}}$ [1]", 0, "{:.2f}",
+                        None),
+    "othr": Metric("othr", "online_threshold_final", "1−σ end [1]", r"$1-\sigma$ end [1]", 0, "{:.3g}", None),
+    "oevent": Metric("oevent", "online_event_rate", "near-coll. rate [1]", "near-coll.\\ rate [1]", 0, "{:.4f}", None),
+    "all_rej": Metric("all_rej", "n_all_rejected", "all-rejected [steps] ↓", r"all-rejected [steps] $\downarrow$",
+                      -1, "{:.1f}", None),
 }
 # what each header's unit means (printed under every table that has the metric)
 UNIT_NOTES = {
@@ -54,6 +69,21 @@ UNIT_NOTES = {
     "brier": "BS [1]: Brier score, mean of (P̂_t − C_t)², dimensionless.",
     "ll": "LL [nats]: log loss with natural log, P̂_t clipped to [1e-6, 1 − 1e-6].",
     "apr": "APR [%]: mean executed-step risk P̂_t in percent (same unit as CR).",
+    "ocov": "cov [1]: share of the online calibrator's scored re-detections inside the (1 − α) χ²₂ ellipse of "
+            "s_h Σ_h + R, judged with the current scale (episode.json online_coverage; cov h=…: at horizon step "
+            "h, online_coverage_h{h}); the calibrator's own count, from detections, so online=none rows have none.",
+    "otarget": "target 1−α [1]: the level of the ellipse the coverage columns count (calibration.online.alpha); "
+               "the ACI guarantee is cov → 1 − α at every h.",
+    "tcov": "truth cov [1]: share of the run's prediction NEES samples (nees.parquet: the true pedestrian "
+            "position against the tube the planner got, all horizon steps) ≤ χ²₂(1 − α); the before/after "
+            "check against the truth, for every row.",
+    "nees_pred": "NEES_pred [1]: mean prediction NEES of the run (episode.json nees_pred_mean), 2 = E[χ²₂] when "
+                 "the tube is consistent; above 2 over-confident, below under-confident.",
+    "othr": "1−σ end [1]: the chance-constraint threshold at the end of the run (aci_cdt: CDT moves it from "
+            "1 − controller.risk.sigma; episode.json online_threshold_final).",
+    "oevent": "near-coll. rate [1]: share of steps with a detected pedestrian within l_robot + l_person of the "
+              "estimated robot position (aci_cdt's loss; target ≤ calibration.online.epsilon; online_event_rate).",
+    "all_rej": "all-rejected [steps]: control steps where every rollout was rejected (episode.json n_all_rejected).",
 }
 OVER = ("success", "all")
 BASELINE_METRICS = ("td", "av", "cr", "sf", "sr")
@@ -74,7 +104,7 @@ def aggregate(runs: pd.DataFrame, by: list[str], metrics=ABLATION_METRICS, over:
     if over not in OVER:
         raise ValueError(f"over must be one of {', '.join(OVER)}, got {over!r}")
     runs = runs[runs["status"].isin(COUNTED)]
-    cols = [METRICS[m].column for m in metrics if METRICS[m].std and METRICS[m].column in runs.columns]
+    cols = [METRICS[m].column for m in metrics if m != "sr" and METRICS[m].column in runs.columns]
     out = []
     if runs.empty:
         return pd.DataFrame(columns=[*by, "n_runs", "n_success", "n_timeout", "n_aborted", "n_failed", "sr", "has_risk",

@@ -9,12 +9,13 @@ Files (each only when its data is there; ``report.md`` says why one is missing):
 ``sweeps.{md,tex,csv}``        ``--by sweep``: the DIRs side by side with their differences (replaces the rest)
 ``ablation.{md,tex,csv}``      scenario × C_pred × C_loc (paper's confidence ablation)
 ``baseline_boxplots.png``      TD, AV, CR, SF per controller and scenario (fig:baseline_boxplots)
-``nees_verification.png``      NEES densities vs χ²(2) per setup (fig:L2_verification)
+``nees_verification.png``      NEES densities vs χ²(2) per setup (fig:L2_verification; prediction per online mode)
 ``nees_summary.csv``           pooled NEES mean and L2 divergence per kind and setup
 ``nees_horizon.csv``           mean prediction NEES per setup and horizon step
-``reliability.png``            reliability diagram of P̂_t per controller / setup
+``reliability.png``            reliability diagram of P̂_t per controller / setup (/ online mode)
 ``calibration.csv``            pooled APR, Brier (+ Murphy decomposition), log loss per group
 ``reliability_bins.csv``       the bins behind reliability.png
+``online.{md,tex,csv}``        online calibration: none beside aci / aci_cdt per setup (when some run has it)
 ``comparison.{md,tex,csv}``    risk-model variants (when a risk setting varies among one controller's runs)
 ``comparison_apr_cr.png``      APR against CR per run and variant
 ``comparison_horizon.{csv,png}`` per-horizon Brier / APR (when steps.parquet has p_hat_h*)
@@ -36,6 +37,7 @@ from sim.harness.report.aggregate import DDOF
 from sim.harness.report.calibration import BIN_SCHEMES
 from sim.harness.report.collect import Collection, collect_runs
 from sim.harness.report.nees import NeesPool, read_nees
+from sim.harness.report.online import online_table
 from sim.harness.report.tables import (TableData, ablation_table, baseline_population, baseline_table, sweep_table,
                                        variant_columns, variant_label)
 
@@ -129,9 +131,11 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
     nees_runs = complete
     if nees_scenario is not None and "scenario" in complete:
         nees_runs = complete[complete["scenario"] == nees_scenario]
+    # the online calibration rescales the tube: its modes are separate prediction setups, never pooled
+    by_online = "online_setup" in nees_runs and nees_runs["online_setup"].astype(str).nunique() > 1
     for _, r in nees_runs.iterrows():
-        pool.add(read_nees(Path(r["run_dir"]), col.corrupt), str(r.get("loc_setup") or "unknown"),
-                 str(r.get("pred_setup") or "unknown"))
+        pred = str(r.get("pred_setup") or "unknown") + (f", online={r['online_setup']}" if by_online else "")
+        pool.add(read_nees(Path(r["run_dir"]), col.corrupt), str(r.get("loc_setup") or "unknown"), pred)
     if pool.hists:
         pool.summary().to_csv(out / "nees_summary.csv", index=False)
         wrote(out / "nees_summary.csv")
@@ -163,6 +167,13 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
         rep.notes.append(f"calibration: {cal.binning}; pooled over the steps of complete runs (success + timeout + aborted)")
     else:
         rep.skipped["reliability.png"] = "no complete run of a risk-aware controller with p_hat in steps.parquet"
+
+    # ---- online calibration (before/after: none beside aci, aci_cdt)
+    t = online_table(summary, cache, bins, n_bins, over=over) if len(summary) else None
+    if t is None:
+        rep.skipped["online.md"] = "no run with online calibration (calibration/online=aci or aci_cdt)"
+    else:
+        _write_table(rep, t)
 
     # ---- risk-model variants
     if compare != "no" and len(summary):

@@ -24,10 +24,11 @@ run's stored config differs from the paper's, as ``key=value (paper: value)`` jo
 
 Column names of the frame: the config columns of :data:`CONFIG_COLUMNS` (setup labels
 from ``hydra.runtime.choices``, falling back to the overrides, then to the numbers of
-paper tab:calib_setups), ``overrides`` (the run's overrides joined by a space), one
-``ov:<key>`` column per override key (so any swept key is visible), every scalar key of
-``episode.json`` under its own name, and ``run_dir``, ``sweep_dir``, ``job_num``,
-``status``, ``error``.
+paper tab:calib_setups; ``online_setup`` — none | aci | aci_cdt — to
+``calibration.online.mode``, and "none" for a config from before that key),
+``overrides`` (the run's overrides joined by a space), one ``ov:<key>`` column per
+override key (so any swept key is visible), every scalar key of ``episode.json`` under
+its own name, and ``run_dir``, ``sweep_dir``, ``job_num``, ``status``, ``error``.
 """
 
 from __future__ import annotations
@@ -64,6 +65,7 @@ CONFIG_KEYS = {
     "risk.normalisation": "controller.risk.normalisation",
     "risk.kernel": "controller.risk.kernel",
     "use_risk": "controller.use_risk",
+    "online_alpha": "calibration.online.alpha",
 }
 RISK_COLUMNS = ("risk.estimator", "risk.model", "risk.region", "risk.footprint", "risk.normalisation")
 # label columns from Hydra's group choices: column -> (choice group, config fallback key)
@@ -72,6 +74,7 @@ CHOICE_COLUMNS = {
     "scenario": ("scenario", "scenario.name"),
     "loc_setup": ("calibration/localization", None),
     "pred_setup": ("calibration/prediction", None),
+    "online_setup": ("calibration/online", "calibration.online.mode"),
     "experiment": ("experiment", None),
 }
 CONFIG_COLUMNS = tuple(CHOICE_COLUMNS) + tuple(CONFIG_KEYS)
@@ -316,6 +319,8 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
     if row["pred_setup"] is None:
         row["pred_setup"] = (infer_pred_setup(row["sigma_init"], row["kappa_pred"])
                              or ("custom" if row["sigma_init"] is not None else None))
+    if row["online_setup"] is None:  # a config without calibration.online predates it: no online calibration
+        row["online_setup"] = "none"
     row["job_num"] = job_num if job_num is not None else _job_num_from_name(run_dir)
     row["overrides"] = " ".join(f"{k}={v}" for k, v in overrides.items())
     for k, v in overrides.items():

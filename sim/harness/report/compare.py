@@ -25,7 +25,7 @@ import pandas as pd
 
 from sim.harness.report.calibration import brier_decomposition, make_edges, read_step_predictions, reliability_table
 from sim.harness.report.tables import (CONTROLLER_NAMES, DASH, KEY_LABELS, Cell, TableData, _has, best_rows,
-                                       sort_groups, variant_columns, variant_label)
+                                       prefer_presets, sort_groups, variant_columns, variant_label)
 from sim.harness.report.collect import COMPLETE, RISK_COLUMNS
 
 
@@ -97,7 +97,7 @@ def _label(rec: dict, cols) -> str:
         v = DASH if v is None or (isinstance(v, float) and np.isnan(v)) else str(v)
         if c == "controller":
             v = CONTROLLER_NAMES.get(v, v)
-        elif c in ("pred_setup", "loc_setup"):
+        elif c in ("pred_setup", "loc_setup", "online_setup"):
             v = f"{KEY_LABELS[c][0]}={v}"
         elif c.startswith("risk."):
             v = f"{c}={v}"
@@ -160,11 +160,12 @@ def _mean(frame: pd.DataFrame, col: str) -> float:
 
 def calibration_groups(runs: pd.DataFrame) -> list[str]:
     """Default grouping of the reliability diagram: controller, then each calibration
-    setup that varies among the risk runs, then each risk setting that varies among the
-    runs of one controller (DRA and DUCCT differ in their kernel and normalisation by
-    design: that is the controller, not a variant)."""
+    setup (C_pred, C_loc, the online-calibration mode) that varies among the risk runs,
+    then each risk setting that varies among the runs of one controller (DRA and DUCCT
+    differ in their kernel and normalisation by design: that is the controller, not a
+    variant)."""
     pop = risk_runs(runs)
-    cols = [c for c in ("controller", "pred_setup", "loc_setup")
+    cols = [c for c in ("controller", "pred_setup", "loc_setup", "online_setup")
             if _has(pop, c) and pop[c].astype(str).nunique() > 1]
     cols += risk_variants_vary(runs)
     return cols or [c for c in ("controller",) if _has(pop, c)]
@@ -238,8 +239,7 @@ def comparison(runs: pd.DataFrame, cache: StepCache, scheme: str = "log", n_bins
     vcols = variant_columns(pop, keys, extra=("controller",))
     varying = set(risk_variants_vary(runs))  # a risk.* column that only differs between controllers is the controller
     vcols = [c for c in vcols if not c.startswith("risk.") or c in varying]
-    if "ov:risk_variant" in vcols:  # a conf/risk_variant preset names its risk.* settings: label by it alone
-        vcols = [c for c in vcols if not c.startswith("risk.")]
+    vcols = prefer_presets(vcols)
     if "controller" not in vcols and _has(pop, "controller") and pop["controller"].nunique() > 1:
         vcols = ["controller", *vcols]
     pop = pop.copy()

@@ -25,7 +25,7 @@ import pandas as pd
 
 from sim.harness.report.aggregate import (ABLATION_METRICS, BASELINE_METRICS, METRICS, UNIT_NOTES, aggregate,
                                           best_rows)
-from sim.harness.report.collect import COUNTED, RISK_COLUMNS
+from sim.harness.report.collect import CHOICE_COLUMNS, COUNTED, RISK_COLUMNS
 
 DASH = "—"
 CONTROLLER_NAMES = {"vanilla": "Vanilla-MPPI", "dra": "DRA-MPPI", "ducct": "DUCCT-MPPI"}
@@ -33,16 +33,21 @@ ORDER = {
     "controller": ["vanilla", "dra", "ducct"],
     "pred_setup": ["over", "under", "standard"],
     "loc_setup": ["over", "under", "standard"],
+    "online_setup": ["none", "aci", "aci_cdt"],
 }
 KEY_LABELS = {
     "scenario": ("Scenario", "Scenario"),
     "controller": ("Controller", "Controller"),
     "pred_setup": ("C_pred", r"$C_{\text{pred}}$"),
     "loc_setup": ("C_loc", r"$C_{\text{loc}}$"),
+    "online_setup": ("online", "online"),
     "variant": ("Variant", "Variant"),
 }
-# override keys that are table keys or bookkeeping, never a variant
-_NOT_VARIANT = {"seed", "controller", "scenario", "calibration/localization", "calibration/prediction", "experiment"}
+# override keys that are table keys or bookkeeping, never a variant (+calibration_setup is
+# the pair calibration/localization, calibration/prediction: shown as C_loc, C_pred)
+_NOT_VARIANT = {"seed", "controller", "scenario", "calibration/localization", "calibration/prediction", "experiment",
+                "calibration_setup"}
+_GROUP_COLUMN = {group: col for col, (group, _) in CHOICE_COLUMNS.items()}  # config group -> its label column
 
 
 @dataclass
@@ -198,7 +203,7 @@ def variant_columns(runs: pd.DataFrame, keys: list[str], extra: tuple[str, ...] 
         if not c.startswith("ov:"):
             continue
         k = c[3:]
-        if k in _NOT_VARIANT or k.startswith("hydra") or k in covered or k in keys:
+        if k in _NOT_VARIANT or k.startswith("hydra") or k in covered or k in keys or _GROUP_COLUMN.get(k) in keys:
             continue
         cands.append(c)
     if runs.empty or not cands:
@@ -211,6 +216,13 @@ def variant_columns(runs: pd.DataFrame, keys: list[str], extra: tuple[str, ...] 
         if int(np.max(n)) > 1:
             out.append(c)
     return out
+
+
+def prefer_presets(vcols: list[str]) -> list[str]:
+    """A swept ``conf/risk_variant`` preset names its risk.* settings: label by it alone."""
+    if "ov:risk_variant" in vcols:
+        return [c for c in vcols if not c.startswith("risk.")]
+    return vcols
 
 
 def _drop_explained_setup(runs: pd.DataFrame, keys: list[str], vcols: list[str]) -> list[str]:
@@ -269,13 +281,14 @@ OVER_NOTES = {
 def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metrics: tuple[str, ...],
                 reference: pd.DataFrame | None, ref_keys: dict[str, str] | None, ref_filter=None,
                 paper: bool = True, notes: list[str] | None = None, variant_extra: tuple[str, ...] = (),
-                over: str = "success") -> TableData:
+                over: str = "success", rank_note: str | None = None) -> TableData:
     """Aggregate ``runs`` by ``keys`` (+ a variant column if needed) and lay out the cells.
 
     ``reference``: the paper's frame; ``ref_keys`` maps our key column -> its column;
     ``ref_filter(row) -> bool`` says whether a row may carry the paper's value; a row
     whose runs' setup differs from the paper's (``paper_diff``) never does.
-    ``over``: "success" (paper) or "all" — the runs the means are over."""
+    ``over``: "success" (paper) or "all" — the runs the means are over. ``rank_note``:
+    what the bold cells rank, when not the paper tables' directions."""
     notes = list(notes or [])
     warnings: list[str] = []
     runs = runs.copy()
@@ -367,8 +380,8 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
             warnings.append(f"every run of {label} crashed ({int(r['n_failed'])} failed): no values")
     notes.append(OVER_NOTES[over])
     notes.append("bold: best per " + KEY_LABELS.get(keys[0], (keys[0],))[0].lower()
-                 + " on the unrounded means (TD↓ AV↑ CR↓ SF↓ SR↑ BS↓ LL↓; APR not ranked); "
-                   "never an empty cell or an SR of 0.")
+                 + " on the unrounded means (" + (rank_note or "TD↓ AV↑ CR↓ SF↓ SR↑ BS↓ LL↓; APR not ranked")
+                 + "); never an empty cell or an SR of 0.")
     if no_risk_used:
         notes.append(NO_RISK_NOTE)
     notes += [UNIT_NOTES[m] for m in metrics if m in UNIT_NOTES]
