@@ -28,9 +28,10 @@ from sim.harness.report.aggregate import (ABLATION_METRICS, BASELINE_METRICS, ME
 from sim.harness.report.collect import CHOICE_COLUMNS, COUNTED, RISK_COLUMNS
 
 DASH = "—"
-CONTROLLER_NAMES = {"vanilla": "Vanilla-MPPI", "dra": "DRA-MPPI", "ducct": "DUCCT-MPPI"}
+CONTROLLER_NAMES = {"vanilla": "Vanilla-MPPI", "dra": "DRA-MPPI", "dra_official": "DRA-MPPI (official code)",
+                    "ducct": "DUCCT-MPPI"}
 ORDER = {
-    "controller": ["vanilla", "dra", "ducct"],
+    "controller": ["vanilla", "dra", "dra_official", "ducct"],
     "pred_setup": ["over", "under", "standard"],
     "loc_setup": ["over", "under", "standard"],
     "online_setup": ["none", "aci", "aci_cdt"],
