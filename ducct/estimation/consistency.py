@@ -49,46 +49,54 @@ def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
 
 
 def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step: float = 0.01,
-                  x_cap: float = 1000.0) -> float:
-    """L2 distance between the NEES histogram density and the chi^2(dof) pdf.
-
-    Bounded memory, same value: up to ``x_cap`` (a multiple of bin_width) the grid is
-    evaluated as in the module docstring; beyond it the chi^2 pdf is below 1e-200, so each
-    grid point contributes p_hat^2 of its bin and the trapezoid sum is the number of grid
-    points per occupied bin times p_b^2 (as sim/harness/report/nees.py's sparse
-    histogram). Memory O(n + x_cap / grid_step), whatever max(NEES) is."""
+                  x_cap: float = 1500.0) -> float:
+    """L2 distance between the NEES histogram density and the chi^2(dof) pdf (module
+    docstring) of the finite, non-negative samples; see :func:`l2_from_bin_counts`."""
     x = np.asarray(nees_samples, dtype=float).ravel()
-    x = x[np.isfinite(x)]
+    x = x[np.isfinite(x) & (x >= 0)]
     if x.size == 0:
         return float("nan")
-    xmax = max(float(x.max()), float(stats.chi2.ppf(0.9999, dof)))
-    if xmax <= x_cap:
-        grid = np.arange(0.0, xmax + grid_step, grid_step)
-        edges = np.arange(0.0, grid[-1] + bin_width + 1e-12, bin_width)
-        hist, edges = np.histogram(x, bins=edges, density=True)
-        idx = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, hist.size - 1)
-        diff = stats.chi2.pdf(grid, dof) - hist[idx]
-        return float(np.sqrt(np.trapezoid(diff * diff, grid)))
-    # beyond x_cap: the pdf is < 1e-200 (zero in the square), so each grid point contributes
-    # p_hat^2 of its bin: count the grid points per occupied bin instead of building the grid
-    n_head = int(round(x_cap / bin_width))
-    X = n_head * bin_width
-    dens = 1.0 / (x.size * bin_width)  # one sample's density in its bin
-    edges = np.arange(0.0, X + bin_width + 1e-12, bin_width)[: n_head + 1]
-    hist = np.histogram(x[x < X], bins=edges)[0] * dens
-    J = int(round(X / grid_step))
-    grid = np.arange(J + 1) * grid_step
-    idx = np.clip(np.searchsorted(edges, grid, side="right") - 1, 0, n_head - 1)
-    f = (stats.chi2.pdf(grid, dof) - np.where(grid < X, hist[idx], 0.0)) ** 2
+    bins, counts = np.unique(np.floor(x / bin_width), return_counts=True)  # float: no int overflow
+    return l2_from_bin_counts(bins, counts, float(x.max()), dof, bin_width, grid_step, x_cap)
+
+
+def l2_from_bin_counts(bins, counts, vmax: float, dof: int = 2, bin_width: float = 0.25,
+                       grid_step: float = 0.01, x_cap: float = 1500.0) -> float:
+    """The L2 divergence from sparse histogram counts: ``bins`` (B,) the bin indices
+    floor(x / bin_width) (float, x >= 0), ``counts`` (B,) the samples in each, ``vmax`` the
+    largest sample. The one implementation for an episode's samples (``l2_divergence``)
+    and the report's pooled histograms.
+
+    Bounded memory, the dense definition's value: up to ``x_cap`` the grid is evaluated
+    point by point; beyond it the chi^2 pdf is below 1e-200 (zero in the square), so each
+    grid point contributes p_hat^2 of its bin and the trapezoid sum counts the grid points
+    per occupied bin. Memory O(B + x_cap / grid_step), whatever vmax is."""
+    bins = np.asarray(bins, dtype=float)
+    order = np.argsort(bins)
+    bins = bins[order]
+    n = float(np.sum(counts))
+    if n == 0:
+        return float("nan")
+    dens = np.asarray(counts, dtype=float)[order] / (n * bin_width)
+    xmax = max(float(vmax), float(stats.chi2.ppf(0.9999, dof)))
     n_grid = np.ceil((xmax + grid_step) / grid_step)  # len(np.arange(0, xmax + step, step))
-    tb, counts = np.unique(np.floor(x[x >= X] / bin_width), return_counts=True)  # float: no int overflow
-    p = counts * dens
-    ratio = bin_width / grid_step
-    j_lo = np.maximum(np.ceil(tb * ratio - 1e-9), J)  # grid point J = x_cap is in the first tail bin
-    j_hi = np.minimum(np.ceil((tb + 1) * ratio - 1e-9) - 1, n_grid - 1)
-    total = float(f.sum()) + float(np.sum(p * p * np.clip(j_hi - j_lo + 1, 0, np.ceil(ratio) + 1)))
-    last_bin = np.floor((n_grid - 1) * grid_step / bin_width + 1e-9)
-    f_last = float(np.sum(p[tb == last_bin]) ** 2)
+
+    def p_hat(b: np.ndarray) -> np.ndarray:
+        pos = np.clip(np.searchsorted(bins, b), 0, len(bins) - 1)
+        return np.where(bins[pos] == b, dens[pos], 0.0)
+
+    nd = int(min(n_grid, np.ceil(x_cap / grid_step) + 1))
+    grid = np.arange(nd) * grid_step
+    edges = np.arange(int(np.ceil(grid[-1] / bin_width)) + 2) * bin_width
+    f = (stats.chi2.pdf(grid, dof) - p_hat(np.searchsorted(edges, grid, side="right") - 1.0)) ** 2
+    total = float(f.sum())
+    f_last = float(f[-1])
+    if n_grid > nd:  # beyond: pdf = 0, f = p_hat^2 on the grid points of each occupied bin
+        ratio = bin_width / grid_step
+        j_lo = np.maximum(np.ceil(bins * ratio - 1e-9), nd)
+        j_hi = np.minimum(np.ceil((bins + 1) * ratio - 1e-9) - 1, n_grid - 1)
+        total += float(np.sum(dens ** 2 * np.clip(j_hi - j_lo + 1, 0, None)))
+        f_last = float(p_hat(np.array([np.floor((n_grid - 1) * grid_step / bin_width + 1e-9)]))[0] ** 2)
     return float(np.sqrt(max(grid_step * (total - 0.5 * (f[0] + f_last)), 0.0)))
 
 

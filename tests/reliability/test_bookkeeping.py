@@ -26,7 +26,7 @@ def l2_reference(x, dof=2, bin_width=0.25, grid_step=0.01):
 @pytest.mark.parametrize("scale", [0.5, 1.0, 3.0])
 def test_l2_unchanged_for_normal_values(scale):
     x = scale * np.random.default_rng(1).chisquare(2, 3000)
-    assert l2_divergence(x) == l2_reference(x)
+    assert l2_divergence(x) == pytest.approx(l2_reference(x), rel=1e-12)
 
 
 @pytest.mark.parametrize("outliers", [[150.0], [400.0, 731.3], [999.0, 120.0, 120.1]])

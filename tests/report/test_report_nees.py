@@ -29,13 +29,9 @@ def test_l2_matches_dense_definition(scale, outliers):
     h.add(x[1000:])  # pooled in two parts
     assert h.n == len(x) and h.mean == pytest.approx(x.mean())
     assert l2_divergence(h) == pytest.approx(dense_l2(x), rel=1e-9)
-    try:
-        from ducct.estimation.consistency import l2_divergence as episode_l2
-    except ImportError:  # the estimation half is elsewhere; the dense reference suffices
-        return
-    # beyond x_cap = 1000 the episode integrates its tail bins in closed form, which differs
-    # from the dense trapezoid by the trapezoid's O(grid_step p_b^2) edge error (consistency.py)
-    assert l2_divergence(h) == pytest.approx(episode_l2(x), rel=1e-9 if x.max() < 1000 else 1e-5)
+    from ducct.estimation.consistency import l2_divergence as episode_l2
+
+    assert l2_divergence(h) == pytest.approx(episode_l2(x), rel=1e-12)  # one implementation, pooled or not
 
 
 def test_read_long_wide_and_split(tmp_path):

@@ -25,6 +25,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from ducct.estimation.consistency import l2_from_bin_counts
+
 BIN_W = 0.25  # histogram bin width, as ducct.estimation.consistency.l2_divergence
 GRID_STEP = 0.01
 KIND_ALIASES = {"loc": "loc", "localization": "loc", "localisation": "loc",
@@ -95,7 +97,7 @@ class SparseHistogram:
         v = v[np.isfinite(v) & (v >= 0)]
         if not len(v):
             return
-        idx = np.floor(v / self.width).astype(np.int64)
+        idx = np.floor(v / self.width)  # float: a 1e26 outlier would overflow int64
         vc = pd.Series(idx).value_counts()
         self.counts = vc if self.counts.empty else self.counts.add(vc, fill_value=0).astype("int64")
         self.n += len(v)
@@ -123,42 +125,12 @@ class SparseHistogram:
 
 
 def l2_divergence(hist: SparseHistogram, dof: int = 2, grid_step: float = GRID_STEP) -> float:
-    """Tsuei et al.'s L2 divergence between the χ²(dof) pdf and the histogram density,
-    with the definition of ``ducct.estimation.consistency.l2_divergence`` (histogram bins
-    of ``hist.width`` from 0, evaluated on the grid 0, 0.01, … ≥ max(NEES_max,
-    χ².ppf(0.9999)), trapezoid rule), computed from the sparse counts: the grid is
-    evaluated densely where the pdf is non-zero in float64 and bin by bin beyond, so
-    outliers of 10⁶ cost nothing."""
+    """Tsuei et al.'s L2 divergence of the pooled counts: the episode's definition
+    (``ducct.estimation.consistency.l2_from_bin_counts``), so outliers of 10^6 cost nothing."""
     if not hist.n:
         return float("nan")
-    bw = hist.width
-    xmax = max(hist.vmax, float(stats.chi2.ppf(0.9999, dof)))
-    n_grid = int(np.ceil((xmax + grid_step) / grid_step))  # len(np.arange(0, xmax + step, step))
-    idx = hist.counts.index.to_numpy(np.int64)
-    order = np.argsort(idx)
-    idx = idx[order]
-    dens = hist.counts.to_numpy(float)[order] / (hist.n * bw)
-
-    def p_hat(bins: np.ndarray) -> np.ndarray:
-        pos = np.searchsorted(idx, bins)
-        pos_c = np.clip(pos, 0, len(idx) - 1)
-        return np.where(idx[pos_c] == bins, dens[pos_c], 0.0)
-
-    nd = min(n_grid, int(np.ceil(1500.0 / grid_step)) + 1)
-    grid = np.arange(nd) * grid_step
-    edges = np.arange(int(np.ceil(grid[-1] / bw)) + 2) * bw
-    f = (stats.chi2.pdf(grid, dof) - p_hat(np.searchsorted(edges, grid, side="right") - 1)) ** 2
-    total = float(f.sum())
-    f_last = float(f[-1])
-    if n_grid > nd:  # beyond: pdf = 0, f = p_hat^2 on the grid points of each non-empty bin
-        ratio = bw / grid_step
-        j_lo = np.maximum(np.ceil(idx * ratio - 1e-9), nd)
-        j_hi = np.minimum(np.ceil((idx + 1) * ratio - 1e-9) - 1, n_grid - 1)
-        cnt = np.clip(j_hi - j_lo + 1, 0, None)
-        total += float(np.sum(dens ** 2 * cnt))
-        last_bin = np.int64(np.floor((n_grid - 1) * grid_step / bw + 1e-9))
-        f_last = float(p_hat(np.array([last_bin]))[0] ** 2)
-    return float(np.sqrt(max(grid_step * (total - 0.5 * (f[0] + f_last)), 0.0)))
+    return l2_from_bin_counts(hist.counts.index.to_numpy(float), hist.counts.to_numpy(float), hist.vmax, dof,
+                              hist.width, grid_step)
 
 
 @dataclass
