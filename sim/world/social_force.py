@@ -75,13 +75,6 @@ class SFMForces(NamedTuple):
     total: np.ndarray  # (N, 2)
 
 
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to (-pi, pi] (lightsfm's ``utils::Angle`` range)."""
-    a = np.asarray(a, dtype=float)
-    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi  # [-pi, pi)
-    return np.where(w == -np.pi, np.pi, w)
-
-
 _JIT = dict(cache=True, nogil=True)
 
 # ----------------------------------------------------------------------------- scalar forces

@@ -15,7 +15,6 @@ from sim.world.social_force import (
     social_force_on_agents,
     social_force_pair,
     total_force,
-    wrap_angle,
 )
 
 CFG = SocialForceConfig()  # factor 5.0, lambda 2, gamma 0.35, n 2, n' 3
@@ -146,11 +145,8 @@ def test_obstacle_force_wall_and_robot():
     assert nearest_wall_point(np.array([[0.3, 0.5]]), walls)[0] == pytest.approx((0.0, 0.5))
 
 
-def test_cap_and_wrap():
+def test_cap_speed():
     v = cap_speed(np.array([[3.0, 4.0], [0.3, 0.4], [0.0, 0.0]]), 1.5)
     assert v[0] == pytest.approx((0.9, 1.2))
     assert v[1] == pytest.approx((0.3, 0.4))
     assert v[2] == pytest.approx((0.0, 0.0))
-    assert wrap_angle(np.array([3 * math.pi / 2, -3 * math.pi / 2, math.pi, -math.pi])) == pytest.approx(
-        [-math.pi / 2, math.pi / 2, math.pi, math.pi]
-    )
