@@ -42,3 +42,15 @@ def test_single_panel_reliability_figure():
     n_bins = sum(int((t["n"] > 0).sum()) for t in tabs.values())
     bars = [a for a in axc.patches if isinstance(a, Rectangle)]
     assert len(bars) == n_bins and not axc.lines[1:]  # bars, no step line
+
+
+def test_a_controller_has_one_colour_in_every_figure():
+    """Boxplots use controller keys, reliability curves display names: same colour."""
+    from sim.harness.report.figures import _color_map
+
+    box = _color_map(["vanilla", "dra", "ducct"])
+    rel = _color_map(["DRA-MPPI", "DUCCT-MPPI"])
+    assert rel["DRA-MPPI"] == box["dra"] and rel["DUCCT-MPPI"] == box["ducct"]
+    assert len(set(box.values())) == 3
+    other = _color_map(["DUCCT-MPPI / K=800", "DUCCT-MPPI / K=1600", "x"])  # variants: distinct colours
+    assert len(set(other.values())) == 3 and other["DUCCT-MPPI / K=800"] == box["ducct"]

@@ -59,7 +59,7 @@ def baseline_boxplots(runs: pd.DataFrame, path: Path, hue: str = "controller") -
     scen = sort_groups(ok[["scenario"]].drop_duplicates(), ["scenario"])["scenario"].tolist()
     hues = sort_groups(ok[[hue]].drop_duplicates(), [hue])[hue].tolist() if hue == "controller" \
         else sorted(ok[hue].astype(str).unique())
-    colors = _colors(len(hues))
+    colors = list(_color_map(hues).values())
     fig, axes = _new(4.2 * len(BOX_METRICS), 3.8, 1, len(BOX_METRICS))
     width = 0.8 / max(len(hues), 1)
     for ax, (col, label) in zip(axes[0], BOX_METRICS):
@@ -163,9 +163,26 @@ def _facet_layout(n: int, max_cols: int = 3) -> tuple[int, int]:
     return int(np.ceil(max(n, 1) / ncols)), ncols
 
 
+CONTROLLER_COLOR_INDEX = {"vanilla": 0, "dra": 1, "ducct": 2, "dra_official": 3}  # tab10, in every figure
+
+
 def _color_map(labels) -> dict:
+    """One colour per label. A label that is a controller (key or display name, alone
+    or first in "name / variant") gets that controller's colour in every figure; the
+    others take the palette's remaining colours in order."""
     labels = list(dict.fromkeys(labels))
-    return dict(zip(labels, _colors(len(labels))))
+    palette = _colors(10)
+    names = {**{k: k for k in CONTROLLER_COLOR_INDEX}, **{v: k for k, v in CONTROLLER_NAMES.items()}}
+    out, free = {}, [i for i in range(10) if i not in CONTROLLER_COLOR_INDEX.values()]
+    counts: dict = {}
+    for lab in labels:
+        ctrl = names.get(str(lab).split(" / ")[0].strip())
+        if ctrl is not None and counts.get(ctrl, 0) == 0:  # the first curve of a controller
+            out[lab] = palette[CONTROLLER_COLOR_INDEX[ctrl]]
+            counts[ctrl] = 1
+        else:
+            out[lab] = palette[free.pop(0) if free else len(out) % 10]
+    return out
 
 
 def _legend_below(fig: Figure, handles, labels) -> None:
