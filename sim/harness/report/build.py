@@ -19,6 +19,7 @@ Files (each only when its data is there; ``report.md`` says why one is missing):
 ``comparison.{md,tex,csv}``    risk-model variants (when a risk setting varies among one controller's runs)
 ``comparison_apr_cr.png``      APR against CR per run and variant
 ``comparison_horizon.{csv,png}`` per-horizon Brier / APR (when steps.parquet has p_hat_h*)
+``streaks.csv``                per run: all-rejected and failed streaks, where they happened (report/streaks.py)
 ``corrupt.txt``                every unreadable file, one per line with the reason (when there are any)
 ``report.md``                  counts, notes and every table in one page
 =============================  ==============================================================
@@ -38,6 +39,7 @@ from sim.harness.report.calibration import BIN_SCHEMES
 from sim.harness.report.collect import Collection, collect_runs
 from sim.harness.report.nees import NeesPool, read_nees
 from sim.harness.report.online import online_table
+from sim.harness.report.streaks import streak_table
 from sim.harness.report.tables import (TableData, ablation_table, baseline_population, baseline_table, sweep_table,
                                        variant_columns, variant_label)
 
@@ -150,6 +152,14 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
     else:
         rep.skipped["nees_verification.png"] = (f"no NEES samples (nees.parquet) in {len(nees_runs)} complete runs"
                                                 + (f" of scenario {nees_scenario}" if nees_scenario else ""))
+
+    # ---- all-rejected / failed streaks per run (deadlock material)
+    st = streak_table(summary, col.corrupt) if len(summary) else None
+    if st is None:
+        rep.skipped["streaks.csv"] = "no complete run with a steps.parquet"
+    else:
+        st.to_csv(out / "streaks.csv", index=False)
+        wrote(out / "streaks.csv")
 
     # ---- reliability / calibration
     cache = cmp.StepCache(corrupt=col.corrupt)
