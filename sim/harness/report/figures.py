@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from scipy import stats
 
 from sim.harness.report.collect import COMPLETE
@@ -136,7 +136,9 @@ def nees_figure(pool: NeesPool, path: Path, x_max: float = 15.0, bin_w: float = 
         v = v[np.isfinite(v) & (v > 0)]
         if len(v) and max(v.max(), 2.0) / min(v.min(), 2.0) > 10:  # log only where it spans a decade
             ax.set_yscale("log")
-            ax.yaxis.set_major_formatter(ScalarFormatter())
+            # plain numbers with as many digits as the decade needs (a fixed format printed 1e-3 as "0.00")
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:.{max(0, -int(np.floor(np.log10(y))))}f}"
+                                                       if y > 0 else "0"))
             ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("horizon step h")
         ax.set_ylabel("mean prediction NEES")
