@@ -110,18 +110,11 @@ def test_online_table_equals_hand_computed_means(tmp_path):
     assert np.isnan(cdt["pooled_apr"])  # no steps.parquet
     # the cells show the same numbers, with units in the headers
     row = ["c3p3", "over", "standard", "aci"]
-    assert table_cell(t, row, "cov [1]").text == "0.950 (0.014)"
-    assert table_cell(t, row, "cov h=40 [1]").text == "0.900 (—)"
-    assert table_cell(t, row, "target 1−α [1]").text == "0.950"
-    assert table_cell(t, row, "truth cov [1]").text == "0.625 (0.177)"
-    assert table_cell(t, row, "NEES_pred [1]").text == "2.00 (0.28)"
-    assert table_cell(t, row, "APR [%]").text == "0.20 (0.14)"
-    assert table_cell(t, row, "APR pooled [%]").text == "22.000"
-    assert table_cell(t, row, "C_t freq [%]").text == "40.000"
-    assert table_cell(t, row, "TD [s] ↓").text == "62.00 (2.83)"
-    assert table_cell(t, row, "SR [%] ↑").text == "66.67"
-    assert table_cell(t, row, "all-rejected [steps] ↓").text == "2.0 (1.4)"
-    assert table_cell(t, row, "n").text == "2/3 (+1 failed)"
+    expected = {"cov [1]": "0.950 (0.014)", "cov h=40 [1]": "0.900 (—)", "target 1−α [1]": "0.950",
+                "truth cov [1]": "0.625 (0.177)", "NEES_pred [1]": "2.00 (0.28)", "APR [%]": "0.20 (0.14)",
+                "APR pooled [%]": "22.000", "C_t freq [%]": "40.000", "TD [s] ↓": "62.00 (2.83)",
+                "SR [%] ↑": "66.67", "all-rejected [steps] ↓": "2.0 (1.4)", "n": "2/3 (+1 failed)"}
+    assert {col: table_cell(t, row, col).text for col in expected} == expected
     assert table_cell(t, ["c3p3", "over", "standard", "none"], "cov [1]").text == "—"
     assert table_cell(t, ["c3p3", "over", "standard", "aci_cdt"], "1−σ end [1]").text == "0.15 (0.0707)"
     labels = [c[0] for c in t.columns]
