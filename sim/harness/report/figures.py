@@ -106,10 +106,19 @@ def nees_figure(pool: NeesPool, path: Path, x_max: float = 15.0, bin_w: float = 
         return None
     horizon = pool.horizon_frame()
     ncols = 3 if len(horizon) else 2
-    fig, axes = _new(5.0 * ncols, 3.8, 1, ncols)
+    summary = pool.summary()
+    n_curves = int(summary.groupby("kind").size().max())
+    below = n_curves > 3  # many setups: legends under the panels, where they hide no curve
+
+    def legend(ax):
+        if below:
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=1, frameon=False)
+        else:
+            legend(ax)
+
+    fig, axes = _new(5.0 * ncols, 3.8 + (0.3 * (2 * n_curves + 1) if below else 0.0), 1, ncols)
     edges = np.arange(0.0, x_max + 1e-9, bin_w)
     xs = np.linspace(0.0, x_max, 400)
-    summary = pool.summary()
     setup_colors = _setup_colors([*summary["setup"], *horizon["setup"]])
     for ax, kind, title in ((axes[0][0], "loc", "Localization NEES (position)"),
                             (axes[0][1], "pred", "Prediction NEES (all horizon steps)")):
@@ -125,7 +134,7 @@ def nees_figure(pool: NeesPool, path: Path, x_max: float = 15.0, bin_w: float = 
         ax.set_xlabel("NEES [1]")
         ax.set_ylabel("density [1/NEES]")
         ax.set_title(title if len(rows) else title + " — no samples")
-        ax.legend(fontsize=7)
+        legend(ax)
         ax.grid(alpha=0.3)
     if ncols == 3:
         ax = axes[0][2]
@@ -143,7 +152,7 @@ def nees_figure(pool: NeesPool, path: Path, x_max: float = 15.0, bin_w: float = 
         ax.set_xlabel("horizon step h")
         ax.set_ylabel("mean prediction NEES")
         ax.set_title("Prediction NEES per horizon step")
-        ax.legend(fontsize=7)
+        legend(ax)
         ax.grid(alpha=0.3, which="both")
     return _save(fig, path)
 
