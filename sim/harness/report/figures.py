@@ -114,7 +114,7 @@ def nees_figure(pool: NeesPool, path: Path, x_max: float = 15.0, bin_w: float = 
         if below:
             ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=1, frameon=False)
         else:
-            legend(ax)
+            ax.legend(fontsize=7)
 
     fig, axes = _new(5.0 * ncols, 3.8 + (0.3 * (2 * n_curves + 1) if below else 0.0), 1, ncols)
     edges = np.arange(0.0, x_max + 1e-9, bin_w)
