@@ -93,6 +93,24 @@ def test_disk_isotropic_is_noncentral_chi2(s_ped, s_rob):
     np.testing.assert_allclose(ncx2_cdf_2dof(x, nc).numpy(), ncx2.cdf(x.numpy(), 2, nc.numpy()), atol=2e-6)
 
 
+def test_disk_table_matches_noncentral_chi2_on_a_dense_grid():
+    """The per-std table with cubic Hermite reads (what the exact disk model evaluates)
+    against scipy's ncx2 CDF on 2,501 distances x 10 stds from 5 mm to 1.2 m, including
+    stds below the 1e-5 floor (the indicator): float64 within 3e-7 (interpolation), float32
+    within 3e-6 (float32 arithmetic, as the direct quadrature), both at the rounded inputs."""
+    from ducct.planning.risk.exact import ncx2_disk_table
+
+    a = torch.linspace(0.0, 2.5, 2501, dtype=torch.float64)
+    s = torch.tensor([1e-6, 0.005, 0.01, 0.02, 0.05, 0.1, 0.3, 0.5, 0.8, 1.2], dtype=torch.float64)
+    A, S = (g.reshape(-1) for g in torch.meshgrid(a, s, indexing="ij"))
+    for dt, tol in ((torch.float64, 3e-7), (torch.float32, 3e-6)):
+        a_, s_ = A.to(dt), S.to(dt)
+        an, sn = a_.double().numpy(), s_.double().numpy()  # the reference at the rounded inputs
+        ref = np.where(sn < 1e-5, (an <= np.float32(0.8) if dt == torch.float32 else an <= 0.8).astype(float), ncx2.cdf(0.64 / sn**2, 2, an**2 / sn**2))
+        got = ncx2_disk_table(a_, s_, 0.8).double().numpy()
+        assert np.abs(got - ref).max() < tol, dt
+
+
 @pytest.mark.parametrize("region", ["square", "disk"])
 def test_zero_covariances_give_the_region_indicator(region):
     """Sigma_o = 0 and Sigma_p = 0 (ground-truth localization, a degenerate tube): P is

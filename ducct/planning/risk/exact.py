@@ -19,7 +19,9 @@ S = Sigma_o + Sigma_p. The collision probability of pedestrian o is P_o = P(z in
   non-central chi^2 with 2 dof, P = ncx2.cdf(R^2/s^2, 2, |m|^2/s^2), evaluated as the
   radial integral int_0^R (rho/s^2) exp(-(rho-a)^2/2s^2) i0e(a rho/s^2) d rho (a = |m|)
   by Gauss-Legendre on [a - 6s, a + 6s] cap [0, R] (smooth integrand; i0e is the
-  exponentially scaled Bessel function, so nothing overflows). General S: the same 1-D
+  exponentially scaled Bessel function, so nothing overflows). The model reads it from a
+  per-std table with cubic Hermite interpolation (``ncx2_disk_table``, error < 3e-7):
+  the K x Gauss-Hermite queries of one (pedestrian, step) pair share s. General S: the same 1-D
   reduction as the square with the chord +-sqrt(R^2 - w_a^2), substituted
   w_a = R sin(phi) so the square-root end points become smooth.
 
@@ -93,6 +95,46 @@ def ncx2_cdf_2dof_radial(a: torch.Tensor, s: torch.Tensor, R: float | torch.Tens
     p = (f * w).sum(-1) * half
     p = p.clamp(0.0, 1.0)
     return torch.where(s < SD_FLOOR, (a <= R).to(a.dtype), p)
+
+
+RADIAL_TABLE = 128  # nodes per std of the isotropic-disk table (cubic Hermite error < 3e-7)
+
+
+def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_TABLE) -> torch.Tensor:
+    """``ncx2_cdf_2dof_radial`` for many distances a (M,) that share few stds s (M,).
+
+    f_s(a) = P(|z| <= R), z ~ N(m, s^2 I), |m| = a, depends on a alone once s is fixed,
+    and the exact model asks for it at K rollouts x Gauss-Hermite robot nodes per
+    (pedestrian, step) pair. So per distinct s it is tabulated on n_tab uniform nodes of
+    [max(0, R - 6 s), R + 6 s] (float64, the radial quadrature) with its closed-form
+    derivative f'(a) = -(R / s^2) exp(-(a - R)^2 / 2 s^2) i1e(a R / s^2) (d/da of the
+    Marcum Q function), and read by cubic Hermite interpolation: error <= max|f^(4)| D^4 / 384,
+    D = 12 s / (n_tab - 1), i.e. < 3e-7 for n_tab = 128, where the direct form costs 20
+    quadrature nodes x ~40 operations per query. Outside the range f is 1 or 0 to < 1e-8.
+    s < 1e-5 -> the indicator, as the radial form."""
+    out_dt = a.dtype
+    f64 = torch.float64
+    out = (a <= torch.as_tensor(R, dtype=out_dt)).to(f64)  # the indicator in the caller's precision
+    smooth = s >= SD_FLOOR
+    a, s = a.to(f64), s.to(f64)
+    if bool(smooth.any()):
+        a_q = a[smooth]
+        s_u, inv = torch.unique(s[smooth], return_inverse=True)  # sorted: deterministic
+        lo = (R - CLIP_SIGMAS * s_u).clamp(min=0.0)
+        step = (R + CLIP_SIGMAS * s_u - lo) / (n_tab - 1)  # (U,)
+        nodes_a = lo.view(-1, 1) + step.view(-1, 1) * torch.arange(n_tab, dtype=f64, device=a.device)  # (U, n_tab)
+        s2 = s_u.view(-1, 1) ** 2
+        f_tab = ncx2_cdf_2dof_radial(nodes_a, s_u.view(-1, 1).expand_as(nodes_a), R, nodes).reshape(-1)
+        d_tab = (-(R / s2) * torch.exp(-0.5 * (nodes_a - R) ** 2 / s2) * torch.special.i1e(nodes_a * R / s2)).reshape(-1)
+        u = ((a_q - lo[inv]) / step[inv]).clamp(0.0, n_tab - 1.0)
+        j = u.floor().clamp(max=n_tab - 2)
+        t = u - j
+        flat = inv * n_tab + j.long()
+        g0, g1 = d_tab[flat] * step[inv], d_tab[flat + 1] * step[inv]
+        t2, t3 = t * t, t * t * t
+        val = (2 * t3 - 3 * t2 + 1) * f_tab[flat] + (t3 - 2 * t2 + t) * g0 + (3 * t2 - 2 * t3) * f_tab[flat + 1] + (t3 - t2) * g1
+        out[smooth] = val.clamp(0.0, 1.0)
+    return out.to(out_dt)
 
 
 def ncx2_cdf_2dof(x: torch.Tensor, nc: torch.Tensor, nodes: int = 20) -> torch.Tensor:
@@ -223,7 +265,7 @@ def _pairwise(m, S, region, L, R, fcs, fsn, nodes):
             pp, kk = pi[i : i + per], ki[i : i + per]
             if kind == "radial":
                 sd = (0.5 * (lam[pp, 0] + lam[pp, 1])).sqrt()
-                val = ncx2_cdf_2dof_radial(m[pp, kk].norm(dim=-1), sd, R, nodes)
+                val = ncx2_disk_table(m[pp, kk].norm(dim=-1), sd, R, nodes)
             else:
                 val = _quad_1d(m[pp, kk].unsqueeze(1), S[pp], region, L, R, fcs[pp], fsn[pp], nodes)[:, 0]
             out[pp, kk] = val
