@@ -55,17 +55,18 @@ from ducct.planning.risk.geometry import CollisionGeometry
 
 
 def _trapezoid_cdf(d: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """CDF at d of U(-a/2, a/2) + U(-b/2, b/2) (the projection of an a x b cell)."""
+    """CDF at d of U(-a/2, a/2) + U(-b/2, b/2) (the projection of an a x b cell).
+
+    With u = d + (a + b)/2 clamped to [0, a + b], A = max(a, b), B = min(a, b), m = min(u, B):
+    F = [m (2u - m) - max(u - A, 0)^2] / (2 A B), the quadratic rise, the linear middle and
+    the quadratic fall in one expression; the products keep it exact to rounding when B << A."""
     amax = torch.maximum(a, b)
     bmin = torch.minimum(a, b).clamp(min=1e-12)
-    u = d + 0.5 * (amax + bmin)
-    den = 2.0 * amax * bmin
-    rise = u * u / den
-    flat = (u - 0.5 * bmin) / amax
-    fall = 1.0 - (amax + bmin - u) ** 2 / den
-    out = torch.where(u < bmin, rise, torch.where(u <= amax, flat, fall))
-    out = torch.where(u <= 0, torch.zeros_like(out), out)
-    return torch.where(u >= amax + bmin, torch.ones_like(out), out)
+    u = (d + 0.5 * (amax + bmin)).clamp_(min=0.0)
+    u = torch.minimum(u, amax + bmin)
+    m = torch.minimum(u, bmin)
+    r = (u - amax).clamp_(min=0.0)
+    return (m * (u + u - m) - r * r).div_(2.0 * amax * bmin)
 
 
 def _slab_fraction(x: torch.Tensor, half: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -81,18 +82,41 @@ def _erf_kernel_matrix(u_out: torch.Tensor, edges: torch.Tensor, L: float, lam: 
     return torch.diff(F, dim=2)
 
 
-def _cumulative_matrix(z: torch.Tensor, edges: torch.Tensor, lam: torch.Tensor) -> torch.Tensor:
-    """Psi (Ta, Nz, H): Psi[j, m] = int over cell m of Phi((z_j - y) / sqrt(lam)) dy, the
-    contribution of cell m to the cumulative int_{-inf}^{z} (f * N(0, lam))(x) dx of a
-    piecewise-constant f. Closed form: s [G((z - a)/s) - G((z - b)/s)], G(u) = u Phi(u) +
-    phi(u); lam -> 0: clamp(z - a, 0, b - a)."""
-    s = lam.clamp(min=0.0).sqrt().view(-1, 1, 1)
+_TOEPLITZ_IDX: OrderedDict = OrderedDict()  # (H, up, device) -> (up H + 1, H) long
+
+
+def _toeplitz_index(H: int, up: int, device) -> torch.Tensor:
+    """idx[j, m] = j - up m + up (H - 1) + up: where entry (j, m) of a matrix that depends
+    on j - up m only sits in its vector of values at n = -up H .. up H (cached, LRU)."""
+    key = (H, up, str(device))
+    idx = _TOEPLITZ_IDX.get(key)
+    if idx is None:
+        j = torch.arange(up * H + 1, device=device).view(-1, 1)
+        m = torch.arange(H, device=device).view(1, -1)
+        idx = _TOEPLITZ_IDX[key] = j - up * m + up * H
+        while len(_TOEPLITZ_IDX) > 64:
+            _TOEPLITZ_IDX.popitem(last=False)
+    _TOEPLITZ_IDX.move_to_end(key)
+    return idx
+
+
+def _cumulative_matrix(H: int, up: int, h: torch.Tensor, lam: torch.Tensor) -> torch.Tensor:
+    """Psi (Ta, up H + 1, H): Psi[j, m] = int over cell m of Phi((z_j - y) / sqrt(lam)) dy,
+    the contribution of cell m (edges m h, (m + 1) h from the grid's edge) to the
+    cumulative int_{-inf}^{z_j} (f * N(0, lam))(x) dx of a piecewise-constant f at the
+    lattice nodes z_j = j h / up. Closed form: Gs(z_j - a) - Gs(z_j - b), Gs(x) =
+    s G(x / s), G(u) = u Phi(u) + phi(u); lam -> 0: Gs(x) = max(x, 0). Both arguments
+    are multiples of h / up, so the matrix depends on j - up m only (Toeplitz in that
+    sense): Gs is evaluated on the 2 up H + 1 offsets and the matrix gathered from them."""
+    s = lam.clamp(min=0.0).sqrt().view(-1, 1)
     ss = s.clamp(min=1e-5)
-    x = z.unsqueeze(2) - edges.unsqueeze(1)  # (Ta, Nz, H + 1)
+    n = torch.arange(-up * H, up * H + 1, device=h.device, dtype=h.dtype)
+    x = n.view(1, -1) * (h / up).view(-1, 1)  # (Ta, 2 up H + 1): z_j - e_m at j - up m = n
     u = x / ss
     Gs = x * 0.5 * (1.0 + torch.erf(u / math.sqrt(2.0))) + ss * torch.exp(-0.5 * u * u) / math.sqrt(2.0 * math.pi)
     Gs = torch.where(s < 1e-5, x.clamp(min=0.0), Gs)
-    return -torch.diff(Gs, dim=2)
+    psi = Gs[:, up:] - Gs[:, :-up]  # psi(n) = Gs(n h / up) - Gs(n h / up - h), n = -up (H - 1) .. up H
+    return psi[:, _toeplitz_index(H, up, h.device) - up]
 
 
 def _bilinear_points(C: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor) -> torch.Tensor:
@@ -105,13 +129,13 @@ def _bilinear_points(C: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor) -> tor
     j0 = fj.floor().clamp(max=Wn - 2)
     wi = (fi - i0).unsqueeze(1)
     wj = (fj - j0).unsqueeze(1)
-    i0, j0 = i0.long(), j0.long()
-    flat = C.reshape(Ta, Ch, Hn * Wn)
-
-    def at(ii, jj):
-        return flat.gather(2, (ii * Wn + jj).unsqueeze(1).expand(Ta, Ch, -1))
-
-    return (1 - wi) * ((1 - wj) * at(i0, j0) + wj * at(i0, j0 + 1)) + wi * ((1 - wj) * at(i0 + 1, j0) + wj * at(i0 + 1, j0 + 1))
+    base = i0.long() * Wn + j0.long()  # (Ta, K) flat index of the lower-left node
+    K = base.shape[1]
+    idx = torch.cat((base, base + 1, base + Wn, base + (Wn + 1)), dim=1)
+    v = C.reshape(Ta, Ch, Hn * Wn).gather(2, idx.unsqueeze(1).expand(Ta, Ch, -1))
+    lower = torch.lerp(v[..., :K], v[..., K : 2 * K], wj)
+    upper = torch.lerp(v[..., 2 * K : 3 * K], v[..., 3 * K :], wj)
+    return torch.lerp(lower, upper, wi)
 
 
 def _disk_taps(m1: int, m2: int, h1: torch.Tensor, h2: torch.Tensor, r: float, up: int) -> torch.Tensor:
@@ -362,11 +386,11 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
     v1 = cs2 * qx + sn2 * qy
     v2 = -sn2 * qx + cs2 * qy
 
-    f64 = torch.float64
-    ar1 = torch.arange(H + 1, device=dev, dtype=f64)
-    ar2 = torch.arange(W + 1, device=dev, dtype=f64)
     if not disk and cfg.grid_eval == "direct":
         # the cell integrals relative to each rollout position: no interpolation
+        f64 = torch.float64
+        ar1 = torch.arange(H + 1, device=dev, dtype=f64)
+        ar2 = torch.arange(W + 1, device=dev, dtype=f64)
         edges1 = (-e1.view(-1, 1) + ar1 * h1.view(-1, 1)).to(dt)
         edges2 = (-e2.view(-1, 1) + ar2 * h2.view(-1, 1)).to(dt)
         A1 = _erf_kernel_matrix(v1, edges1, L, lam[:, 0])  # (Ta, K, H)
@@ -382,17 +406,12 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
             # the interpolation is exact (= ``direct``); otherwise it is smooth.
             # (float32 suffices: |cumulative| <= a few m and the entries are O(h); checked
             # against float64 to 1e-7 on the risk)
-            ar1d, ar2d = ar1.to(dt), ar2.to(dt)
-            edges1 = -e1.view(-1, 1) + ar1d * h1.view(-1, 1)
-            edges2 = -e2.view(-1, 1) + ar2d * h2.view(-1, 1)
             # Lattice ``up`` times finer than the cells along an axis whose kernel is smooth
             # (lam > 0), the cell corners themselves along a box axis (exact there).
             up1 = up if float(lam[:, 0].max()) > 0 else 1
             up2 = up if float(lam[:, 1].max()) > 0 else 1
-            z1 = -e1.view(-1, 1) + torch.arange(up1 * H + 1, device=dev, dtype=dt) * (h1 / up1).view(-1, 1)
-            z2 = -e2.view(-1, 1) + torch.arange(up2 * W + 1, device=dev, dtype=dt) * (h2 / up2).view(-1, 1)
-            P1 = _cumulative_matrix(z1, edges1, lam[:, 0])  # (Ta, up1 H + 1, H)
-            P2 = _cumulative_matrix(z2, edges2, lam[:, 1])  # (Ta, up2 W + 1, W)
+            P1 = _cumulative_matrix(H, up1, h1, lam[:, 0])  # (Ta, up1 H + 1, H)
+            P2 = _cumulative_matrix(W, up2, h2, lam[:, 1])  # (Ta, up2 W + 1, W)
             Cum = P1.unsqueeze(1) @ fC @ P2.transpose(1, 2).unsqueeze(1)  # (Ta, C, up1 H + 1, up2 W + 1)
             g1 = (h1 / up1).view(-1, 1)
             g2 = (h2 / up2).view(-1, 1)
