@@ -168,3 +168,42 @@ def test_risk_variant_presets_split_rows_and_the_online_override_is_no_variant(t
         ["risk_variant=paper_square", "none"], ["risk_variant=paper_square", "aci"]]
     assert table_cell(t, ["c9p9", "under", "standard", "risk_variant=paper_square", "aci"], "TD [s] ↓").text \
         == "41.00 (—)"
+
+
+def test_coverage_profiles_pool_hand_counted_samples(tmp_path):
+    """online_horizon / online_warmup: per h and per 5-s bin, the hits (NEES <= -2 ln 0.05
+    = 5.99) over the samples of both complete runs of the row, the calibrator's per-h lists
+    averaged over runs (a shorter list pads with NaN), nothing from the crashed run."""
+    from sim.harness.report.online import online_section
+
+    def nees(rows):  # (h, t, value)
+        h, t, v = zip(*rows)
+        return pd.DataFrame({"kind": "pred", "h": h, "t": t, "value": v})
+
+    ep = lambda cov, scale: episode(online_mode="aci", online_coverage_by_h=cov, online_scale_final_by_h=scale,
+                                    **_online(0.9, 0.9, 0.9, 0.9))
+    root = tmp_path / "sweep"
+    make_run(root, 0, pred="over", online="none", ep=episode(), nees=nees([(1, 0.5, 9.0), (2, 6.0, 1.0)]))
+    make_run(root, 1, pred="over", online="aci", ep=ep([0.8, 0.9], [2.0, 4.0]),
+             nees=nees([(1, 0.5, 1.0), (1, 1.0, 7.0), (2, 5.5, 2.0)]))
+    make_run(root, 2, pred="over", online="aci", ep=episode("timeout", online_mode="aci", online_coverage_by_h=[1.0],
+                                                             online_scale_final_by_h=[6.0]),
+             nees=nees([(1, 12.0, 3.0), (2, 4.0, 8.0)]))
+    make_run(root, 3, pred="over", online="aci", ep=failed_episode(), nees=nees([(1, 0.0, 100.0)]))
+    sec = online_section(collect_runs([root]).summary, cmp.StepCache())
+    hz = sec.horizon.set_index(["online_setup", "h"])
+    assert hz.loc[("aci", 1), "truth_coverage"] == pytest.approx(2 / 3)  # 1.0, 3.0 in; 7.0 out
+    assert hz.loc[("aci", 2), "truth_coverage"] == pytest.approx(1 / 2)  # 2.0 in; 8.0 out
+    assert hz.loc[("aci", 1), "nees_samples"] == 3 and hz.loc[("aci", 1), "runs"] == 2
+    assert hz.loc[("aci", 1), "online_coverage"] == pytest.approx(0.9)  # (0.8 + 1.0) / 2
+    assert hz.loc[("aci", 2), "online_coverage"] == pytest.approx(0.9)  # 0.9 alone (the other list ends at h = 1)
+    assert hz.loc[("aci", 2), "online_scale_final"] == pytest.approx(4.0)
+    assert hz.loc[("none", 1), "truth_coverage"] == 0.0 and hz.loc[("none", 2), "truth_coverage"] == 1.0
+    assert np.isnan(hz.loc[("none", 1), "online_coverage"])  # no calibrator, no count
+    assert np.allclose(hz["target"], 0.95)
+    wu = sec.warmup.set_index(["online_setup", "t_start_s"])
+    assert wu.loc[("aci", 0.0), "truth_coverage"] == pytest.approx(1 / 3)  # t 0.5, 1.0, 4.0: 1.0 in; 7.0, 8.0 out
+    assert wu.loc[("aci", 0.0), "nees_samples"] == 3
+    assert wu.loc[("aci", 5.0), "truth_coverage"] == pytest.approx(1.0)  # t 5.5: 2.0
+    assert wu.loc[("aci", 10.0), "truth_coverage"] == pytest.approx(1.0)  # t 12: 3.0 (the timeout counts)
+    assert sorted(wu.loc["none"].index) == [0.0, 5.0]

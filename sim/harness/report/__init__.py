@@ -23,7 +23,7 @@ Modules (each usable on its own):
 - :mod:`.calibration` — binning, reliability table, Brier score with Murphy decomposition;
 - :mod:`.nees` — tolerant NEES reader, pooled sparse histograms, L2 divergence;
 - :mod:`.compare` — pooled calibration per group and the risk-model variant comparison;
-- :mod:`.online` — ``online_table``: online calibration (none beside aci / aci_cdt);
+- :mod:`.online` — ``online_section``: online calibration (none beside aci / aci_cdt) and its coverage profiles;
 - :mod:`.figures` — the PNGs; :mod:`.build` — ``build_report`` writes it all;
   :mod:`.run` — ``run_report``, the one-run report; :mod:`.rescore` — offline re-scoring;
   :mod:`.cli` — ``main`` (the console script).

@@ -16,6 +16,8 @@ Files (each only when its data is there; ``report.md`` says why one is missing):
 ``calibration.csv``            pooled APR, Brier (+ Murphy decomposition), log loss per group
 ``reliability_bins.csv``       the bins behind reliability.png
 ``online.{md,tex,csv}``        online calibration: none beside aci / aci_cdt per setup (when some run has it)
+``online_horizon.{csv,png}``   its coverage per horizon step (truth and the calibrator's), scale per h
+``online_warmup.{csv,png}``    its truth coverage per 5-s bin of the episode (the start from a wrong setup)
 ``comparison.{md,tex,csv}``    risk-model variants (when a risk setting varies among one controller's runs)
 ``comparison_apr_cr.png``      APR against CR per run and variant
 ``comparison_horizon.{csv,png}`` per-horizon Brier / APR (when steps.parquet has p_hat_h*)
@@ -38,7 +40,7 @@ from sim.harness.report.aggregate import DDOF
 from sim.harness.report.calibration import BIN_SCHEMES
 from sim.harness.report.collect import Collection, collect_runs
 from sim.harness.report.nees import NeesPool, read_nees
-from sim.harness.report.online import online_table
+from sim.harness.report.online import online_section
 from sim.harness.report.streaks import streak_table
 from sim.harness.report.tables import (TableData, ablation_table, baseline_population, baseline_table, sweep_table,
                                        variant_columns, variant_label)
@@ -179,11 +181,20 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
         rep.skipped["reliability.png"] = "no complete run of a risk-aware controller with p_hat in steps.parquet"
 
     # ---- online calibration (before/after: none beside aci, aci_cdt)
-    t = online_table(summary, cache, bins, n_bins, over=over) if len(summary) else None
-    if t is None:
+    sec = online_section(summary, cache, bins, n_bins, over=over) if len(summary) else None
+    if sec is None:
         rep.skipped["online.md"] = "no run with online calibration (calibration/online=aci or aci_cdt)"
     else:
-        _write_table(rep, t)
+        _write_table(rep, sec.table)
+        for name, frame, x in (("online_horizon", sec.horizon, "h"), ("online_warmup", sec.warmup, "t_start_s")):
+            if frame is None:
+                rep.skipped[f"{name}.csv"] = "no prediction NEES samples or per-h online lists in the online runs"
+                continue
+            frame.to_csv(out / f"{name}.csv", index=False)
+            wrote(out / f"{name}.csv")
+            if make_figures:
+                row_keys = list(frame.columns[: list(frame.columns).index("runs")])  # the table's, mode included
+                wrote(figures.online_profile_figure(frame, x, out / f"{name}.png", row_keys))
 
     # ---- risk-model variants
     if compare != "no" and len(summary):

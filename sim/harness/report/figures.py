@@ -9,6 +9,8 @@ global backend switch, so importing this module never touches an interactive ses
 - :func:`reliability_figure` — P̂ against the observed frequency of C_t per bin,
   log–log, Wilson 95 % bars, counts per bin underneath.
 - :func:`apr_vs_cr_figure`, :func:`horizon_figure` — the risk-model variants.
+- :func:`online_profile_figure` — online calibration: truth coverage (and the
+  calibrator's own) against the horizon step or the time since the start.
 """
 
 from __future__ import annotations
@@ -406,5 +408,52 @@ def horizon_figure(frame: pd.DataFrame, path: Path) -> Path | None:
             a.grid(alpha=0.3)
         row[0].set_xlabel("horizon step h")
         row[1].set_xlabel("horizon step h")
+    _legend_below(fig, list(handles.values()), list(handles))
+    return _save(fig, path)
+
+
+ONLINE_COLORS = {"none": "black", "aci": "tab:blue", "aci_cdt": "tab:red"}  # the online modes
+
+
+def online_profile_figure(frame: pd.DataFrame | None, x: str, path: Path, facet_keys: list[str],
+                          curve: str = "online_setup") -> Path | None:
+    """One panel per facet (the row keys of the online table but the mode), one colour per
+    online mode: the truth coverage against ``x`` (``h`` or ``t_start_s``), solid, and for
+    ``x == "h"`` the calibrator's own coverage of its re-detections, dashed; the target
+    1 − α as a grey line. Frames: :func:`sim.harness.report.online.online_section`."""
+    if frame is None or frame.empty or x not in frame or "truth_coverage" not in frame:
+        return None
+    frame = frame.copy()
+    fk = [k for k in facet_keys if k in frame and k != curve]
+    frame["_facet"] = frame[fk].astype(str).agg(" / ".join, axis=1) if fk else ""
+    facets = list(dict.fromkeys(frame["_facet"]))[: 2 * MAX_FACETS]
+    palette = _colors(10)
+    modes = sorted(frame[curve].astype(str).unique())
+    colors = {m: ONLINE_COLORS.get(m, palette[(4 + i) % 10]) for i, m in enumerate(modes)}
+    nrows, ncols = _facet_layout(len(facets), max_cols=5)
+    fig, axes = _new(3.3 * ncols + 0.4, 2.7 * nrows + 0.9, nrows, ncols, sharey=True)
+    handles = {}
+    for ax, facet in zip(axes.ravel(), facets):
+        sub = frame[frame["_facet"] == facet]
+        for lab, g in sub.groupby(sub[curve].astype(str), sort=True):
+            g = g.sort_values(x)
+            (handles[f"{lab}: truth"],) = ax.plot(g[x], g["truth_coverage"], color=colors[lab], lw=1.4)
+            if x == "h" and "online_coverage" in g and g["online_coverage"].notna().any():
+                (handles[f"{lab}: calibrator"],) = ax.plot(g[x], g["online_coverage"], color=colors[lab], lw=1.0,
+                                                            ls="--")
+        if "target" in sub and sub["target"].notna().any():
+            ax.axhline(float(sub["target"].mean()), color="grey", lw=0.8, ls=":")
+        ax.set_title(facet or "all runs", fontsize=8)
+        ax.set_xlabel("horizon step h" if x == "h" else "time the sample was scored [s] (bin start)", fontsize=8)
+        ax.set_ylim(0.0, 1.02)
+        ax.grid(alpha=0.3)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("coverage [1]", fontsize=8)
+    for ax in axes.ravel()[len(facets):]:
+        ax.set_visible(False)
+    what = "per horizon step" if x == "h" else "over the episode"
+    _wrap_title(fig, f"Prediction coverage {what}: share of pedestrian positions inside the tube's "
+                     "1 − α ellipse (truth, solid)" + (", the calibrator's count of its re-detections (dashed)"
+                                                       if x == "h" else "") + "; dotted: target 1 − α")
     _legend_below(fig, list(handles.values()), list(handles))
     return _save(fig, path)

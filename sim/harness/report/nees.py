@@ -38,7 +38,8 @@ def _norm_kind(v) -> str | None:
 
 
 def read_nees(run_dir: Path, corrupt: list | None = None) -> pd.DataFrame | None:
-    """The run's NEES samples as a long frame [kind ∈ {loc, pred}, h (NaN for loc), value],
+    """The run's NEES samples as a long frame [kind ∈ {loc, pred}, h (NaN for loc), value,
+    t (the time the sample was scored; NaN when the file has no t)],
     or None if the run has none or they are unreadable (then (file, reason) is appended
     to ``corrupt``)."""
     run_dir = Path(run_dir)
@@ -65,6 +66,7 @@ def _normalise(df: pd.DataFrame, kind: str | None) -> pd.DataFrame | None:
             "kind": df[kcol].map(_norm_kind) if kcol is not None else kind,
             "h": pd.to_numeric(df[hcol], errors="coerce") if hcol is not None else np.nan,
             "value": pd.to_numeric(df[vcol], errors="coerce"),
+            "t": pd.to_numeric(df[cols["t"]], errors="coerce") if "t" in cols else np.nan,
         })
     else:  # wide: one column per kind
         parts = []
@@ -73,7 +75,8 @@ def _normalise(df: pd.DataFrame, kind: str | None) -> pd.DataFrame | None:
             if k is not None:
                 parts.append(pd.DataFrame({"kind": k,
                                            "h": pd.to_numeric(df[hcol], errors="coerce") if hcol else np.nan,
-                                           "value": pd.to_numeric(df[col], errors="coerce")}))
+                                           "value": pd.to_numeric(df[col], errors="coerce"),
+                                           "t": pd.to_numeric(df[cols["t"]], errors="coerce") if "t" in cols else np.nan}))
         if not parts:
             return None
         out = pd.concat(parts, ignore_index=True)

@@ -21,12 +21,24 @@ calibration setups that some online run has. Columns, with their populations:
 
 The section (``online.{md,tex,csv}``) is written only when some run has online
 calibration; the reliability diagram splits by the online mode through
-:func:`.compare.calibration_groups`.
+:func:`.compare.calibration_groups`. With it come two profiles per row of the table,
+pooled over the complete runs (success + timeout + aborted) of the row
+(:func:`online_section`):
+
+- ``online_horizon.csv``: per horizon step h = 1..T, the truth coverage (prediction
+  NEES samples of step h ≤ χ²₂(1 − α), pooled), the calibrator's own coverage of its
+  scored re-detections and its final scale (means over runs of episode.json
+  ``online_coverage_by_h`` / ``online_scale_final_by_h``; empty for ``none``);
+- ``online_warmup.csv``: the truth coverage per ``WARMUP_BIN_S`` bin of the time the
+  NEES sample was scored, i.e. how fast a start from a wrong setup is pulled in.
 """
 
 from __future__ import annotations
 
+import json
 import math
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -72,18 +84,109 @@ def online_population(runs: pd.DataFrame) -> pd.DataFrame | None:
     return runs[online | tup.isin(set(tup[online]))]
 
 
+WARMUP_BIN_S = 5.0  # [s] time bins of online_warmup.csv
+
+
+@dataclass
+class CoverageProfile:
+    """One run's prediction-NEES coverage: overall, and hits / samples per horizon step h
+    and per ``WARMUP_BIN_S`` bin of the scoring time (index: h or the bin's start [s])."""
+
+    truth: float
+    by_h: pd.DataFrame | None = None  # index h, columns hits, n
+    by_t: pd.DataFrame | None = None  # index t_bin, columns hits, n
+
+
+def coverage_profile(run_dir: str, alpha: float, corrupt: list | None = None) -> CoverageProfile:
+    """The run's :class:`CoverageProfile` at the ellipse χ²₂(1 − α) = −2 ln α (NaN / None
+    without prediction samples); nees.parquet is read once for all three."""
+    nees = read_nees(run_dir, corrupt)
+    pred = nees[nees["kind"] == "pred"] if nees is not None else None
+    if pred is None or not len(pred):
+        return CoverageProfile(float("nan"))
+    hit = pred["value"].to_numpy(float) <= -2.0 * math.log(alpha)
+    frame = pd.DataFrame({"hits": hit.astype(int), "n": 1, "h": pred["h"].to_numpy(float),
+                          "t_bin": np.floor(pred["t"].to_numpy(float) / WARMUP_BIN_S) * WARMUP_BIN_S})
+    by = lambda col: frame.dropna(subset=[col]).groupby(col)[["hits", "n"]].sum() if frame[col].notna().any() else None
+    return CoverageProfile(float(hit.mean()), by("h"), by("t_bin"))
+
+
 def truth_coverage(run_dir: str, alpha: float, corrupt: list | None = None) -> float:
     """Share of the run's prediction NEES samples ≤ χ²₂(1 − α) = −2 ln α (NaN without samples)."""
-    nees = read_nees(run_dir, corrupt)
-    if nees is None:
-        return float("nan")
-    v = nees.loc[nees["kind"] == "pred", "value"].to_numpy(float)
-    return float(np.mean(v <= -2.0 * math.log(alpha))) if len(v) else float("nan")
+    return coverage_profile(run_dir, alpha, corrupt).truth
+
+
+def _episode_lists(run_dir: str, keys: tuple[str, ...]) -> dict:
+    """The per-h lists of the run's episode.json (absent or unreadable: {})."""
+    try:
+        ep = json.loads((Path(run_dir) / "episode.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    return {k: np.asarray(ep[k], float) for k in keys if isinstance(ep.get(k), list) and ep[k]}
+
+
+@dataclass
+class OnlineSection:
+    """The online table and its two profiles (module docstring); a profile is None when
+    no run of the section has the data."""
+
+    table: TableData
+    horizon: pd.DataFrame | None
+    warmup: pd.DataFrame | None
+
+
+def _profiles(pop: pd.DataFrame, keys: list[str], profiles: dict) -> tuple[pd.DataFrame | None, pd.DataFrame | None]:
+    """Pool the per-run profiles (``profiles``: pop index -> CoverageProfile) of the complete
+    runs per row key: (horizon frame, warm-up frame)."""
+    hz, wu = [], []
+    done = pop[pop["status"].isin(COMPLETE)]
+    for key, g in done.groupby(keys, sort=False, dropna=False):
+        key = dict(zip(keys, key if isinstance(key, tuple) else (key,)))
+        parts_h = [profiles[i].by_h for i in g.index if i in profiles and profiles[i].by_h is not None]
+        parts_t = [profiles[i].by_t for i in g.index if i in profiles and profiles[i].by_t is not None]
+        lists = [_episode_lists(rd, ("online_coverage_by_h", "online_scale_final_by_h")) for rd in g["run_dir"]]
+        if parts_h or any(lists):
+            h_max = max([int(p.index.max()) for p in parts_h] + [len(v) for d in lists for v in d.values()] + [0])
+            rows = pd.DataFrame(index=pd.RangeIndex(1, h_max + 1, name="h"))
+            if parts_h:
+                tot = pd.concat(parts_h).groupby(level=0).sum()
+                tot.index = tot.index.astype(int)
+                rows["truth_coverage"] = tot["hits"] / tot["n"]
+                rows["nees_samples"] = tot["n"]
+            for col, src in (("online_coverage", "online_coverage_by_h"), ("online_scale_final", "online_scale_final_by_h")):
+                vals = [d[src] for d in lists if src in d]
+                if vals:
+                    pad = np.full((len(vals), h_max), np.nan)
+                    for r, v in enumerate(vals):
+                        pad[r, : len(v)] = v
+                    rows[col] = np.nanmean(pad, axis=0) if np.isfinite(pad).any() else np.nan
+            hz.append(rows.reset_index().assign(**key, runs=len(g), target=float(g["online_target"].mean())))
+        if parts_t:
+            tot = pd.concat(parts_t).groupby(level=0).sum()
+            wu.append(pd.DataFrame({"t_start_s": tot.index, "truth_coverage": (tot["hits"] / tot["n"]).to_numpy(),
+                                    "nees_samples": tot["n"].to_numpy()}).assign(**key, runs=len(g),
+                                                                                 target=float(g["online_target"].mean())))
+    return _stack(hz, keys), _stack(wu, keys)
+
+
+def _stack(frames: list[pd.DataFrame], keys: list[str]) -> pd.DataFrame | None:
+    """The frames one under the other, the row keys and run count first."""
+    if not frames:
+        return None
+    f = pd.concat(frames, ignore_index=True)
+    return f[[*keys, "runs", *[c for c in f.columns if c not in (*keys, "runs")]]]
 
 
 def online_table(runs: pd.DataFrame, cache: cmp.StepCache, bins: str = "log", n_bins: int = 12,
                  over: str = "success") -> TableData | None:
     """The online-calibration table (module docstring), or None without online runs."""
+    sec = online_section(runs, cache, bins, n_bins, over)
+    return sec.table if sec is not None else None
+
+
+def online_section(runs: pd.DataFrame, cache: cmp.StepCache, bins: str = "log", n_bins: int = 12,
+                   over: str = "success") -> OnlineSection | None:
+    """The online-calibration table and its profiles (module docstring), or None without online runs."""
     pop = online_population(runs)
     if pop is None:
         return None
@@ -91,8 +194,9 @@ def online_table(runs: pd.DataFrame, cache: cmp.StepCache, bins: str = "log", n_
         else pd.Series(np.nan, index=pop.index)
     alpha = alpha.fillna(DEFAULT_ALPHA)
     pop["online_target"] = 1.0 - alpha
-    pop["truth_coverage"] = [truth_coverage(rd, a, cache.corrupt) if st in COMPLETE else np.nan
-                             for rd, a, st in zip(pop["run_dir"], alpha, pop["status"])]
+    profiles = {i: coverage_profile(rd, a, cache.corrupt)
+                for i, rd, a, st in zip(pop.index, pop["run_dir"], alpha, pop["status"]) if st in COMPLETE}
+    pop["truth_coverage"] = [profiles[i].truth if i in profiles else np.nan for i in pop.index]
     keys = _keys(pop)
     notes = []
     vcols = _drop_explained_setup(pop, keys, prefer_presets(variant_columns(pop, keys, ("setup",))))
@@ -115,7 +219,8 @@ def online_table(runs: pd.DataFrame, cache: cmp.StepCache, bins: str = "log", n_
     t.notes.append("APR pooled [%], C_t freq [%]: pooled over every step with a "
                    "finite P̂ of every complete run (success + timeout + aborted) of the row; C_t freq is the "
                    "share of those steps closer than l_robot + l_person to a pedestrian (what P̂ predicts).")
-    return t
+    horizon, warmup = _profiles(pop, keys, profiles)
+    return OnlineSection(t, horizon, warmup)
 
 
 def _add_pooled(t: TableData, pop: pd.DataFrame, keys: list[str], cache: cmp.StepCache, bins: str,
