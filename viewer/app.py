@@ -111,6 +111,19 @@ def follow_camera(x: float, y: float, span: float = FOLLOW_SPAN_M, panel: bool =
     return (cx, y - 0.03 * dist, dist), (cx, y, 0.0)
 
 
+HUD_TEXT_MARGIN_M = 0.6
+HUD_STATUS_DY, HUD_METRICS_DY = 0.35, 1.2  # [m] the status / metrics lines above the corridor's top wall
+
+
+def hud_text_corner(x: float, y: float, span: float = FOLLOW_SPAN_M, panel: bool = True) -> tuple[float, float]:
+    """World (x, y) of the top-left corner, less a margin, of the follow view of (x, y): where
+    the status and metrics lines go in that view (the whole-corridor view has them above
+    the corridor's start). ``span`` is the view's width on the narrowest page (1400 x 900),
+    so the corner is inside the view on any wider one."""
+    cx = x + (0.12 * span if panel else 0.0)
+    return cx - 0.5 * span + HUD_TEXT_MARGIN_M, y + 0.5 * span / SCREEN_ASPECT - HUD_TEXT_MARGIN_M
+
+
 def set_initial_camera(server, info: WorldInfo, panel: bool = True, at: tuple[float, float] | None = None) -> None:
     """The page's opening view: the whole corridor, or ``at`` = (x, y) followed (FOLLOW_SPAN_M across)."""
     pos, look = top_down_camera(info, panel) if at is None else follow_camera(at[0], at[1], panel=panel)
@@ -158,9 +171,9 @@ class SceneNodes:
             scene.add_line_segments(f"{name}/body", body, col, thickness=2.0, thickness_units="screen")
             self.handles[name] = h
         if self.hud_enabled:
-            self.status_label = scene.add_label("/hud/status", "", position=(0.0, W + 0.35, 0.1),
+            self.status_label = scene.add_label("/hud/status", "", position=(0.0, W + HUD_STATUS_DY, 0.1),
                                                 anchor="bottom-left", font_screen_scale=1.0)
-            self.metrics_label = scene.add_label("/hud/metrics", "", position=(0.0, W + 1.2, 0.1),
+            self.metrics_label = scene.add_label("/hud/metrics", "", position=(0.0, W + HUD_METRICS_DY, 0.1),
                                                  anchor="bottom-left", font_screen_scale=0.9)
             bars = colour_bars()  # static: below the risk plot
             bw = min(L, 20.0)
@@ -169,6 +182,18 @@ class SceneNodes:
                 "/hud/colour_bars", bars, bw, bh, format="png",
                 position=(0.5 * bw, -HUD_GAP - HUD_HEIGHT - 0.1 - 0.5 * bh, 0.0), cast_shadow=False,
                 receive_shadow=False)
+
+    def place_hud_text(self, corner: tuple[float, float] | None = None) -> None:
+        """The status and metrics lines below the world point ``corner`` (the top-left of a
+        follow view, :func:`hud_text_corner`), or back above the corridor's start (None), so
+        a close view does not cut them."""
+        if not self.hud_enabled:
+            return
+        W = self.info.width
+        x, (ys, ym) = ((0.0, (W + HUD_STATUS_DY, W + HUD_METRICS_DY)) if corner is None
+                       else (corner[0], (corner[1] - 1.0, corner[1] - 0.5)))
+        self.status_label.position = (float(x), float(ys), 0.1)
+        self.metrics_label.position = (float(x), float(ym), 0.1)
 
     def set_hud(self, plot: RiskPlot | None, metrics: str = "") -> None:
         """Place (or replace) the in-scene risk plot below the corridor and the metrics line."""
@@ -399,6 +424,7 @@ class ReplayApp:
                 pos, look = top_down_camera(run.info)
                 for client in self.server.get_clients().values():
                     client.camera.position, client.camera.look_at = pos, look
+                self.nodes.place_hud_text(None)
             self._follow_camera()
 
     def step_at(self, t: float) -> int:
@@ -415,6 +441,7 @@ class ReplayApp:
             return
         x, y = self.run.robot_pose[self.step, :2]
         pos, look = follow_camera(float(x), float(y))
+        self.nodes.place_hud_text(hud_text_corner(float(x), float(y)))
         for client in self.server.get_clients().values():
             with client.atomic():
                 client.camera.position, client.camera.look_at = pos, look
@@ -545,6 +572,8 @@ def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = N
         nodes.layer_visible.update({k: opts.on(k) for k in LAYERS})
         nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title, horizons=run.p_hat_h),
                       metrics_line(run.episode, run.info.title))
+        if at is not None:
+            nodes.place_hud_text(hud_text_corner(*at, panel=False))
         nodes.apply(build_frame(run.snapshot(int(steps[0])), run.info, opts))
         serializer = server.get_scene_serializer()
         prev = float(run.t[steps[0]])

@@ -377,6 +377,15 @@ def test_export_and_replay_start_at_t(run_data, free_port, tmp_path):
         assert app.step == 40 and app.follow.value
         pos, look = follow_camera(*map(float, run_data.robot_pose[40, :2]))
         assert np.allclose(app.server.initial_camera.look_at, look)
+        # the status and metrics lines move to the follow view's top-left corner (inside the
+        # 14 m x 9 m view of a 1400 x 900 page), and back above the corridor without follow
+        x, y = map(float, run_data.robot_pose[40, :2])
+        cx = x + 0.12 * 14.0
+        for label in (app.nodes.status_label, app.nodes.metrics_label):
+            assert cx - 7.0 < label.position[0] < cx - 6.0
+            assert y < label.position[1] < y + 0.5 * 14.0 * 900 / 1400
+        app.follow.value = False
+        assert tuple(app.nodes.status_label.position[:2]) == pytest.approx((0.0, run_data.info.width + 0.35))
     finally:
         app.close()
 
