@@ -161,7 +161,8 @@ class Controller:
             u0, u_star = self.mppi.stop()
             weights, all_rejected = torch.zeros_like(total), False
         else:
-            u0, u_star, weights, all_rejected = self.mppi.update(batch.controls, total, batch.reject, batch.risk)
+            u0, u_star, weights, all_rejected = self.mppi.update(batch.controls, total, batch.reject, batch.risk,
+                                                                 batch.collide)
         reset = not (bool(torch.isfinite(u_star).all()) and bool(torch.isfinite(weights).all()))
         if reset:  # a non-finite optimum: brake from the last command and restart the warm start
             u0, u_star, weights = self.mppi.reset_to_braking(u_prev)

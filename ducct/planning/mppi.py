@@ -168,8 +168,15 @@ class Mppi:
         return self.cfg.gamma * (self.u_nominal[None] * eps / var).sum(dim=(1, 2))
 
     def update(self, u: torch.Tensor, cost: torch.Tensor, reject: torch.Tensor,
-               risk: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]:
-        """Weight, average and shift. Returns (u*_0 (2,), U* (T,2), weights (K,), all_rejected)."""
+               risk: torch.Tensor | None, collide: torch.Tensor | None = None
+               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, bool]:
+        """Weight, average and shift. Returns (u*_0 (2,), U* (T,2), weights (K,), all_rejected).
+
+        All rejected (``least_risk``): the ``fallback_keep`` rollouts of least worst-step
+        risk among those clear of the costmap's lethal cells (``collide`` (K,) bool, from
+        the costmap critic), then the colliding ones. As in Nav2, where a colliding
+        rollout's collision cost keeps it out of the average while any other exists, the
+        fallback never drives into a wall or a detected pedestrian when it has a choice."""
         cfg = self.cfg
         valid = ~reject
         all_rejected = not bool(valid.any())
@@ -180,6 +187,9 @@ class Mppi:
             if all_rejected:
                 # keep the least-risk rollouts (by their worst step) and weight those by cost
                 worst = risk.max(dim=1).values if risk is not None else cost
+                if collide is not None:  # risk is in [0, 1]: + 2 puts every colliding rollout last
+                    worst = worst + 2.0 * collide.to(worst.dtype) if risk is not None else \
+                        torch.where(collide, torch.full_like(worst, float("inf")), worst)
                 keep = min(cfg.fallback_keep, u.shape[0])
                 valid = torch.zeros_like(reject)
                 valid[torch.topk(worst, keep, largest=False).indices] = True

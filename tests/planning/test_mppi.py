@@ -86,6 +86,28 @@ def test_all_rejected_least_risk_fallback_is_finite_and_clamped():
     assert cfg.v_min <= float(u0[0]) <= cfg.v_max and abs(float(u0[1])) <= cfg.w_max
 
 
+def test_all_rejected_fallback_prefers_rollouts_clear_of_lethal_cells():
+    """The wall trap: the five least-risk rollouts all touch a lethal cell (they hug the
+    wall, away from the pedestrians). The fallback keeps the least-risk rollouts among the
+    clear ones instead (5, 6, 7, 8, 9 here), and only when fewer than fallback_keep are clear
+    fills up with colliding ones, which the softmin then weights at exp(-1e4 / 0.25) = 0."""
+    cfg = MppiConfig(K=20, T=10, fallback_keep=5)
+    m = Mppi(cfg, "cpu", torch.Generator().manual_seed(2))
+    u, _ = m.sample()
+    worst = torch.arange(20, dtype=torch.float32) / 40.0  # rollout k: worst-step risk k / 40
+    risk = worst[:, None].expand(20, 10).clone()
+    collide = torch.arange(20) < 5
+    cost = torch.where(collide, torch.full((20,), 1.0e4), torch.ones(20))
+    _, _, w, flag = m.update(u, cost, torch.ones(20, dtype=torch.bool), risk, collide)
+    assert flag and set(torch.nonzero(w).flatten().tolist()) == {5, 6, 7, 8, 9}
+    # only two clear rollouts: they share all the weight
+    collide = torch.arange(20) < 18
+    cost = torch.where(collide, torch.full((20,), 1.0e4), torch.ones(20))
+    _, _, w, _ = m.update(u, cost, torch.ones(20, dtype=torch.bool), risk, collide)
+    assert set(torch.nonzero(w).flatten().tolist()) == {18, 19}
+    assert float(w[18]) == pytest.approx(0.5, abs=1e-6)
+
+
 def test_braking_sequence_decelerates_within_limits():
     cfg = MppiConfig(T=10)
     seq = braking_sequence(torch.tensor([1.0, -1.0]), cfg)

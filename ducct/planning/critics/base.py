@@ -33,7 +33,8 @@ class RolloutBatch:
     Critics may write: ``reject`` (K,) bool, rollouts violating a hard constraint;
     ``risk`` (K, T) per-rollout, per-step collision probability, for t = 1..T;
     ``failed``: every rollout is in collision (Nav2's ``fail_flag``, set by the costmap
-    critic), which makes the controller reset and retry, then stop.
+    critic), which makes the controller reset and retry, then stop; ``collide`` (K,) bool,
+    the rollouts that touch a lethal cell (set by the costmap critic).
     """
 
     states: torch.Tensor
@@ -48,6 +49,7 @@ class RolloutBatch:
     reject: torch.Tensor
     risk: torch.Tensor | None = None
     failed: bool = False
+    collide: torch.Tensor | None = None
     path: typing.Any = None  # critics.path.LocalPath of this cycle (None: no path critics)
     extras: dict = field(default_factory=dict)
 

@@ -157,6 +157,7 @@ class CostmapCritic(Critic):
     def score(self, batch: RolloutBatch) -> torch.Tensor:
         c = self.cell_cost(self.distance_to_obstacles(batch.states[:, 1:, :2], batch.inp.obstacles_now))
         collide = (c >= 254.0).any(dim=1)
+        batch.collide = collide if batch.collide is None else batch.collide | collide
         batch.failed = batch.failed or bool(collide.all())
         cost = self.weight * (c / 254.0).mean(dim=1)
         return torch.where(collide, torch.full_like(cost, self.p.collision_cost), cost)
