@@ -121,6 +121,28 @@ def test_no_runs_and_bad_dir(tmp_path, capsys):
         main([str(tmp_path / "empty"), "--bins", "bogus"])
 
 
+def test_only_keeps_the_runs_with_that_override(tmp_path, capsys):
+    """--only KEY=VALUE: the report covers the runs whose overrides set it (the + prefix of
+    an appended group does not matter), repeatable; a malformed one is a one-line error."""
+    from report_fakes import episode, make_run
+
+    root = tmp_path / "sweep"
+    for i, (variant, scen) in enumerate([("paper_square", "c3p3"), ("paper_square", "c9p9"), ("exact_disk", "c3p3")]):
+        make_run(root, i, "ducct", scen, seed=i, ep=episode(td=40 + i), overrides=[f"+risk_variant={variant}"])
+    assert main([str(root), "--only", "risk_variant=paper_square", "--no-figures", "-q", "--out",
+                 str(tmp_path / "a")]) == 0
+    got = pd.read_csv(tmp_path / "a" / "summary.csv")
+    assert sorted(got["td_s"]) == [40.0, 41.0]
+    assert main([str(root), "--only", "+risk_variant=paper_square", "--only", "scenario=c9p9", "--no-figures", "-q",
+                 "--out", str(tmp_path / "b")]) == 0
+    assert pd.read_csv(tmp_path / "b" / "summary.csv")["td_s"].tolist() == [41.0]
+    capsys.readouterr()
+    assert main([str(root), "--only", "risk_variant=nope", "-q", "--out", str(tmp_path / "c")]) == 1
+    assert "with risk_variant=nope" in capsys.readouterr().err
+    assert main([str(root), "--only", "paper_square", "-q"]) == 2
+    assert "--only needs KEY=VALUE" in capsys.readouterr().err
+
+
 def test_variants_only_within_one_controller_and_no_internal_wording(tmp_path):
     """DRA (normalisation self) and DUCCT (paper) pooled: their risk settings differ by
     design, so no variant section; a second DUCCT risk model makes one."""

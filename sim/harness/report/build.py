@@ -71,18 +71,22 @@ def default_out(dirs: list[Path]) -> Path:
 
 def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", n_bins: int = 12,
                  paper: bool = True, make_figures: bool = True, compare: str = "auto",
-                 nees_scenario: str | None = None, over: str = "success", by: str | None = None) -> Report:
+                 nees_scenario: str | None = None, over: str = "success", by: str | None = None,
+                 only: list[tuple[str, str]] | None = None) -> Report:
     """Collect the runs below ``dirs`` and write the report into ``out``
     (default ``dirs[0]/report``). ``compare``: auto (when a risk setting varies among
     one controller's runs), yes, no. ``over``: the runs the means are over (success |
     all). ``by="sweep"``: only the side-by-side table of the DIRs (``sweeps.{md,tex,csv}``)
-    — pooling sweeps of different setups into one table or figure would mix them."""
+    — pooling sweeps of different setups into one table or figure would mix them.
+    ``only``: (KEY, VALUE) pairs; the report covers the runs whose overrides set each."""
     if bins not in BIN_SCHEMES:
         raise ValueError(f"unknown binning {bins!r}")
     dirs = [Path(d) for d in dirs]
     out = Path(out) if out is not None else default_out(dirs)
     out.mkdir(parents=True, exist_ok=True)
     col = collect_runs(dirs)
+    if only:
+        col = col.only(only)
     rep = Report(out, col)
     summary = col.summary
 

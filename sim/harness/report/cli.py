@@ -43,6 +43,9 @@ def parser() -> argparse.ArgumentParser:
                    help="one run folder: re-score every N-th control cycle of record.npz (a multiple of the "
                         "run's log.record_every; default: every recorded cycle)")
     p.add_argument("--nees-scenario", help="pool NEES only over this scenario (the paper used c9p9)")
+    p.add_argument("--only", action="append", default=[], metavar="KEY=VALUE",
+                   help="only the runs whose Hydra overrides set KEY to VALUE (repeatable: all must hold), "
+                        "e.g. --only risk_variant=paper_square")
     p.add_argument("--no-paper", action="store_true", help="leave out the paper's values")
     p.add_argument("--no-figures", action="store_true", help="tables and CSVs only")
     p.add_argument("-q", "--quiet", action="store_true", help="print only the counts and the output folder")
@@ -53,6 +56,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.n_bins < 1:
         parser().error("--n-bins must be >= 1")
+    bad = [o for o in args.only if "=" not in o or not o.partition("=")[0].strip("+~")]
+    if bad:
+        print(f"ducct-report: error: --only needs KEY=VALUE, got {bad[0]!r}", file=sys.stderr)
+        return 2
+    only = [tuple(o.split("=", 1)) for o in args.only]
     missing = [d for d in args.dirs if not Path(d).is_dir()]
     if missing:
         print(f"ducct-report: error: not a folder: {missing[0]}", file=sys.stderr)
@@ -67,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
 
     rep = build_report(args.dirs, args.out, bins=args.bins, n_bins=args.n_bins, paper=not args.no_paper,
                        make_figures=not args.no_figures, compare=args.compare, nees_scenario=args.nees_scenario,
-                       over=args.over, by=args.by)
+                       over=args.over, by=args.by, only=only)
     con = Console(highlight=False)
     # wide tables are printed whole (wider than the terminal if need be), never truncated
     need = max([len(line) for t in rep.tables.values() for line in t.to_markdown().splitlines()] or [0])
@@ -75,8 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         con = Console(highlight=False, width=min(need, 400))
     c = rep.collection.counts()
     if c["found"] == 0:
-        print(f"ducct-report: error: no run folders (with .hydra/config.yaml) below {', '.join(args.dirs)}",
-              file=sys.stderr)
+        print(f"ducct-report: error: no run folders (with .hydra/config.yaml) below {', '.join(args.dirs)}"
+              + (f" with {' '.join(args.only)}" if args.only else ""), file=sys.stderr)
         return 1
     if args.by == "sweep" and "sweeps" not in rep.tables:
         print("ducct-report: error: --by sweep needs two or more DIRs with complete runs "

@@ -107,6 +107,15 @@ class Collection:
             "corrupt": int((s == "corrupt").sum()),
         }
 
+    def only(self, pairs: list[tuple[str, str]]) -> "Collection":
+        """The runs whose Hydra overrides set every KEY to VALUE (``pairs``; the prefixes
+        + / ~ / ++ do not matter), e.g. [("risk_variant", "paper_square")]."""
+        keep = pd.Series(True, index=self.summary.index)
+        for key, value in pairs:
+            col = f"ov:{key.lstrip('+~')}"
+            keep &= self.summary[col].astype(str) == str(value) if col in self.summary else False
+        return Collection(self.summary[keep].reset_index(drop=True), self.corrupt, self.roots)
+
     @property
     def complete(self) -> pd.DataFrame:
         """Runs that count (outcome success or timeout)."""
