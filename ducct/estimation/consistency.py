@@ -28,6 +28,7 @@ id, -1 for 'loc'), ``value`` (the NEES, dof 2).
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -259,8 +260,11 @@ class ConsistencyAccumulator:
         return df.astype({"kind": str, "t": float, "h": int, "id": int, "value": float})
 
     def save(self, out_dir) -> Path:
-        """Write ``nees.parquet`` into out_dir; returns its path."""
+        """Write ``nees.parquet`` into out_dir, atomically (a temporary file, then
+        ``os.replace``: a reader or a crash never sees half a file); returns its path."""
         path = Path(out_dir) / "nees.parquet"
         path.parent.mkdir(parents=True, exist_ok=True)
-        self.samples().to_parquet(path, index=False)
+        tmp = path.with_name(f".{path.name}.tmp")
+        self.samples().to_parquet(tmp, index=False)
+        os.replace(tmp, path)
         return path

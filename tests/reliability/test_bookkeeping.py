@@ -58,6 +58,29 @@ def test_nonfinite_nees_are_counted_not_averaged(tmp_path):
     assert np.isfinite(pd.read_parquet(tmp_path / "nees.parquet")["value"]).all()
 
 
+def test_nees_file_is_written_atomically(tmp_path, monkeypatch):
+    """A write that dies half-way leaves the previous nees.parquet whole and no *.parquet
+    that a reader (ducct-report checks every parquet footer) would find broken."""
+    import pandas as pd
+
+    acc = ConsistencyAccumulator(T=2, dt=0.1)
+    acc.add_tube(0.0, PredictionTube(np.array([7]), torch.zeros(1, 2), torch.zeros(1, 2, 2),
+                                     0.04 * torch.eye(2).expand(1, 2, 2, 2).clone()))
+    acc.add_truth(0.1, np.array([7]), np.array([[0.1, 0.0]]))
+    acc.save(tmp_path)
+    before = (tmp_path / "nees.parquet").read_bytes()
+
+    def half_written(self, path, *a, **kw):
+        open(path, "wb").write(b"PAR1 half a file")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", half_written)
+    with pytest.raises(OSError, match="disk full"):
+        acc.save(tmp_path)
+    assert (tmp_path / "nees.parquet").read_bytes() == before
+    assert [p.name for p in tmp_path.glob("*.parquet")] == ["nees.parquet"]
+
+
 def test_logs_survive_a_failing_summary(tmp_path, monkeypatch):
     from hydra import compose, initialize_config_dir
 
