@@ -74,15 +74,16 @@ def config_hash(dcfg: DictConfig) -> str:
 
 
 def completed_summary(out_dir: Path, job_hash: str | None = None) -> dict | None:
-    """The episode.json of a finished (success/timeout) run in out_dir whose stored
-    ``config_hash`` equals job_hash, else None (a run of another setup, or one written
-    before hashes, is never taken as complete)."""
+    """The episode.json of a finished (success / timeout / aborted: Nav2's FollowPath
+    abort, a navigation outcome like the others) run in out_dir whose stored
+    ``config_hash`` equals job_hash, else None (a run of another setup, one written before
+    hashes, or a crashed one is never taken as complete)."""
     path = out_dir / "episode.json"
     try:
         summary = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    if summary.get("outcome") not in ("success", "timeout"):
+    if summary.get("outcome") not in ("success", "timeout", "aborted"):
         return None
     return summary if job_hash is not None and summary.get("config_hash") == job_hash else None
 

@@ -18,6 +18,11 @@ def test_completed_summary_needs_the_same_hash(tmp_path):
     assert completed_summary(tmp_path, None) is None
     (tmp_path / "episode.json").write_text(json.dumps({"outcome": "timeout", "success": False}))  # no hash: rerun
     assert completed_summary(tmp_path, "a") is None
+    # an aborted run (Nav2's FollowPath abort) is finished too; a crashed one is not
+    (tmp_path / "episode.json").write_text(json.dumps({"outcome": "aborted", "success": False, "config_hash": "a"}))
+    assert completed_summary(tmp_path, "a") is not None
+    (tmp_path / "episode.json").write_text(json.dumps({"outcome": "failed", "success": False, "config_hash": "a"}))
+    assert completed_summary(tmp_path, "a") is None
 
 
 def _sweep(preset, sweep_dir):
