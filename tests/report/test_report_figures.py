@@ -54,3 +54,14 @@ def test_a_controller_has_one_colour_in_every_figure():
     assert len(set(box.values())) == 3
     other = _color_map(["DUCCT-MPPI / K=800", "DUCCT-MPPI / K=1600", "x"])  # variants: distinct colours
     assert len(set(other.values())) == 3 and other["DUCCT-MPPI / K=800"] == box["ducct"]
+
+
+def test_an_online_mode_has_one_colour_in_every_figure():
+    """The reliability curves ("online=aci") and the coverage profiles ("aci") of a mode share
+    its colour: none black, aci blue, aci_cdt red."""
+    from sim.harness.report.figures import ONLINE_COLORS, _color_map
+
+    rel = _color_map(["online=aci", "online=aci_cdt", "online=none"])
+    assert rel == {"online=aci": ONLINE_COLORS["aci"], "online=aci_cdt": ONLINE_COLORS["aci_cdt"],
+                   "online=none": ONLINE_COLORS["none"]}
+    assert len(set(ONLINE_COLORS.values())) == 3

@@ -15,6 +15,7 @@ global backend switch, so importing this module never touches an interactive ses
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -177,6 +178,7 @@ def _facet_layout(n: int, max_cols: int = 3) -> tuple[int, int]:
 
 
 CONTROLLER_COLOR_INDEX = {"vanilla": 0, "dra": 1, "ducct": 2, "dra_official": 3}  # tab10, in every figure
+ONLINE_COLORS = {"none": "black", "aci": "tab:blue", "aci_cdt": "tab:red"}  # the online modes, in every figure
 
 
 def _color_map(labels) -> dict:
@@ -190,9 +192,12 @@ def _color_map(labels) -> dict:
     counts: dict = {}
     for lab in labels:
         ctrl = names.get(str(lab).split(" / ")[0].strip())
+        mode = re.fullmatch(r"online=(\w+)", str(lab).strip())
         if ctrl is not None and counts.get(ctrl, 0) == 0:  # the first curve of a controller
             out[lab] = palette[CONTROLLER_COLOR_INDEX[ctrl]]
             counts[ctrl] = 1
+        elif mode is not None and mode.group(1) in ONLINE_COLORS:  # an online mode alone: its colour everywhere
+            out[lab] = ONLINE_COLORS[mode.group(1)]
         else:
             out[lab] = palette[free.pop(0) if free else len(out) % 10]
     return out
@@ -412,9 +417,6 @@ def horizon_figure(frame: pd.DataFrame, path: Path) -> Path | None:
     return _save(fig, path)
 
 
-ONLINE_COLORS = {"none": "black", "aci": "tab:blue", "aci_cdt": "tab:red"}  # the online modes
-
-
 def online_profile_figure(frame: pd.DataFrame | None, x: str, path: Path, facet_keys: list[str],
                           curve: str = "online_setup") -> Path | None:
     """One panel per facet (the row keys of the online table but the mode), one colour per
@@ -425,7 +427,9 @@ def online_profile_figure(frame: pd.DataFrame | None, x: str, path: Path, facet_
         return None
     frame = frame.copy()
     fk = [k for k in facet_keys if k in frame and k != curve]
-    frame["_facet"] = frame[fk].astype(str).agg(" / ".join, axis=1) if fk else ""
+    names = {"pred_setup": "C_pred ", "loc_setup": "C_loc "}  # say which setup is which
+    frame["_facet"] = (frame[fk].astype(str).apply(lambda r: " · ".join(names.get(k, "") + r[k] for k in fk), axis=1)
+                       if fk else "")
     facets = list(dict.fromkeys(frame["_facet"]))[: 2 * MAX_FACETS]
     palette = _colors(10)
     modes = sorted(frame[curve].astype(str).unique())
