@@ -111,11 +111,6 @@ def coverage_profile(run_dir: str, alpha: float, corrupt: list | None = None) ->
     return CoverageProfile(float(hit.mean()), by("h"), by("t_bin"))
 
 
-def truth_coverage(run_dir: str, alpha: float, corrupt: list | None = None) -> float:
-    """Share of the run's prediction NEES samples ≤ χ²₂(1 − α) = −2 ln α (NaN without samples)."""
-    return coverage_profile(run_dir, alpha, corrupt).truth
-
-
 def _episode_lists(run_dir: str, keys: tuple[str, ...]) -> dict:
     """The per-h lists of the run's episode.json (absent or unreadable: {})."""
     try:
