@@ -23,6 +23,7 @@ path:                # the plan (a point every 0.05 m) pruned to 2.5 m ahead (Na
   resolution: 0.05
   prune_distance: 2.5  # Nav2's 1.5 m is for vx_max 0.5; it must exceed v_max*T*dt = 2 m
 failure_tolerance_s: 0.3   # nav2_bringup's controller_server failure_tolerance
+compile: false       # true: torch.compile the rollout and critic kernels (faster after a one-off compile)
 critics:             # Nav2's critic set and defaults (nav2_mppi_controller README)
   goal: {weight: 5.0, threshold_to_consider: 1.4}
   path_follow: {weight: 5.0, offset_from_furthest: 6, threshold_to_consider: 1.4}

@@ -35,7 +35,10 @@ class ControllerConfig:
     belief, DUCCT); ``failure_tolerance_s``: Nav2
     controller server's ``failure_tolerance`` (nav2_bringup's 0.3 s; -1 = never abort): how
     long consecutive failed cycles (every rollout in collision, see ``Controller.step``)
-    may last before the episode ends as ``aborted``."""
+    may last before the episode ends as ``aborted``; ``compile``: run the critic kernels
+    that measurably gain from it (costmap, path align) through torch.compile
+    (``ducct.planning.kernels``: faster cycles after a one-off compile per process, the
+    same results to float rounding)."""
 
     name: str = "vanilla"
     mppi: MppiConfig = field(default_factory=MppiConfig)
@@ -45,6 +48,7 @@ class ControllerConfig:
     risk: RiskConfig = field(default_factory=RiskConfig)
     path: PathConfig = field(default_factory=PathConfig)
     failure_tolerance_s: float = 0.3
+    compile: bool = False
 
     def __post_init__(self):
         if "risk" in self.critics:
@@ -84,6 +88,8 @@ class Controller:
             self.critics.append(critic)
         if cfg.use_risk:
             self.critics.append(CRITICS["risk"](cfg.risk, generator=generator))
+        for critic in self.critics:
+            critic.compile = cfg.compile
         self.noise_std = self.mppi.noise_std
 
     def reset(self) -> None:

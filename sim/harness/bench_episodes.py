@@ -15,7 +15,10 @@ controller x scenario in this process, one torch thread, and reports per row
   (``tube``, ``rollout`` = sampling + clamping + rollout, each critic, ``weights``);
 * ``core_Msteps``: the MPPI core's throughput in million rollout-steps per second,
   K * T / (median of rollout + weights), i.e. sampling, clamping, the rollout, the
-  softmin and the average, without the critics.
+  softmin and the average, without the critics;
+* ``warmup_s``: with ``--override controller.compile=true``, the wall seconds of a
+  2-s episode run first in the same process, which compiles the kernels (a sweep
+  worker pays this once); later compiles (a new input shape) stay in the timed episode.
 
 Stages are timed by wrapping the episode's components (``world.step`` /
 ``world._sense``, ``localizer.update``, ``tracker.update``, ``predictor.predict``,
@@ -35,7 +38,8 @@ from hydra import compose, initialize_config_dir
 
 STAGES = ("physics", "sensors", "localization", "tracking", "online", "prediction", "consistency", "controller",
           "other")
-OPTIONAL = ("online",)  # stages only some configurations have (a row without them leaves the cell empty)
+OPTIONAL = ("online",)
+WARMUP_S = 2.0  # [simulated s] with controller.compile=true: an episode that compiles the kernels before the timed one  # stages only some configurations have (a row without them leaves the cell empty)
 
 
 class _Timer:
@@ -67,6 +71,14 @@ def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrid
            f"episode.time_limit_s={sim_s}", *overrides]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = to_config(compose(config_name="config", overrides=ovs))
+        warm_cfg = to_config(compose(config_name="config", overrides=[*ovs, f"episode.time_limit_s={WARMUP_S}"]))
+    warmup = 0.0
+    if cfg.controller.compile:  # compile the kernels first (a sweep worker does it once), timed apart
+        t0 = time.perf_counter()
+        warm = Episode(warm_cfg, None)
+        while not warm.done:
+            warm.step()
+        warmup = time.perf_counter() - t0
     ep = Episode(cfg, None)
     timer = _Timer()
     timer.wrap(ep.world, "_sense", "sensors")
@@ -104,7 +116,7 @@ def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrid
     core = np.median(np.add(ctrl_stages["rollout"], ctrl_stages["weights"]))
     row = {"controller": controller, "scenario": scenario, "seed": seed, "sim_s": round(sim, 3),
            "wall_s": wall, "rtf": sim / wall, "ms_step": wall / ep.step_index * 1e3,
-           "core_Msteps": K * T / (core * 1e-3) / 1e6, "K": K, "T": T}
+           "core_Msteps": K * T / (core * 1e-3) / 1e6, "K": K, "T": T, "warmup_s": warmup}
     row.update({f"{k}_ms": float(np.median(v)) for k, v in per_stage.items()})
     row.update({f"ctrl.{k}_ms": float(np.median(v)) for k, v in ctrl_stages.items()})
     return row
@@ -115,7 +127,7 @@ def format_rows(rows: list[dict]) -> str:
     without the ``_ms`` suffix of the row keys)."""
     ctrl_keys = sorted({k for r in rows for k in r if k.startswith("ctrl.")})
     cols = [("controller", "{}"), ("scenario", "{}"), ("sim_s", "{:.0f}"), ("rtf", "{:.2f}"), ("ms_step", "{:.2f}"),
-            ("core_Msteps", "{:.2f}")] + [(f"{k}_ms", "{:.2f}") for k in STAGES] + [(k, "{:.2f}") for k in ctrl_keys]
+            ("core_Msteps", "{:.2f}"), ("warmup_s", "{:.1f}")] + [(f"{k}_ms", "{:.2f}") for k in STAGES] + [(k, "{:.2f}") for k in ctrl_keys]
     cols = [(c, f) for c, f in cols if c.removesuffix("_ms") not in OPTIONAL or any(c in r for r in rows)]
     body = [["" if r.get(c) is None else f.format(r[c]) for c, f in cols] for r in rows]
     heads = [c.removesuffix("_ms") for c, _ in cols]

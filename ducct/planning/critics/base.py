@@ -114,6 +114,7 @@ class Critic:
 
     name: str = "critic"
     Params: type[CriticParams] = CriticParams
+    compile: bool = False  # run its kernels compiled (ducct.planning.kernels; set by the Controller)
 
     def __init__(self, **params):
         self.p = make_params(self.Params, params, f"controller.critics.{self.name}")

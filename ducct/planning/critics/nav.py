@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import torch
 
 from ducct.planning.critics.base import Critic, CriticParams, RolloutBatch, register
+from ducct.planning.kernels import kernel, pad_rows
 
 
 @dataclass
@@ -114,30 +115,9 @@ class CostmapCritic(Critic):
     walls: torch.Tensor | None = None  # (W, 4) segments
 
     def distance_to_obstacles(self, points: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
-        """points (K, T, 2); obstacles (N, 2) -> (K, T) distance to the nearest surface.
-
-        One wall segment at a time on (K, T) component tensors with Python-float segment
-        constants: on a CPU this is several times faster than broadcasting to
-        (K, T, W, 2) and reducing over the small W axis (per-op overhead dominates)."""
-        px, py = points[..., 0], points[..., 1]
-        d2 = None
-        for ax, ay, dx, dy, inv in self._wall_constants():
-            rx, ry = px - ax, py - ay
-            s = ((rx * dx + ry * dy) * inv).clamp_(0.0, 1.0)
-            ex, ey = rx - s * dx, ry - s * dy
-            dd = ex * ex + ey * ey
-            d2 = dd if d2 is None else torch.minimum(d2, dd)
-        dist = d2.sqrt_()
-        if self.p.include_pedestrians and obstacles.shape[0] > 0:
-            # exact squared distances, one detection at a time (torch.cdist's matrix-product
-            # mode is off by millimetres at these coordinates, and no faster here)
-            dp2 = None
-            for ox, oy in obstacles.detach().cpu().double().tolist():
-                dx, dy = px - ox, py - oy
-                dd = dx * dx + dy * dy
-                dp2 = dd if dp2 is None else torch.minimum(dp2, dd)
-            dist = torch.minimum(dist, dp2.sqrt_() - self.p.obstacle_radius)
-        return dist
+        """points (K, T, 2); obstacles (N, 2) -> (K, T) distance to the nearest surface."""
+        peds = obstacles if self.p.include_pedestrians else obstacles[:0]
+        return obstacle_distance(points, self._wall_constants(), peds.detach(), self.p.obstacle_radius)
 
     def _wall_constants(self) -> list[tuple[float, float, float, float, float]]:
         """(a_x, a_y, d_x, d_y, 1 / |d|^2) per wall segment a -> a + d, cached."""
@@ -150,14 +130,68 @@ class CostmapCritic(Critic):
 
     def cell_cost(self, dist: torch.Tensor) -> torch.Tensor:
         p = self.p
-        inflated = 252.0 * torch.exp(-p.cost_scaling * (dist - p.inscribed_radius))
-        return torch.where(dist <= p.inscribed_radius, torch.full_like(dist, 254.0),
-                           torch.where(dist <= p.inflation_radius, inflated, torch.zeros_like(dist)))
+        return cell_cost(dist, p.inscribed_radius, p.inflation_radius, p.cost_scaling)
 
     def score(self, batch: RolloutBatch) -> torch.Tensor:
-        c = self.cell_cost(self.distance_to_obstacles(batch.states[:, 1:, :2], batch.inp.obstacles_now))
-        collide = (c >= 254.0).any(dim=1)
+        p = self.p
+        obstacles = batch.inp.obstacles_now.detach() if p.include_pedestrians else batch.inp.obstacles_now[:0]
+        if self.compile:  # few distinct shapes for the compiled kernel: far-away padding rows
+            obstacles = pad_rows(obstacles.reshape(-1, 2), 8, PAD_FAR)
+        cost, collide = costmap_cost(batch.states[:, 1:, :2], self._wall_constants(), obstacles, p.obstacle_radius,
+                                     p.inscribed_radius, p.inflation_radius, p.cost_scaling, self.weight,
+                                     p.collision_cost, compiled=self.compile)
         batch.collide = collide if batch.collide is None else batch.collide | collide
         batch.failed = batch.failed or bool(collide.all())
-        cost = self.weight * (c / 254.0).mean(dim=1)
-        return torch.where(collide, torch.full_like(cost, self.p.collision_cost), cost)
+        return cost
+
+
+PAD_FAR = 1.0e4  # [m] where padding obstacle rows sit: never the nearest surface
+
+
+def obstacle_distance(points: torch.Tensor, walls: list[tuple[float, float, float, float, float]],
+                      obstacles: torch.Tensor, obstacle_radius: float) -> torch.Tensor:
+    """points (K, T, 2); walls [(a_x, a_y, d_x, d_y, 1 / |d|^2)] per segment a -> a + d;
+    obstacles (N, 2) disk centres (N may be 0) -> (K, T) distance to the nearest surface.
+
+    One wall segment (and one obstacle) at a time on (K, T) component tensors: eagerly on
+    a CPU several times faster than broadcasting to (K, T, W, 2) and reducing over the
+    small W axis (per-op overhead dominates), and compiled one fused loop. Exact squared
+    distances (torch.cdist's matrix-product mode is off by millimetres at these
+    coordinates)."""
+    px, py = points[..., 0], points[..., 1]
+    d2 = None
+    for ax, ay, dx, dy, inv in walls:
+        rx, ry = px - ax, py - ay
+        s = ((rx * dx + ry * dy) * inv).clamp_(0.0, 1.0)
+        ex, ey = rx - s * dx, ry - s * dy
+        dd = ex * ex + ey * ey
+        d2 = dd if d2 is None else torch.minimum(d2, dd)
+    dist = d2.sqrt_()
+    if obstacles.shape[0] > 0:
+        dp2 = None
+        for i in range(obstacles.shape[0]):
+            dx, dy = px - obstacles[i, 0], py - obstacles[i, 1]
+            dd = dx * dx + dy * dy
+            dp2 = dd if dp2 is None else torch.minimum(dp2, dd)
+        dist = torch.minimum(dist, dp2.sqrt_() - obstacle_radius)
+    return dist
+
+
+def cell_cost(dist: torch.Tensor, inscribed: float, inflation: float, scaling: float) -> torch.Tensor:
+    """Nav2's inflation layer at distance dist: 254 within ``inscribed``, 252 exp(-scaling
+    (d - inscribed)) out to ``inflation``, else 0."""
+    inflated = 252.0 * torch.exp(-scaling * (dist - inscribed))
+    return torch.where(dist <= inscribed, torch.full_like(dist, 254.0),
+                       torch.where(dist <= inflation, inflated, torch.zeros_like(dist)))
+
+
+@kernel
+def costmap_cost(points: torch.Tensor, walls: list, obstacles: torch.Tensor, obstacle_radius: float,
+                 inscribed: float, inflation: float, scaling: float, weight: float,
+                 collision_cost: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """-> (cost (K,), collide (K,) bool): weight * mean_t(cell cost / 254), or
+    ``collision_cost`` for a rollout touching a lethal cell."""
+    c = cell_cost(obstacle_distance(points, walls, obstacles, obstacle_radius), inscribed, inflation, scaling)
+    collide = (c >= 254.0).any(dim=1)
+    cost = weight * (c / 254.0).mean(dim=1)
+    return torch.where(collide, torch.full_like(cost, collision_cost), cost), collide

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import torch
 
 from ducct.planning.critics.base import Critic, CriticParams, RolloutBatch, register
+from ducct.planning.kernels import kernel
 
 
 @dataclass
@@ -186,13 +187,22 @@ class PathAlignCritic(Critic):
         invalid = int((~lp.valid[:check]).sum())
         if invalid > 2 and invalid / check > p.max_path_occupancy_ratio:
             return zero
-        traj = batch.states[:, 1::p.trajectory_point_step, :2]  # Nav2's trajectories start after step 1
-        travelled = torch.cumsum(torch.linalg.norm(traj[:, 1:] - traj[:, :-1], dim=-1), dim=1)  # (K, S-1)
-        match = closest_by_arclength(cum, travelled)
-        ok = lp.valid[:n][match]
-        d = torch.linalg.norm(pts[match] - traj[:, 1:], dim=-1) * ok
-        count = ok.sum(dim=1)
-        return p.weight * torch.where(count > 0, d.sum(dim=1) / count.clamp_min(1), zero)
+        return p.weight * align_cost(batch.states, pts, cum, lp.valid[:n], p.trajectory_point_step,
+                                     compiled=self.compile)
+
+
+@kernel(dynamic=None)
+def align_cost(states: torch.Tensor, pts: torch.Tensor, cum: torch.Tensor, valid: torch.Tensor, step: int) -> torch.Tensor:
+    """PathAlign's mean distance (K,): every ``step``-th point of states (K, T+1, 3) after
+    the first against the path point pts (P, 2) at the same arc length (cum (P,)), over
+    the points whose match is valid (P,) bool; 0 where none is."""
+    traj = states[:, 1::step, :2]  # Nav2's trajectories start after step 1
+    travelled = torch.cumsum(torch.linalg.norm(traj[:, 1:] - traj[:, :-1], dim=-1), dim=1)  # (K, S-1)
+    match = closest_by_arclength(cum, travelled)
+    ok = valid[match]
+    d = torch.linalg.norm(pts[match] - traj[:, 1:], dim=-1) * ok
+    count = ok.sum(dim=1)
+    return torch.where(count > 0, d.sum(dim=1) / count.clamp_min(1), torch.zeros_like(d[:, 0]))
 
 
 @dataclass
