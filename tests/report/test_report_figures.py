@@ -65,3 +65,7 @@ def test_an_online_mode_has_one_colour_in_every_figure():
     assert rel == {"online=aci": ONLINE_COLORS["aci"], "online=aci_cdt": ONLINE_COLORS["aci_cdt"],
                    "online=none": ONLINE_COLORS["none"]}
     assert len(set(ONLINE_COLORS.values())) == 3
+    box = _color_map(["ducct [calibration/online=aci]", "ducct [calibration/online=none]"])  # the boxplots' hues
+    assert list(box.values()) == [ONLINE_COLORS["aci"], ONLINE_COLORS["none"]]
+    mixed = _color_map(["ducct [calibration/online=aci]", "ducct [calibration/online=aci, K=800]"])  # not the mode alone
+    assert len(set(mixed.values())) == 2

@@ -183,9 +183,14 @@ ONLINE_COLORS = {"none": "black", "aci": "tab:blue", "aci_cdt": "tab:red"}  # th
 
 def _color_map(labels) -> dict:
     """One colour per label. A label that is a controller (key or display name, alone
-    or first in "name / variant") gets that controller's colour in every figure; the
-    others take the palette's remaining colours in order."""
+    or first in "name / variant") gets that controller's colour in every figure; labels
+    that each name a different online mode ("online=aci", "ducct [calibration/online=aci]")
+    get the online modes' colours; the others take the palette's remaining colours in order."""
     labels = list(dict.fromkeys(labels))
+    modes = [re.search(r"online=(\w+)", str(lab)) for lab in labels]
+    modes = [m.group(1) if m else None for m in modes]
+    if len(labels) > 1 and all(m in ONLINE_COLORS for m in modes) and len(set(modes)) == len(labels):
+        return {lab: ONLINE_COLORS[m] for lab, m in zip(labels, modes)}  # curves that differ only in the online mode
     palette = _colors(10)
     names = {**{k: k for k in CONTROLLER_COLOR_INDEX}, **{v: k for k, v in CONTROLLER_NAMES.items()}}
     out, free = {}, [i for i in range(10) if i not in CONTROLLER_COLOR_INDEX.values()]
