@@ -56,13 +56,17 @@ def is_psd(cov: np.ndarray) -> bool:
 
 def tube_ok(current: torch.Tensor, mean: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
     """Per-pedestrian validity (N,) bool: finite current (N,2), mean (N,T,2), cov
-    (N,T,2,2), every 2x2 step symmetric with a, c >= 0 and ac - b^2 >= 0 (closed form)."""
-    ok = torch.isfinite(current).all(-1) & torch.isfinite(mean).flatten(1).all(-1) \
-        & torch.isfinite(cov).flatten(1).all(-1)
-    a, b, b2, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 0], cov[..., 1, 1]
-    tol = PSD_TOL * torch.clamp(cov.abs().flatten(2).amax(-1), min=1.0)
-    psd = (a >= -tol) & (c >= -tol) & ((b - b2).abs() <= tol) & (a * c - b * b2 >= -tol * tol.clamp(min=1.0))
-    return ok & psd.all(-1)
+    (N,T,2,2), every 2x2 step symmetric with a, c >= 0 and ac - b^2 >= 0 (closed form).
+    Checked in numpy on host copies: a dozen ops on a few hundred numbers, where torch's
+    per-op overhead cost 0.3 ms per cycle; the same arithmetic in the same dtype."""
+    cur, m, c = (x.detach().cpu().numpy() for x in (current, mean, cov))
+    ok = np.isfinite(cur).all(-1) & np.isfinite(m).all(axis=(1, 2)) & np.isfinite(c).all(axis=(1, 2, 3))
+    a, b, b2, d = c[..., 0, 0], c[..., 0, 1], c[..., 1, 0], c[..., 1, 1]
+    one = np.asarray(1.0, dtype=c.dtype)
+    tol = np.asarray(PSD_TOL, dtype=c.dtype) * np.maximum(np.abs(c).max(axis=(-2, -1), initial=0), one)
+    with np.errstate(invalid="ignore", over="ignore"):  # non-finite entries are already refused by ok
+        psd = (a >= -tol) & (d >= -tol) & (np.abs(b - b2) <= tol) & (a * d - b * b2 >= -tol * np.maximum(tol, one))
+    return torch.as_tensor(ok & psd.all(-1), device=current.device)
 
 
 class StackGuard:
