@@ -9,7 +9,8 @@ the same function runs eagerly when compiling is off.
 
 - A compile failure (no C++ compiler, an unsupported platform) warns once and falls
   back to eager for the rest of the process.
-- Compiled and eager results agree to float rounding (tests/planning/test_kernels.py);
+- Compiled and eager results agree to float rounding (tests/planning/test_kernels.py,
+  slow-marked: a cold compile);
   a compiled run is still reproducible, same config and seed giving identical logs.
 - The first call of each kernel compiles it: seconds with a warm Inductor cache
   (``/tmp/torchinductor_$USER``), tens of seconds cold. A sweep's workers compile once

@@ -40,6 +40,7 @@ def test_padding_never_changes_the_costmap_cost():
     assert torch.equal(walls_only, padded_only)
 
 
+@pytest.mark.slow  # a cold Inductor compile: ~30 s on 2 cores
 def test_compiled_costmap_equals_eager():
     pts, obs = _scene(1)
     obs = pad_rows(obs, 8, PAD_FAR)
