@@ -65,6 +65,8 @@ def test_an_online_mode_has_one_colour_in_every_figure():
     assert rel == {"online=aci": ONLINE_COLORS["aci"], "online=aci_cdt": ONLINE_COLORS["aci_cdt"],
                    "online=none": ONLINE_COLORS["none"]}
     assert len(set(ONLINE_COLORS.values())) == 3
+    from sim.harness.report.figures import _luminance
+    assert _luminance("black") == 0.0 and _luminance("white") == 1.0 and _luminance("tab:blue") > 0.4
     box = _color_map(["ducct [calibration/online=aci]", "ducct [calibration/online=none]"])  # the boxplots' hues
     assert list(box.values()) == [ONLINE_COLORS["aci"], ONLINE_COLORS["none"]]
     mixed = _color_map(["ducct [calibration/online=aci]", "ducct [calibration/online=aci, K=800]"])  # not the mode alone

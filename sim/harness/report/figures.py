@@ -83,8 +83,8 @@ def baseline_boxplots(runs: pd.DataFrame, path: Path, hue: str = "controller") -
                 for b in bp["boxes"]:
                     b.set_facecolor(colors[j])
                     b.set_alpha(0.75)
-                for med in bp["medians"]:
-                    med.set_color("black")
+                for med in bp["medians"]:  # white on a dark box (online=none is black), else black
+                    med.set_color("white" if _luminance(colors[j]) < 0.4 else "black")
         ax.set_xticks(range(len(scen)), scen)
         ax.set_xlim(-0.6, len(scen) - 0.4)
         ax.set_title(label)
@@ -93,6 +93,14 @@ def baseline_boxplots(runs: pd.DataFrame, path: Path, hue: str = "controller") -
     fig.legend(handles, [CONTROLLER_NAMES.get(str(h), str(h)) for h in hues], loc="outside lower center",
                ncols=min(len(hues), 6), frameon=False)
     return _save(fig, path)
+
+
+def _luminance(color) -> float:
+    """Relative luminance (0 black .. 1 white) of a matplotlib colour."""
+    from matplotlib.colors import to_rgb
+
+    r, g, b = to_rgb(color)
+    return 0.2126 * r + 0.7152 * g + 0.0722 * b
 
 
 def _patch(color):
