@@ -71,7 +71,8 @@ def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrid
            f"episode.time_limit_s={sim_s}", *overrides]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = to_config(compose(config_name="config", overrides=ovs))
-        warm_cfg = to_config(compose(config_name="config", overrides=[*ovs, f"episode.time_limit_s={WARMUP_S}"]))
+        if cfg.controller.compile:
+            warm_cfg = to_config(compose(config_name="config", overrides=[*ovs, f"episode.time_limit_s={WARMUP_S}"]))
     warmup = 0.0
     if cfg.controller.compile:  # compile the kernels first (a sweep worker does it once), timed apart
         t0 = time.perf_counter()

@@ -114,11 +114,6 @@ class CostmapCritic(Critic):
     Params = CostmapParams
     walls: torch.Tensor | None = None  # (W, 4) segments
 
-    def distance_to_obstacles(self, points: torch.Tensor, obstacles: torch.Tensor) -> torch.Tensor:
-        """points (K, T, 2); obstacles (N, 2) -> (K, T) distance to the nearest surface."""
-        peds = obstacles if self.p.include_pedestrians else obstacles[:0]
-        return obstacle_distance(points, self._wall_constants(), peds.detach(), self.p.obstacle_radius)
-
     def _wall_constants(self) -> list[tuple[float, float, float, float, float]]:
         """(a_x, a_y, d_x, d_y, 1 / |d|^2) per wall segment a -> a + d, cached."""
         if getattr(self, "_walls_key", None) is not self.walls:
@@ -127,10 +122,6 @@ class CostmapCritic(Critic):
                                  for x0, y0, x1, y1 in w]
             self._walls_key = self.walls
         return self._walls_const
-
-    def cell_cost(self, dist: torch.Tensor) -> torch.Tensor:
-        p = self.p
-        return cell_cost(dist, p.inscribed_radius, p.inflation_radius, p.cost_scaling)
 
     def score(self, batch: RolloutBatch) -> torch.Tensor:
         p = self.p
