@@ -154,12 +154,11 @@ class Controller:
         t3 = time.perf_counter()
 
         # a non-finite cost or risk rejects its rollout (worst risk, large finite cost)
-        bad = ~torch.isfinite(total) | ~torch.isfinite(batch.states).flatten(1).all(1)
-        if batch.risk is not None:
-            bad |= ~torch.isfinite(batch.risk).all(1)
-            batch.risk = torch.nan_to_num(batch.risk, nan=1.0, posinf=1.0, neginf=0.0)
-        n_bad = int(bad.sum())
+        bad = _nonfinite_rows(total, batch.states, batch.risk)
+        n_bad = 0 if bad is None else int(bad.sum())
         if n_bad:
+            if batch.risk is not None:
+                batch.risk = torch.nan_to_num(batch.risk, nan=1.0, posinf=1.0, neginf=0.0)
             total = torch.where(bad, torch.finfo(total.dtype).max / 4, total)
             batch.reject = batch.reject | bad
         u_prev = self.mppi.u_prev.clone()
@@ -169,7 +168,7 @@ class Controller:
         else:
             u0, u_star, weights, all_rejected = self.mppi.update(batch.controls, total, batch.reject, batch.risk,
                                                                  batch.collide)
-        reset = not (bool(torch.isfinite(u_star).all()) and bool(torch.isfinite(weights).all()))
+        reset = _nonfinite_rows(u_star.reshape(1, -1), weights.reshape(1, -1)) is not None
         if reset:  # a non-finite optimum: brake from the last command and restart the warm start
             u0, u_star, weights = self.mppi.reset_to_braking(u_prev)
         nominal = dynamics.rollout(x0, u_star[None], self.cfg.mppi.dt)[0]
@@ -189,3 +188,17 @@ class Controller:
             n_nonfinite_rollouts=n_bad, warm_start_reset=reset,
         )
         return u0_np, record
+
+
+def _nonfinite_rows(*arrays: torch.Tensor | None) -> torch.Tensor | None:
+    """(K,) bool: rows with a non-finite entry in any of the (K, ...) arrays (None ones
+    skipped), or None when every entry is finite. A finite sum proves all its terms
+    finite (one reduction instead of isfinite + all per array); only an array whose sum
+    is not finite, or overflows, pays the per-row check."""
+    bad = None
+    for x in arrays:
+        if x is None or bool(torch.isfinite(x.sum())):
+            continue
+        rows = ~torch.isfinite(x.reshape(x.shape[0], -1)).all(1)
+        bad = rows if bad is None else bad | rows
+    return bad if bad is not None and bool(bad.any()) else None

@@ -7,32 +7,42 @@ dimensions so rollouts (K) and sigma points (2n+1) share one implementation.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 
-def step(state: torch.Tensor, u: torch.Tensor, dt: float) -> torch.Tensor:
-    """One step. state (..., 3), u (..., 2) -> (..., 3)."""
+def _ops(a):
+    """(cat, cumsum, cos, sin, stack) of a's array library, numpy or torch (positional
+    axis arguments mean the same in both)."""
+    if isinstance(a, np.ndarray):
+        return np.concatenate, np.cumsum, np.cos, np.sin, np.stack
+    return torch.cat, torch.cumsum, torch.cos, torch.sin, torch.stack
+
+
+def step(state, u, dt: float):
+    """One step. state (..., 3), u (..., 2) -> (..., 3); torch or numpy."""
+    _, _, cos, sin, stack = _ops(u)
     yaw = state[..., 2]
     v, w = u[..., 0], u[..., 1]
-    return torch.stack(
-        (state[..., 0] + v * torch.cos(yaw) * dt, state[..., 1] + v * torch.sin(yaw) * dt, yaw + w * dt),
-        dim=-1,
-    )
+    return stack((state[..., 0] + v * cos(yaw) * dt, state[..., 1] + v * sin(yaw) * dt, yaw + w * dt), -1)
 
 
-def rollout(x0: torch.Tensor, controls: torch.Tensor, dt: float) -> torch.Tensor:
+def rollout(x0, controls, dt: float):
     """Roll out control sequences without a Python loop over time.
 
-    x0: (3,) or (B, 3) start state(s); controls: (B, T, 2).
+    x0: (3,) or (B, 3) start state(s); controls: (B, T, 2), torch tensors or numpy
+    arrays (the one-tube's 7 sigma points run in numpy: less per-op overhead).
     Returns states (B, T+1, 3) with states[:, 0] = x0.
     """
     B, T, _ = controls.shape
-    x0 = x0.expand(B, 3) if x0.dim() == 1 else x0
+    cat, cumsum, cos, sin, stack = _ops(controls)
+    if x0.ndim == 1:
+        x0 = np.broadcast_to(x0, (B, 3)) if isinstance(x0, np.ndarray) else x0.expand(B, 3)
     v, w = controls[..., 0], controls[..., 1]
     # yaw_t for t = 0..T: cumulative sum of omega*dt
-    yaw = torch.cat((x0[:, 2:3], x0[:, 2:3] + torch.cumsum(w * dt, dim=1)), dim=1)  # (B, T+1)
-    dx = v * torch.cos(yaw[:, :-1]) * dt
-    dy = v * torch.sin(yaw[:, :-1]) * dt
-    x = torch.cat((x0[:, 0:1], x0[:, 0:1] + torch.cumsum(dx, dim=1)), dim=1)
-    y = torch.cat((x0[:, 1:2], x0[:, 1:2] + torch.cumsum(dy, dim=1)), dim=1)
-    return torch.stack((x, y, yaw), dim=-1)
+    yaw = cat((x0[:, 2:3], x0[:, 2:3] + cumsum(w * dt, 1)), 1)  # (B, T+1)
+    dx = v * cos(yaw[:, :-1]) * dt
+    dy = v * sin(yaw[:, :-1]) * dt
+    x = cat((x0[:, 0:1], x0[:, 0:1] + cumsum(dx, 1)), 1)
+    y = cat((x0[:, 1:2], x0[:, 1:2] + cumsum(dy, 1)), 1)
+    return stack((x, y, yaw), -1)

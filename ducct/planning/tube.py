@@ -25,8 +25,9 @@ Design decisions
   so a zero (ground-truth localization) or singular P0 gives coincident sigma points
   and exactly zero covariances, never NaN.
 
-Everything is computed in float64 on the inputs' device (it is 7 states x T steps)
-and returned in the dtype of ``x0`` (float32 in the planner).
+Everything is computed in float64 numpy on the host (it is 7 states x T steps, where
+torch's per-op dispatch cost several times the arithmetic) and returned in the dtype
+and on the device of ``x0`` (float32 in the planner).
 """
 
 from __future__ import annotations
@@ -41,8 +42,8 @@ from ducct.planning import dynamics
 __all__ = ["unscented_tube", "ut_weights", "robot_tube", "robot_position_cov"]
 
 
-def _wrap(a: torch.Tensor) -> torch.Tensor:
-    return torch.atan2(torch.sin(a), torch.cos(a))
+def _wrap(a):
+    return np.arctan2(np.sin(a), np.cos(a))
 
 
 def ut_weights(n: int, alpha: float, beta: float, kappa: float) -> tuple[float, list[float], list[float]]:
@@ -57,35 +58,40 @@ def ut_weights(n: int, alpha: float, beta: float, kappa: float) -> tuple[float, 
     return math.sqrt(c), wm, wc
 
 
-def _psd_sqrt_columns(P: torch.Tensor) -> torch.Tensor:
+def _psd_sqrt_columns(P: np.ndarray) -> np.ndarray:
     """Columns S[:, i] with S S^T = P (P symmetrised, negative eigenvalues clamped)."""
-    P = 0.5 * (P + P.transpose(-1, -2))
-    if not torch.isfinite(P).all():
+    P = 0.5 * (P + P.T)
+    if not np.isfinite(P).all():
         raise ValueError("unscented_tube: P0 contains non-finite values")
-    if torch.count_nonzero(P) == 0:
-        return torch.zeros_like(P)
-    evals, evecs = torch.linalg.eigh(P)
-    return evecs * evals.clamp(min=0.0).sqrt().unsqueeze(-2)
+    if not P.any():
+        return np.zeros_like(P)
+    evals, evecs = np.linalg.eigh(P)
+    return evecs * np.sqrt(np.clip(evals, 0.0, None))[None, :]
 
 
-def _sigma_points(mean: torch.Tensor, P: torch.Tensor, gamma: float) -> torch.Tensor:
-    S = _psd_sqrt_columns(P) * gamma  # (3, 3), column i = offset i
-    return torch.cat((mean.unsqueeze(0), mean + S.T, mean - S.T), dim=0)  # (2n+1, 3)
+def _sigma_points(mean: np.ndarray, S: np.ndarray, gamma: float) -> np.ndarray:
+    """(2n+1, 3) from the square-root columns S (3, 3)."""
+    G = (S * gamma).T  # row i = offset i
+    return np.concatenate((mean[None], mean + G, mean - G), axis=0)
 
 
-def _moments(chi: torch.Tensor, wm: torch.Tensor, wc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def _moments(chi: np.ndarray, wm: np.ndarray, wc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Weighted mean/cov of sigma points chi (..., S, 3); yaw circular."""
-    wm_ = wm.view(*([1] * (chi.dim() - 2)), -1)
-    mx = (wm_ * chi[..., 0]).sum(-1)
-    my = (wm_ * chi[..., 1]).sum(-1)
-    myaw = torch.atan2((wm_ * torch.sin(chi[..., 2])).sum(-1), (wm_ * torch.cos(chi[..., 2])).sum(-1))
-    mean = torch.stack((mx, my, myaw), dim=-1)
-    d = chi - mean.unsqueeze(-2)
-    d = torch.cat((d[..., :2], _wrap(d[..., 2:3])), dim=-1)
-    wc_ = wc.view(*([1] * (chi.dim() - 2)), -1, 1)
-    cov = (wc_ * d).transpose(-1, -2) @ d
-    cov = 0.5 * (cov + cov.transpose(-1, -2))
+    mx = chi[..., 0] @ wm
+    my = chi[..., 1] @ wm
+    myaw = np.arctan2(np.sin(chi[..., 2]) @ wm, np.cos(chi[..., 2]) @ wm)
+    mean = np.stack((mx, my, myaw), axis=-1)
+    d = chi - mean[..., None, :]
+    d[..., 2] = _wrap(d[..., 2])
+    cov = np.swapaxes(wc[:, None] * d, -1, -2) @ d
+    cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
     return mean, cov
+
+
+def _to_numpy64(a) -> np.ndarray:
+    if torch.is_tensor(a):
+        a = a.detach().cpu().numpy()
+    return np.asarray(a, dtype=np.float64)
 
 
 def unscented_tube(
@@ -101,48 +107,51 @@ def unscented_tube(
     """Prediction-only unscented transform of N(x0, P0) along ``controls``.
 
     x0: (3,) pose [x, y, yaw]; P0: (3, 3) covariance (zero / singular allowed);
-    controls: (T, 2) [v, omega] (the previous cycle's U*); dt: step [s].
-    resample: re-draw sigma points from (mean_t, cov_t) at every step instead of
-    propagating one sigma set through the whole horizon (module docstring).
+    controls: (T, 2) [v, omega] (the previous cycle's U*); dt: step [s]; torch tensors
+    or numpy arrays. resample: re-draw sigma points from (mean_t, cov_t) at every step
+    instead of propagating one sigma set through the whole horizon (module docstring).
     Returns mean (T+1, 3) and cov (T+1, 3, 3), index 0 = the belief itself
-    (P0 symmetrised and clamped PSD), in x0's dtype and on x0's device.
+    (P0 symmetrised and clamped PSD), in x0's dtype and on x0's device (float32 on the
+    CPU for numpy inputs). The arithmetic runs in float64 numpy on the host: 7 sigma
+    points x T steps, where torch's per-op dispatch cost several times the arithmetic.
     """
-    out_dtype = x0.dtype if x0.is_floating_point() else torch.float32
-    dev = x0.device
-    x0d = x0.to(dev, torch.float64).reshape(3)
-    P0d = torch.as_tensor(P0).to(dev, torch.float64).reshape(3, 3)
-    U = torch.as_tensor(controls).to(dev, torch.float64).reshape(-1, 2)
+    if torch.is_tensor(x0):
+        out_dtype = x0.dtype if x0.is_floating_point() else torch.float32
+        dev = x0.device
+    else:
+        out_dtype, dev = torch.float32, torch.device("cpu")
+    x0d = _to_numpy64(x0).reshape(3)
+    P0d = _to_numpy64(P0).reshape(3, 3)
+    U = _to_numpy64(controls).reshape(-1, 2)
     T = U.shape[0]
     gamma, wm, wc = ut_weights(3, alpha, beta, kappa)
-    wm_t = torch.tensor(wm, dtype=torch.float64, device=dev)
-    wc_t = torch.tensor(wc, dtype=torch.float64, device=dev)
+    wm_a, wc_a = np.array(wm), np.array(wc)
+    S0 = _psd_sqrt_columns(P0d)
 
     if not resample:
-        chi0 = _sigma_points(x0d, P0d, gamma)  # (7, 3)
-        traj = dynamics.rollout(chi0, U.unsqueeze(0).expand(chi0.shape[0], T, 2), dt)  # (7, T+1, 3)
-        mean, cov = _moments(traj.transpose(0, 1), wm_t, wc_t)  # (T+1, 3), (T+1, 3, 3)
+        chi0 = _sigma_points(x0d, S0, gamma)  # (7, 3)
+        traj = dynamics.rollout(chi0, np.broadcast_to(U, (chi0.shape[0], T, 2)), dt)  # (7, T+1, 3)
+        mean, cov = _moments(traj.transpose(1, 0, 2), wm_a, wc_a)  # (T+1, 3), (T+1, 3, 3)
         # step 0 is the belief itself (exact, up to the PSD clamp)
         mean[0] = x0d
     else:
-        means, covs = [x0d], [None]
-        m, P = x0d, P0d
+        means, covs = [x0d], [np.zeros((3, 3))]
+        m, S = x0d, S0
         for t in range(T):
-            chi = _sigma_points(m, P, gamma)
-            chi = dynamics.step(chi, U[t].expand(chi.shape[0], 2), dt)
-            m, P = _moments(chi, wm_t, wc_t)
+            chi = dynamics.step(_sigma_points(m, S, gamma), np.broadcast_to(U[t], (7, 2)), dt)
+            m, P = _moments(chi, wm_a, wc_a)
+            S = _psd_sqrt_columns(P)
             means.append(m)
             covs.append(P)
-        mean = torch.stack(means)
-        cov = torch.stack([torch.zeros(3, 3, dtype=torch.float64, device=dev)] + covs[1:])
-    S0 = _psd_sqrt_columns(P0d)
+        mean, cov = np.stack(means), np.stack(covs)
     cov[0] = S0 @ S0.T
-    if torch.count_nonzero(S0) == 0:  # exact belief: exactly zero covariances
-        cov = torch.zeros_like(cov)
+    if not S0.any():  # exact belief: exactly zero covariances
+        cov = np.zeros_like(cov)
     # keep the heading of the mean continuous with x0 (no wrap jumps along the tube)
     if mean.shape[0] > 1:
-        dyaw = _wrap(torch.diff(mean[:, 2]))
-        mean[:, 2] = x0d[2] + torch.cat((mean.new_zeros(1), torch.cumsum(dyaw, 0)))
-    return mean.to(out_dtype), cov.to(out_dtype)
+        dyaw = _wrap(np.diff(mean[:, 2]))
+        mean[:, 2] = x0d[2] + np.concatenate(([0.0], np.cumsum(dyaw)))
+    return (torch.from_numpy(mean).to(dev, out_dtype), torch.from_numpy(cov).to(dev, out_dtype))
 
 
 def robot_tube(

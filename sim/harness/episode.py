@@ -151,12 +151,16 @@ class Episode:
             "n_nonfinite_inputs": self.guard.n_flagged, "n_nonfinite_rollouts": record.n_nonfinite_rollouts,
             "n_warm_start_resets": int(record.warm_start_reset), "sf_step": sf_step,
         }
-        for h in HORIZON_STEPS:  # per-horizon executed risk (NaN without risk or beyond T)
-            ok = record.risk is not None and h <= record.risk.shape[1] and not record.failed
-            row[f"p_hat_h{h}"] = float((record.weights * record.risk[:, h - 1]).sum()) if ok else math.nan
-        w = record.weights
-        for name, c in record.critic_costs.items():
-            row[f"cost_{name}"] = float((w * c).sum())
+        # weighted per-horizon executed risk (NaN without risk or beyond T) and critic costs:
+        # one (rows, K) product summed along K (each row's sum is bitwise the 1-D sum's)
+        hs = [h for h in HORIZON_STEPS if record.risk is not None and h <= record.risk.shape[1] and not record.failed]
+        names = list(record.critic_costs)
+        parts = ([record.risk[:, [h - 1 for h in hs]].T] if hs else []) + [torch.stack(list(record.critic_costs.values()))]
+        sums = iter((record.weights[None, :] * torch.cat(parts).contiguous()).sum(1).tolist())
+        for h in HORIZON_STEPS:
+            row[f"p_hat_h{h}"] = next(sums) if h in hs else math.nan
+        for name in names:
+            row[f"cost_{name}"] = next(sums)
         row.update(record.timings_ms)
         row["localization_ms"] = (t_loc - t_est) * 1e3
         row["prediction_ms"] = (t_pred - t_loc) * 1e3
