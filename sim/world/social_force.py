@@ -38,6 +38,7 @@ with one atan2 and no wrap; atan2 is scale-invariant, so D and d stand for t and
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -215,6 +216,19 @@ def _all_forces(pos, vel, goal, v0, walls, robot, has_robot, radius, k_d, tau, g
     return out
 
 
+@njit(**_JIT)
+def _capped_velocities(vel, F, h, cap):
+    """cap_speed(vel + F h, cap) row by row, the same float operations in the same order."""
+    out = np.empty_like(vel)
+    for i in range(vel.shape[0]):
+        vx = vel[i, 0] + F[i, 0] * h
+        vy = vel[i, 1] + F[i, 1] * h
+        s = math.sqrt(vx * vx + vy * vy)
+        scale = cap[i] / (s if s > 0 else 1.0) if s > cap[i] else 1.0
+        out[i, 0], out[i, 1] = vx * scale, vy * scale
+    return out
+
+
 # ----------------------------------------------------------------------------- array API
 
 
@@ -332,6 +346,28 @@ def total_force(
                     cfg.goal_radius, cfg.obstacle_factor, cfg.obstacle_sigma, _mean_aggregation(cfg),
                     cfg.social_factor, cfg.lambda_, cfg.gamma, cfg.n, cfg.n_prime)
     return SFMForces(f[0], f[1], f[2], f[0] + f[1] + f[2])
+
+
+def substep_velocities(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    goal: np.ndarray,
+    desired_speed: np.ndarray,
+    walls: np.ndarray,
+    robot_pos: np.ndarray,
+    radius: float,
+    cfg: SocialForceConfig,
+    h: float,
+    cap: np.ndarray,
+) -> np.ndarray:
+    """The pedestrians' velocities after one physics sub-step of length h: equal to
+    ``cap_speed(vel + total_force(...).total * h, cap)`` bit for bit, in two compiled
+    calls (the world calls it every sub-step). pos, vel, goal (N, 2) float64 contiguous;
+    desired_speed, cap (N,); walls (W, 4); robot_pos (2,)."""
+    f = _all_forces(pos, vel, goal, desired_speed, walls, robot_pos, True, radius, cfg.desired_factor,
+                    cfg.relaxation_time, cfg.goal_radius, cfg.obstacle_factor, cfg.obstacle_sigma,
+                    _mean_aggregation(cfg), cfg.social_factor, cfg.lambda_, cfg.gamma, cfg.n, cfg.n_prime)
+    return _capped_velocities(vel, f[0] + f[1] + f[2], h, cap)
 
 
 def cap_speed(vel: np.ndarray, cap: np.ndarray | float) -> np.ndarray:

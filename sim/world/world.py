@@ -47,7 +47,7 @@ from sim.world.sensors import (
     WheelOdometry,
     rate_period_steps,
 )
-from sim.world.social_force import SocialForceConfig, cap_speed, total_force
+from sim.world.social_force import SocialForceConfig, substep_velocities
 
 # pymunk collision categories
 CAT_WALL = 0b0001
@@ -135,6 +135,7 @@ class World:
         r_scn, r_odo, r_lid, r_det = rng.spawn(4)
         self._seeds = [np.random.SeedSequence(int(g.integers(0, 2**63))) for g in (r_odo, r_lid, r_det)]
         self._map = CorridorMap.rectangle(cfg.corridor_length, cfg.corridor_width)
+        self._walls64 = np.ascontiguousarray(np.asarray(self._map.walls, dtype=np.float64).reshape(-1, 4))
         self._peds = sample_pedestrians(
             scenario,
             r_scn,
@@ -272,8 +273,8 @@ class World:
         self.robot_contacts = set()
         n = len(self._bodies)
         rows = np.arange(n)
-        cap = self._speed if sf.speed_cap == "desired" else sf.max_speed
-        walls = self._map.walls
+        cap = self._speed if sf.speed_cap == "desired" else np.full(n, float(sf.max_speed))
+        walls = self._walls64
         io, r = self._io, self._io.robot_row
         fwd = 0.0
         t0 = self.t
@@ -287,8 +288,8 @@ class World:
                 walking = t_sub >= self._phase
                 goals = self._wp[rows, self._goal_idx]
                 v0 = np.where(walking, self._speed, 0.0)
-                F = total_force(pos, vel, goals, v0, walls, state[r, 1:3], cfg.ped_radius, sf).total
-                vel_out[io.ped_rows, :2] = cap_speed(vel + F * h, cap)
+                vel_out[io.ped_rows, :2] = substep_velocities(pos, vel, goals, v0, walls, state[r, 1:3],
+                                                              cfg.ped_radius, sf, h, cap)
             vel_out[r] = self.robot.drive(h, state[r, 3:5], state[r, 0], state[r, 5])
             io.write_velocities(vel_out)
             self.space.step(h)

@@ -14,6 +14,7 @@ from sim.world.social_force import (
     social_force,
     social_force_on_agents,
     social_force_pair,
+    substep_velocities,
     total_force,
 )
 
@@ -150,3 +151,23 @@ def test_cap_speed():
     assert v[0] == pytest.approx((0.9, 1.2))
     assert v[1] == pytest.approx((0.3, 0.4))
     assert v[2] == pytest.approx((0.0, 0.0))
+
+
+@pytest.mark.parametrize("agg", ["mean", "sum"])
+def test_substep_velocities_is_total_force_then_cap_bitwise(agg):
+    """The world's fused sub-step equals the array API's two steps to the last bit, so
+    the compiled path changed no logged trajectory (random crowd, capped and uncapped)."""
+    rng = np.random.default_rng(5)
+    cfg = SocialForceConfig(obstacle_aggregation=agg)
+    n = 9
+    pos = rng.uniform([0.0, 0.5], [20.0, 5.5], (n, 2))
+    vel = rng.normal(0.0, 1.5, (n, 2))
+    goal = rng.uniform([0.0, 0.5], [20.0, 5.5], (n, 2))
+    v0 = np.where(rng.random(n) < 0.3, 0.0, rng.uniform(0.8, 1.5, n))
+    walls = np.array([[0.0, 0.0, 20.0, 0.0], [0.0, 6.0, 20.0, 6.0]])
+    robot = np.array([10.0, 3.0])
+    cap = rng.uniform(0.4, 1.4, n)
+    ref = cap_speed(vel + total_force(pos, vel, goal, v0, walls, robot, 0.25, cfg).total * 0.005, cap)
+    got = substep_velocities(pos, vel, goal, v0, walls, robot, 0.25, cfg, 0.005, cap)
+    assert (np.linalg.norm(ref, axis=1) < cap - 1e-9).any() and np.isclose(np.linalg.norm(ref, axis=1), cap).any()
+    np.testing.assert_array_equal(got, ref)
