@@ -155,8 +155,11 @@ class Episode:
         # one (rows, K) product summed along K (each row's sum is bitwise the 1-D sum's)
         hs = [h for h in HORIZON_STEPS if record.risk is not None and h <= record.risk.shape[1] and not record.failed]
         names = list(record.critic_costs)
-        parts = ([record.risk[:, [h - 1 for h in hs]].T] if hs else []) + [torch.stack(list(record.critic_costs.values()))]
-        sums = iter((record.weights[None, :] * torch.cat(parts).contiguous()).sum(1).tolist())
+        costs = torch.stack(list(record.critic_costs.values()))  # (C, K)
+        if hs:
+            cols = torch.tensor([h - 1 for h in hs], device=costs.device)
+            costs = torch.cat((record.risk.T.index_select(0, cols), costs))
+        sums = iter((record.weights[None, :] * costs).sum(1).tolist())
         for h in HORIZON_STEPS:
             row[f"p_hat_h{h}"] = next(sums) if h in hs else math.nan
         for name in names:
