@@ -224,11 +224,11 @@ def _bilinear_sublattice(J: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor, up
     wj = (fj - j0).unsqueeze(1)
     i0, j0 = i0.long(), j0.long()
     flat = J.reshape(Ta, C, -1)
-
-    def idx(i, j):
-        return (((i % up) * up + (j % up)) * N1 + i // up) * N2 + j // up
-
-    pts = torch.cat((idx(i0, j0), idx(i0, j0 + 1), idx(i0 + 1, j0), idx(i0 + 1, j0 + 1)), dim=1)
+    # fine index i -> (sub-shift i % up, node i // up): row part (i % up) up N1 N2 + (i // up) N2,
+    # column part (j % up) N1 N2 + j // up, each taken once for i0, i0 + 1 (j0, j0 + 1)
+    rows = [(i % up) * (up * N1 * N2) + (i // up) * N2 for i in (i0, i0 + 1)]
+    cols = [(j % up) * (N1 * N2) + j // up for j in (j0, j0 + 1)]
+    pts = torch.cat((rows[0] + cols[0], rows[0] + cols[1], rows[1] + cols[0], rows[1] + cols[1]), dim=1)
     v = flat.gather(2, pts.unsqueeze(1).expand(Ta, C, -1))
     K = fi.shape[1]
     return (1 - wi) * ((1 - wj) * v[..., :K] + wj * v[..., K : 2 * K]) + wi * ((1 - wj) * v[..., 2 * K : 3 * K] + wj * v[..., 3 * K :])
