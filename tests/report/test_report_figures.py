@@ -56,6 +56,21 @@ def test_a_controller_has_one_colour_in_every_figure():
     assert len(set(other.values())) == 3 and other["DUCCT-MPPI / K=800"] == box["ducct"]
 
 
+def test_nees_curves_of_an_online_report_read_as_mode_colour_times_setup_style():
+    """nees_verification.png of an online report: "setup, online=mode" curves take the
+    mode's colour and the setup's line style (9 curves = 3 colours x 3 styles); plain setup
+    labels keep their setup colours, solid; the chi^2 references are grey, not online=none's black."""
+    from sim.harness.report.figures import ONLINE_COLORS, REFERENCE_GREY, SETUP_LINESTYLES, _nees_styles, _setup_colors
+
+    labels = [f"{s}, online={m}" for s in ("standard", "under", "over") for m in ("none", "aci", "aci_cdt")]
+    st = _nees_styles(["over", "standard", *labels])
+    assert st["under, online=aci"] == {"color": ONLINE_COLORS["aci"], "ls": SETUP_LINESTYLES["under"]}
+    assert st["over, online=none"] == {"color": "black", "ls": "-."}
+    assert len({(v["color"], v["ls"]) for k, v in st.items() if "online" in k}) == 9
+    assert st["over"] == {"color": _setup_colors(["over"])["over"], "ls": "-"}
+    assert REFERENCE_GREY not in ONLINE_COLORS.values()
+
+
 def test_an_online_mode_has_one_colour_in_every_figure():
     """The reliability curves ("online=aci") and the coverage profiles ("aci") of a mode share
     its colour: none black, aci blue, aci_cdt red."""

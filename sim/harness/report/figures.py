@@ -130,15 +130,15 @@ def nees_figure(pool: NeesPool, path: Path, x_max: float = 15.0, bin_w: float = 
     fig, axes = _new(5.0 * ncols, 3.8 + (0.3 * (2 * n_curves + 1) if below else 0.0), 1, ncols)
     edges = np.arange(0.0, x_max + 1e-9, bin_w)
     xs = np.linspace(0.0, x_max, 400)
-    setup_colors = _setup_colors([*summary["setup"], *horizon["setup"]])
+    styles = _nees_styles([*summary["setup"], *horizon["setup"]])
     for ax, kind, title in ((axes[0][0], "loc", "Localization NEES (position)"),
                             (axes[0][1], "pred", "Prediction NEES (all horizon steps)")):
-        ax.plot(xs, stats.chi2.pdf(xs, 2), color="black", lw=2, label=r"$\chi^2_2$ pdf")
+        ax.plot(xs, stats.chi2.pdf(xs, 2), color=REFERENCE_GREY, lw=2.5, label=r"$\chi^2_2$ pdf")
         rows = summary[summary["kind"] == kind]
         for _, r in rows.iterrows():
             h = pool.hists[(kind, r["setup"])]
             dens = h.density(edges)
-            ax.stairs(dens, edges, color=setup_colors[str(r["setup"])], lw=1.5,
+            ax.stairs(dens, edges, **styles[str(r["setup"])], lw=1.5,
                       label=f"{r['setup']}: mean NEES {r['nees_mean']:.3g}, L2 divergence D = {r['l2']:.3g}\n"
                             f"{100 * h.share_above(x_max):.0f}% of samples > {x_max:g} (n = {h.n})")
         ax.set_xlim(0, x_max)
@@ -150,8 +150,8 @@ def nees_figure(pool: NeesPool, path: Path, x_max: float = 15.0, bin_w: float = 
     if ncols == 3:
         ax = axes[0][2]
         for setup, g in horizon.groupby("setup"):
-            ax.plot(g["h"], g["nees_mean"], marker=".", color=setup_colors[str(setup)], label=str(setup))
-        ax.axhline(2.0, color="black", lw=1, ls="--", label="E[χ²₂] = 2")
+            ax.plot(g["h"], g["nees_mean"], marker=".", **styles[str(setup)], label=str(setup))
+        ax.axhline(2.0, color=REFERENCE_GREY, lw=1.5, ls=":", label="E[χ²₂] = 2")
         v = horizon["nees_mean"].to_numpy(float)
         v = v[np.isfinite(v) & (v > 0)]
         if len(v) and max(v.max(), 2.0) / min(v.min(), 2.0) > 10:  # log only where it spans a decade
@@ -187,6 +187,27 @@ def _facet_layout(n: int, max_cols: int = 3) -> tuple[int, int]:
 
 CONTROLLER_COLOR_INDEX = {"vanilla": 0, "dra": 1, "ducct": 2, "dra_official": 3}  # tab10, in every figure
 ONLINE_COLORS = {"none": "black", "aci": "tab:blue", "aci_cdt": "tab:red"}  # the online modes, in every figure
+
+
+SETUP_LINESTYLES = {"standard": "-", "under": "--", "over": "-."}
+REFERENCE_GREY = "0.55"  # the chi^2 references: not black, which is online=none
+
+
+def _nees_styles(labels) -> dict:
+    """{label: dict(color=, ls=)} for the NEES curves. A label "setup, online=mode" (an
+    online-calibration report) gets its online mode's colour (ONLINE_COLORS, as in every
+    online figure) and its setup's line style, so nine curves read as 3 x 3; any other
+    label its setup's colour (``_setup_colors``), solid."""
+    labels = list(dict.fromkeys(str(lab) for lab in labels))
+    parsed = {lab: re.fullmatch(r"(.+), online=(\w+)", lab) for lab in labels}
+    colors = _setup_colors([lab for lab, m in parsed.items() if not (m and m.group(2) in ONLINE_COLORS)])
+    out = {}
+    for lab, m in parsed.items():
+        if m and m.group(2) in ONLINE_COLORS:
+            out[lab] = dict(color=ONLINE_COLORS[m.group(2)], ls=SETUP_LINESTYLES.get(m.group(1), ":"))
+        else:
+            out[lab] = dict(color=colors[lab], ls="-")
+    return out
 
 
 def _color_map(labels) -> dict:
