@@ -119,23 +119,29 @@ def _cumulative_matrix(H: int, up: int, h: torch.Tensor, lam: torch.Tensor) -> t
     return psi[:, _toeplitz_index(H, up, h.device) - up]
 
 
-def _bilinear_points(C: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor) -> torch.Tensor:
-    """C (Ta, Ch, Hn, Wn) at fractional lattice indices fi, fj (Ta, K) -> (Ta, Ch, K),
-    indices clamped to the lattice."""
+def _footprint_integral(C: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor) -> torch.Tensor:
+    """The 4-corner difference C(hi, hi) - C(lo, hi) - C(hi, lo) + C(lo, lo) of the
+    cumulative field C (Ta, Ch, Hn, Wn), each corner read bilinearly at fractional lattice
+    indices; fi, fj (Ta, 2, K): the footprint's (upper, lower) index per axis, clamped to
+    the lattice. Returns (Ta, Ch, K). Each axis' floor and weights are taken once for its
+    two edges, and the 16 reads per rollout are one gather laid out (node, j edge, i edge, K)
+    so every lerp runs on contiguous rows."""
     Ta, Ch, Hn, Wn = C.shape
+    K = fi.shape[2]
     fi = fi.clamp(0.0, Hn - 1.0)
     fj = fj.clamp(0.0, Wn - 1.0)
     i0 = fi.floor().clamp(max=Hn - 2)
     j0 = fj.floor().clamp(max=Wn - 2)
-    wi = (fi - i0).unsqueeze(1)
-    wj = (fj - j0).unsqueeze(1)
-    base = i0.long() * Wn + j0.long()  # (Ta, K) flat index of the lower-left node
-    K = base.shape[1]
-    idx = torch.cat((base, base + 1, base + Wn, base + (Wn + 1)), dim=1)
-    v = C.reshape(Ta, Ch, Hn * Wn).gather(2, idx.unsqueeze(1).expand(Ta, Ch, -1))
-    lower = torch.lerp(v[..., :K], v[..., K : 2 * K], wj)
-    upper = torch.lerp(v[..., 2 * K : 3 * K], v[..., 3 * K :], wj)
-    return torch.lerp(lower, upper, wi)
+    wi = (fi - i0).view(Ta, 1, 1, 2, K)
+    wj = (fj - j0).view(Ta, 1, 2, 1, K)
+    base = (i0.long() * Wn).unsqueeze(1) + j0.long().unsqueeze(2)  # (Ta, 2 j edges, 2 i edges, K)
+    nodes = torch.tensor([0, 1, Wn, Wn + 1], device=C.device).view(1, 4, 1, 1, 1)
+    idx = (base.unsqueeze(1) + nodes).view(Ta, 1, -1)  # (Ta, 1, 4 * 2 * 2 * K)
+    v = C.reshape(Ta, Ch, Hn * Wn).gather(2, idx.expand(Ta, Ch, -1)).view(Ta, Ch, 4, 2, 2, K)
+    lower = torch.lerp(v[:, :, 0], v[:, :, 1], wj)
+    upper = torch.lerp(v[:, :, 2], v[:, :, 3], wj)
+    S = torch.lerp(lower, upper, wi)  # (Ta, Ch, j edge, i edge, K)
+    return S[:, :, 0, 0] - S[:, :, 0, 1] - S[:, :, 1, 0] + S[:, :, 1, 1]
 
 
 def _disk_taps(m1: int, m2: int, h1: torch.Tensor, h2: torch.Tensor, r: float, up: int) -> torch.Tensor:
@@ -419,9 +425,7 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
             i_lo = (v1 - L + e1.view(-1, 1)) / g1
             j_hi = (v2 + L + e2.view(-1, 1)) / g2
             j_lo = (v2 - L + e2.view(-1, 1)) / g2
-            K = v1.shape[1]
-            corners = _bilinear_points(Cum, torch.cat((i_hi, i_lo, i_hi, i_lo), 1), torch.cat((j_hi, j_hi, j_lo, j_lo), 1))
-            vals = corners[..., :K] - corners[..., K : 2 * K] - corners[..., 2 * K : 3 * K] + corners[..., 3 * K :]
+            vals = _footprint_integral(Cum, torch.stack((i_hi, i_lo), 1), torch.stack((j_hi, j_lo), 1))
         else:
             # disk: exact cell-area kernels for the up x up sub-cell output shifts, by FFT.
             # Circular convolution with only PAD cells of zero padding: wrap-around reaches
@@ -488,13 +492,14 @@ def grid_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGa
         if H * W > cfg.grid_max_cells:  # steps of different aspect ratios in one bucket
             s = math.sqrt(cfg.grid_max_cells / (H * W))
             H, W = max(2, int(H * s)), max(2, int(W * s))
+        take = lambda a: a.index_select(0, ta)  # noqa: E731 - (index_select: a plain copy, faster than a[ta])
         I, D, h1, h2 = _grid_block(
-            cfg, disk, L, r, H, W, ctr_all[ta], half_all[ta], lam_all[ta], cs_all[ta], sn_all[ta],
-            e1_all[ta], e2_all[ta], pos_T[ta], peds, rel[ta], ta,
+            cfg, disk, L, r, H, W, take(ctr_all), take(half_all), take(lam_all), take(cs_all), take(sn_all),
+            take(e1_all), take(e2_all), take(pos_T), peds, take(rel), ta,
         )
         # disk kernel: D is None, int_B k = pi r^2 = M, so M I / D = I
         P = cg.normalise(I, (4.0 * half_all[ta, 0] * half_all[ta, 1]).view(-1, 1), D)
-        out[ta] = P.to(dt)
+        out.index_copy_(0, ta, P.to(dt))
         cells += int(ta.numel()) * H * W
         geo["steps"].append(ta)
         geo["h1"].append(h1)
