@@ -38,8 +38,8 @@ from hydra import compose, initialize_config_dir
 
 STAGES = ("physics", "sensors", "localization", "tracking", "online", "prediction", "consistency", "controller",
           "other")
-OPTIONAL = ("online",)
-WARMUP_S = 2.0  # [simulated s] with controller.compile=true: an episode that compiles the kernels before the timed one  # stages only some configurations have (a row without them leaves the cell empty)
+OPTIONAL = ("online",)  # stages only some configurations have (a row without them leaves the cell empty)
+WARMUP_S = 2.0  # [simulated s] with controller.compile=true: an episode that compiles the kernels before the timed one
 
 
 class _Timer:
