@@ -154,15 +154,14 @@ class Episode:
         # weighted per-horizon executed risk (NaN without risk or beyond T) and critic costs:
         # one (rows, K) product summed along K (each row's sum is bitwise the 1-D sum's)
         hs = [h for h in HORIZON_STEPS if record.risk is not None and h <= record.risk.shape[1] and not record.failed]
-        names = list(record.critic_costs)
-        costs = torch.stack(list(record.critic_costs.values()))  # (C, K)
+        per_rollout = torch.stack(list(record.critic_costs.values()))  # (C, K)
         if hs:
-            cols = torch.tensor([h - 1 for h in hs], device=costs.device)
-            costs = torch.cat((record.risk.T.index_select(0, cols), costs))
-        sums = iter((record.weights[None, :] * costs).sum(1).tolist())
+            cols = torch.tensor([h - 1 for h in hs], device=per_rollout.device)
+            per_rollout = torch.cat((record.risk.T.index_select(0, cols), per_rollout))  # (len(hs) + C, K)
+        sums = iter((record.weights[None, :] * per_rollout).sum(1).tolist())
         for h in HORIZON_STEPS:
             row[f"p_hat_h{h}"] = next(sums) if h in hs else math.nan
-        for name in names:
+        for name in record.critic_costs:
             row[f"cost_{name}"] = next(sums)
         row.update(record.timings_ms)
         row["localization_ms"] = (t_loc - t_est) * 1e3
