@@ -465,9 +465,8 @@ def online_profile_figure(frame: pd.DataFrame | None, x: str, path: Path, facet_
     frame["_facet"] = (frame[fk].astype(str).apply(lambda r: " · ".join(names.get(k, "") + r[k] for k in fk), axis=1)
                        if fk else "")
     facets = list(dict.fromkeys(frame["_facet"]))[: 2 * MAX_FACETS]
-    palette = _colors(10)
     modes = sorted(frame[curve].astype(str).unique())
-    colors = {m: ONLINE_COLORS.get(m, palette[(4 + i) % 10]) for i, m in enumerate(modes)}
+    colors = dict(zip(modes, _color_map([f"online={m}" for m in modes]).values()))  # as in every online figure
     nrows, ncols = _facet_layout(len(facets), max_cols=5)
     fig, axes = _new(3.3 * ncols + 0.4, 2.7 * nrows + 0.9, nrows, ncols, sharey=True)
     handles = {}
