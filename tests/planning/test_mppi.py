@@ -200,3 +200,20 @@ def test_every_rollout_in_collision_retries_then_brakes():
     # far from it nothing fails and nothing is retried
     u0, rec = c.step(PlannerInput(inp.belief, torch.tensor([[20.0, 3.0]])))
     assert not rec.failed and rec.retries == 0
+
+
+def test_nonfinite_rows_finds_exactly_the_bad_rows_and_survives_overflow():
+    """The controller's non-finite check: None when all is finite, even when a sum
+    overflows (finite 3e38 entries: the per-row fallback finds no bad row); else the rows
+    with a NaN or an inf in any array."""
+    from ducct.planning.controller import _nonfinite_rows
+
+    g = torch.Generator().manual_seed(3)
+    states, risk, cost = torch.randn(6, 5, 3, generator=g), torch.rand(6, 4, generator=g), torch.randn(6, generator=g)
+    assert _nonfinite_rows(cost, states, None, risk) is None
+    big = torch.full((6, 4), 3e38)
+    assert not torch.isfinite(big.sum()) and _nonfinite_rows(big) is None
+    states[1, 2, 0] = float("nan")
+    risk[4, 3] = float("inf")
+    cost[5] = -float("inf")
+    assert _nonfinite_rows(cost, states, risk).tolist() == [False, True, False, False, True, True]
