@@ -23,6 +23,21 @@ def test_rollout_matches_stepwise_integration():
         torch.testing.assert_close(states[:, t + 1], x)
 
 
+def test_rollout_and_step_take_numpy_arrays_too():
+    """The one-tube UT rolls its sigma points out in numpy: the same dynamics as the torch
+    path (float64, to libm rounding), start state kept, broadcast (3,) start."""
+    g = torch.Generator().manual_seed(1)
+    u = torch.randn(7, 40, 2, generator=g, dtype=torch.float64)
+    x0 = torch.tensor([1.0, 2.0, 0.3], dtype=torch.float64)
+    ref = dynamics.rollout(x0, u, 0.05).numpy()
+    got = dynamics.rollout(x0.numpy(), u.numpy(), 0.05)
+    assert isinstance(got, np.ndarray) and got.shape == (7, 41, 3)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+    assert (got[:, 0] == x0.numpy()).all()
+    step = dynamics.step(np.broadcast_to(x0.numpy(), (7, 3)), u[:, 0].numpy(), 0.05)
+    np.testing.assert_allclose(step, got[:, 1], rtol=0, atol=1e-15)
+
+
 def test_unicycle_step_hand_computed():
     # v = 1, omega = 2 for 0.5 s from yaw = pi/2: moves +0.5 in y, yaw += 1
     out = dynamics.step(torch.tensor([0.0, 0.0, math.pi / 2]), torch.tensor([1.0, 2.0]), 0.5)
