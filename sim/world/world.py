@@ -34,6 +34,7 @@ from typing import List
 import numpy as np
 import pymunk
 import pymunk.batch as pb
+from numba import njit
 
 from ducct.messages import CorridorMap, PedestrianPrior, SensorFrame
 from sim.world.robot import DiffDriveRobot, RobotConfig
@@ -122,6 +123,32 @@ class _BodyIO:
         """vel (B, 3): vx, vy, omega per body in native order."""
         self._out.set_float_buf(np.ascontiguousarray(vel, dtype=np.float64).reshape(-1))
         pb.set_space_bodies(self.space, self.WRITE, self._out)
+
+
+@njit(cache=True, nogil=True)
+def _pedestrian_inputs(state, ped_rows, wp, goal_idx, phase, speed, t):
+    """From the bodies' state (B, 6: angle, x, y, vx, vy, omega): the pedestrians' positions,
+    velocities, current waypoints (N, 2) and desired speeds (N,) (0 before their start
+    phase) at time t, in one compiled pass instead of a dozen small numpy ops."""
+    n = ped_rows.shape[0]
+    pos, vel, goals, v0 = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    for i in range(n):
+        b = ped_rows[i]
+        pos[i, 0], pos[i, 1], vel[i, 0], vel[i, 1] = state[b, 1], state[b, 2], state[b, 3], state[b, 4]
+        goals[i, 0], goals[i, 1] = wp[i, goal_idx[i], 0], wp[i, goal_idx[i], 1]
+        v0[i] = speed[i] if t >= phase[i] else 0.0
+    return pos, vel, goals, v0
+
+
+@njit(cache=True, nogil=True)
+def _advance_waypoints(state, ped_rows, wp, goal_idx, n_wp, phase, t, r2):
+    """goal_idx (N,) in place: the next waypoint (cyclic) for each pedestrian within
+    sqrt(r2) of its current one at time t, once past its start phase."""
+    for i in range(ped_rows.shape[0]):
+        b, g = ped_rows[i], goal_idx[i]
+        dx, dy = state[b, 1] - wp[i, g, 0], state[b, 2] - wp[i, g, 1]
+        if dx * dx + dy * dy <= r2 and t >= phase[i]:
+            goal_idx[i] = (g + 1) % n_wp[i]
 
 
 class World:
@@ -272,7 +299,6 @@ class World:
         self.robot.set_command(cmd)
         self.robot_contacts = set()
         n = len(self._bodies)
-        rows = np.arange(n)
         cap = self._speed if sf.speed_cap == "desired" else np.full(n, float(sf.max_speed))
         walls = self._walls64
         io, r = self._io, self._io.robot_row
@@ -284,10 +310,8 @@ class World:
             t_sub = t0 + k * h
             vel_out = state[:, 3:6].copy()
             if n:
-                pos, vel = state[io.ped_rows, 1:3], state[io.ped_rows, 3:5]
-                walking = t_sub >= self._phase
-                goals = self._wp[rows, self._goal_idx]
-                v0 = np.where(walking, self._speed, 0.0)
+                pos, vel, goals, v0 = _pedestrian_inputs(state, io.ped_rows, self._wp, self._goal_idx, self._phase,
+                                                         self._speed, t_sub)
                 vel_out[io.ped_rows, :2] = substep_velocities(pos, vel, goals, v0, walls, state[r, 1:3],
                                                               cfg.ped_radius, sf, h, cap)
             vel_out[r] = self.robot.drive(h, state[r, 3:5], state[r, 0], state[r, 5])
@@ -298,13 +322,9 @@ class World:
             mid = 0.5 * (before[0] + state[r, 0])
             fwd += (state[r, 1] - before[1]) * math.cos(mid) + (state[r, 2] - before[2]) * math.sin(mid)
             self.robot.body.each_arbiter(self._collect_contact)
-            if n:
-                pos = state[io.ped_rows, 1:3]
-                goals = self._wp[rows, self._goal_idx]
-                d = pos - goals
-                reached = (d[:, 0] ** 2 + d[:, 1] ** 2 <= sf.goal_radius**2) & (t_sub + h >= self._phase)
-                if reached.any():
-                    self._goal_idx = np.where(reached, (self._goal_idx + 1) % self._n_wp, self._goal_idx)
+            if n:  # a pedestrian within goal_radius of its waypoint (once walking) heads for the next
+                _advance_waypoints(state, io.ped_rows, self._wp, self._goal_idx, self._n_wp, self._phase,
+                                   t_sub + h, sf.goal_radius**2)
         self._step_idx += 1
         if self.robot_contacts:
             self.robot_contact_steps += 1
