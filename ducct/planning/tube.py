@@ -166,12 +166,9 @@ def robot_tube(
     (mean (T+1, 3), cov (T+1, 3, 3)) float32 on u_prev's device — what
     ``CycleRecord.robot_tube_mean / robot_tube_cov`` hold.
     """
-    dev = u_prev.device
     dtype = u_prev.dtype if u_prev.is_floating_point() else torch.float32
-    x0 = torch.as_tensor(np.asarray(belief.mean, dtype=np.float64) if not torch.is_tensor(belief.mean) else belief.mean)
-    P0 = torch.as_tensor(np.asarray(belief.cov, dtype=np.float64) if not torch.is_tensor(belief.cov) else belief.cov)
-    mean, cov = unscented_tube(x0.to(dev, torch.float64), P0.to(dev, torch.float64), u_prev, dt, **ut_params)
-    return mean.to(dtype), cov.to(dtype)
+    mean, cov = unscented_tube(belief.mean, belief.cov, u_prev, dt, **ut_params)  # float64 inside, either input
+    return mean.to(u_prev.device, dtype), cov.to(u_prev.device, dtype)
 
 
 def robot_position_cov(belief, u_prev: torch.Tensor, dt: float, **ut_params) -> torch.Tensor:

@@ -254,6 +254,8 @@ class World:
         self._ids = np.array([p.id for p in self._peds], dtype=int)
         self._speed = np.array([p.speed for p in self._peds], dtype=float)
         self._phase = np.array([p.phase_s for p in self._peds], dtype=float)
+        sf = cfg.social_force  # the speed cap per pedestrian, fixed for the episode
+        self._cap = self._speed if sf.speed_cap == "desired" else np.full(len(self._peds), float(sf.max_speed))
         self._goal_idx = np.zeros(len(self._peds), dtype=int)
         self._n_wp = np.array([p.waypoints.shape[0] for p in self._peds], dtype=int)
         M = int(self._n_wp.max()) if len(self._peds) else 1
@@ -299,7 +301,6 @@ class World:
         self.robot.set_command(cmd)
         self.robot_contacts = set()
         n = len(self._bodies)
-        cap = self._speed if sf.speed_cap == "desired" else np.full(n, float(sf.max_speed))
         walls = self._walls64
         io, r = self._io, self._io.robot_row
         fwd = 0.0
@@ -313,7 +314,7 @@ class World:
                 pos, vel, goals, v0 = _pedestrian_inputs(state, io.ped_rows, self._wp, self._goal_idx, self._phase,
                                                          self._speed, t_sub)
                 vel_out[io.ped_rows, :2] = substep_velocities(pos, vel, goals, v0, walls, state[r, 1:3],
-                                                              cfg.ped_radius, sf, h, cap)
+                                                              cfg.ped_radius, sf, h, self._cap)
             vel_out[r] = self.robot.drive(h, state[r, 3:5], state[r, 0], state[r, 5])
             io.write_velocities(vel_out)
             self.space.step(h)

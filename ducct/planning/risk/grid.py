@@ -493,12 +493,13 @@ def grid_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGa
             s = math.sqrt(cfg.grid_max_cells / (H * W))
             H, W = max(2, int(H * s)), max(2, int(W * s))
         take = lambda a: a.index_select(0, ta)  # noqa: E731 - (index_select: a plain copy, faster than a[ta])
+        half = take(half_all)
         I, D, h1, h2 = _grid_block(
-            cfg, disk, L, r, H, W, take(ctr_all), take(half_all), take(lam_all), take(cs_all), take(sn_all),
+            cfg, disk, L, r, H, W, take(ctr_all), half, take(lam_all), take(cs_all), take(sn_all),
             take(e1_all), take(e2_all), take(pos_T), peds, take(rel), ta,
         )
         # disk kernel: D is None, int_B k = pi r^2 = M, so M I / D = I
-        P = cg.normalise(I, (4.0 * half_all[ta, 0] * half_all[ta, 1]).view(-1, 1), D)
+        P = cg.normalise(I, (4.0 * half[:, 0] * half[:, 1]).view(-1, 1), D)
         out.index_copy_(0, ta, P.to(dt))
         cells += int(ta.numel()) * H * W
         geo["steps"].append(ta)
