@@ -16,9 +16,11 @@ controller x scenario in this process, one torch thread, and reports per row
 * ``core_Msteps``: the MPPI core's throughput in million rollout-steps per second,
   K * T / (median of rollout + weights), i.e. sampling, clamping, the rollout, the
   softmin and the average, without the critics;
-* ``warmup_s``: with ``--override controller.compile=true``, the wall seconds of a
-  2-s episode run first in the same process, which compiles the kernels (a sweep
-  worker pays this once); later compiles (a new input shape) stay in the timed episode.
+* ``warmup_s``: with ``--override controller.compile=true``, the wall seconds of the
+  same episode run once first in the same process. Every kernel shape the timed episode
+  meets (e.g. a bucket of more than 8 detections) compiles there, so ``rtf`` is a sweep
+  worker's steady state: a worker compiles each shape once, in its first episodes, and
+  runs hundreds. The compiles' cost is ``warmup_s`` minus the episode's own wall time.
 
 Stages are timed by wrapping the episode's components (``world.step`` /
 ``world._sense``, ``localizer.update``, ``tracker.update``, ``predictor.predict``,
@@ -39,7 +41,6 @@ from hydra import compose, initialize_config_dir
 STAGES = ("physics", "sensors", "localization", "tracking", "online", "prediction", "consistency", "controller",
           "other")
 OPTIONAL = ("online",)  # stages only some configurations have (a row without them leaves the cell empty)
-WARMUP_S = 2.0  # [simulated s] with controller.compile=true: an episode that compiles the kernels before the timed one
 
 
 class _Timer:
@@ -71,12 +72,10 @@ def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrid
            f"episode.time_limit_s={sim_s}", *overrides]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = to_config(compose(config_name="config", overrides=ovs))
-        if cfg.controller.compile:
-            warm_cfg = to_config(compose(config_name="config", overrides=[*ovs, f"episode.time_limit_s={WARMUP_S}"]))
     warmup = 0.0
-    if cfg.controller.compile:  # compile the kernels first (a sweep worker does it once), timed apart
+    if cfg.controller.compile:  # the same episode first: every shape compiles there (a sweep worker's steady state)
         t0 = time.perf_counter()
-        warm = Episode(warm_cfg, None)
+        warm = Episode(cfg, None)
         while not warm.done:
             warm.step()
         warmup = time.perf_counter() - t0
