@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from numba import njit
 
 from ducct.estimation.calibration import PredictionCalibration
 from ducct.estimation.tracking import PedestrianTracker, cv_process_noise, cv_transition
@@ -73,32 +74,56 @@ def infer_targets(p: np.ndarray, v: np.ndarray, wp: np.ndarray, M: np.ndarray, c
     |v| >= min_speed; the target is the cheapest segment's end, or the waypoint after it
     when p is already within r_goal of that end.
     """
-    N, Mmax = wp.shape[:2]
-    rows = np.arange(N)[:, None]
-    ia = np.arange(Mmax)[None, :]  # (1, Mmax)
-    ib = (ia + 1) % M[:, None]  # (N, Mmax)
-    valid = ia < np.where(cyclic, M, M - 1)[:, None]
-    A, B = wp[rows, ia], wp[rows, ib]
-    d = B - A
-    L2 = np.maximum(d[..., 0] ** 2 + d[..., 1] ** 2, 1e-12)
-    rel = p[:, None, :] - A
-    s = np.clip((rel[..., 0] * d[..., 0] + rel[..., 1] * d[..., 1]) / L2, 0.0, 1.0)
-    e = rel - s[..., None] * d
-    cost = np.sqrt(e[..., 0] ** 2 + e[..., 1] ** 2)
-    speed = np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2)
-    moving = speed >= min_speed
-    cosang = (d[..., 0] * v[:, None, 0] + d[..., 1] * v[:, None, 1]) / (np.sqrt(L2) * np.where(moving, speed, 1.0)[:, None])
-    cost = cost + np.where(moving[:, None], align_weight * (1.0 - cosang), 0.0)
-    cost = np.where(valid, cost, np.inf)
-    # ties (e.g. beyond the end of a back-and-forth route, both directions of one segment
-    # are equally near) go to the first segment, robustly to rounding
-    k = np.argmax(cost <= cost.min(axis=1, keepdims=True) + 1e-9, axis=1)
-    tgt = ib[np.arange(N), k]
-    # already inside the switching radius of that waypoint: it heads to the next one
-    gap = wp[np.arange(N), tgt] - p
-    inside = (np.sqrt(gap[:, 0] ** 2 + gap[:, 1] ** 2) < r_goal) & (cyclic | (tgt < M - 1))
-    tgt = np.where(inside, (tgt + 1) % M, tgt)
-    return np.where(M > 1, tgt, 0)
+    return _infer_targets(np.ascontiguousarray(p, dtype=float), np.ascontiguousarray(v, dtype=float),
+                          np.ascontiguousarray(wp, dtype=float), np.ascontiguousarray(M, dtype=np.int64),
+                          np.ascontiguousarray(cyclic, dtype=np.bool_), float(r_goal), float(min_speed),
+                          float(align_weight))
+
+
+@njit(cache=True, nogil=True)
+def _infer_targets(p, v, wp, M, cyclic, r_goal, min_speed, align_weight):  # pragma: no cover - compiled
+    """``infer_targets`` in compiled loops, one pedestrian and segment at a time."""
+    N, Mmax = wp.shape[0], wp.shape[1]
+    out = np.zeros(N, dtype=np.int64)
+    cost = np.empty(Mmax)
+    for i in range(N):
+        m = M[i]
+        if m <= 1:
+            continue
+        speed = np.sqrt(v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
+        moving = speed >= min_speed
+        n_seg = m if cyclic[i] else m - 1
+        for a in range(Mmax):
+            b = (a + 1) % m
+            dx, dy = wp[i, b, 0] - wp[i, a, 0], wp[i, b, 1] - wp[i, a, 1]
+            L2 = max(dx * dx + dy * dy, 1e-12)
+            rx, ry = p[i, 0] - wp[i, a, 0], p[i, 1] - wp[i, a, 1]
+            s = min(max((rx * dx + ry * dy) / L2, 0.0), 1.0)
+            ex, ey = rx - s * dx, ry - s * dy
+            c = np.sqrt(ex * ex + ey * ey)
+            if moving:
+                c = c + align_weight * (1.0 - (dx * v[i, 0] + dy * v[i, 1]) / (np.sqrt(L2) * speed))
+            cost[a] = c if a < n_seg else np.inf
+        # ties (e.g. beyond the end of a back-and-forth route, both directions of one segment
+        # are equally near) go to the first segment, robustly to rounding; a NaN cost (as
+        # numpy's min) picks segment 0
+        cmin, nan = np.inf, False
+        for a in range(Mmax):
+            if np.isnan(cost[a]):
+                nan = True
+            elif cost[a] < cmin:
+                cmin = cost[a]
+        k = 0
+        if not nan:
+            while not cost[k] <= cmin + 1e-9:
+                k += 1
+        tgt = (k + 1) % m
+        # already inside the switching radius of that waypoint: it heads to the next one
+        gx, gy = wp[i, tgt, 0] - p[i, 0], wp[i, tgt, 1] - p[i, 1]
+        if np.sqrt(gx * gx + gy * gy) < r_goal and (cyclic[i] or tgt < m - 1):
+            tgt = (tgt + 1) % m
+        out[i] = tgt
+    return out
 
 
 def infer_target(p: np.ndarray, v: np.ndarray, wp: np.ndarray, cyclic: bool, r_goal: float,
@@ -175,55 +200,12 @@ class GoalDirectedPredictor:
         return self._walk(p, v, has, wp, M, cyc, tgt, speed * dt, T, dt)
 
     def _walk(self, p, v, has, wp, M, cyc, tgt, step, T: int, dt: float) -> np.ndarray:
-        """The goal-directed walk of T steps, (N, T, 2), one straight leg at a time.
-
-        Step by step the mean moves min(step, dist) towards its target waypoint and
-        switches to the next one at the start of a step when it is within r_goal (at most
-        one switch per step). On a leg towards a fixed target g from q (D = |g - q|) the
-        position after k moves is g + (q - g) max(D - k step, 0) / D, and the switch comes
-        before move k* = floor((D - r_goal) / step) + 1: so each leg is one vectorised
-        expression over (N, T) and the loop runs once per waypoint switch (a few per
-        2-s horizon) instead of once per step. Pedestrians without a prior walk CV.
-        """
-        N = p.shape[0]
-        rows = np.arange(N)
-        r = float(self.cfg.r_goal)
-        out = p[:, None, :] + v[:, None, :] * (dt * np.arange(1, T + 1))[None, :, None]  # CV everywhere first
-        k_grid = np.arange(1, T + 1)[None, :]  # (1, T): steps 1..T
-        done = np.where(has, 0, T)  # steps written by the walk so far
-        just = np.zeros(N, dtype=bool)  # switched at the start of step `done` (no second check before a move)
-        for _ in range(T + 2 * int(M.max(initial=1))):
-            act = done < T
-            if not act.any():
-                break
-            g = wp[rows, tgt]
-            d = g - p
-            dd = d[:, 0] ** 2 + d[:, 1] ** 2
-            can = (M > 1) & (cyc | (tgt < M - 1))
-            sw = act & can & ~just & (dd < r * r)
-            if sw.any():  # switch at the start of step `done`, before its move
-                tgt = np.where(sw, (tgt + 1) % M, tgt)
-                just = just | sw
-                continue
-            D = np.sqrt(dd)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                k_sw = np.where(can & (step > 0), np.floor((D - r) / np.where(step > 0, step, 1.0)) + 1, np.inf)
-            k_sw = np.maximum(k_sw, 1)  # at least one move on a leg
-            n_mv = np.where(act, np.minimum(k_sw, T - done), 0).astype(int)
-            k = k_grid - done[:, None]  # moves of this leg at each step index
-            on = (k >= 1) & (k <= n_mv[:, None])
-            rem = np.maximum(D[:, None] - k * step[:, None], 0.0)  # distance left after k moves
-            scale = np.where(D > 1e-9, 1.0 / np.where(D > 1e-9, D, 1.0), 0.0)
-            leg = g[:, None, :] - d[:, None, :] * (rem * scale[:, None])[..., None]
-            leg = np.where((D > 1e-9)[:, None, None], leg, p[:, None, :])  # at the target: stays
-            out = np.where(on[..., None], leg, out)
-            last = np.clip(done + n_mv - 1, 0, T - 1)
-            p = np.where((n_mv > 0)[:, None], out[rows, last], p)
-            switch = act & (n_mv == k_sw) & (done + n_mv < T)
-            done = done + n_mv
-            tgt = np.where(switch, (tgt + 1) % M, tgt)
-            just = switch
-        return out
+        """The goal-directed walk of T steps, (N, T, 2): ``_walk_legs`` (compiled)."""
+        return _walk_legs(np.ascontiguousarray(p, dtype=float), np.ascontiguousarray(v, dtype=float),
+                          np.ascontiguousarray(has, dtype=np.bool_), np.ascontiguousarray(wp, dtype=float),
+                          np.ascontiguousarray(M, dtype=np.int64), np.ascontiguousarray(cyc, dtype=np.bool_),
+                          np.ascontiguousarray(tgt, dtype=np.int64), np.ascontiguousarray(step, dtype=float),
+                          int(T), float(dt), float(self.cfg.r_goal), T + 2 * int(M.max(initial=1)))
 
     # -- public -----------------------------------------------------------------------
     def predict_arrays(self, ids: np.ndarray, x: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -254,3 +236,62 @@ class GoalDirectedPredictor:
             mean=torch.as_tensor(mean, dtype=f32).to(dev),
             cov=torch.as_tensor(np.ascontiguousarray(cov), dtype=f32).to(dev),
         )
+
+
+@njit(cache=True, nogil=True)
+def _walk_legs(p, v, has, wp, M, cyc, tgt, step, T, dt, r, max_legs):  # pragma: no cover - compiled
+    """The goal-directed walk of T steps, (N, T, 2), one straight leg at a time.
+
+    p, v (N, 2); has (N,) bool (a prior: else the mean walks CV); wp (N, Mmax, 2) routes,
+    M (N,) their lengths, cyc (N,) cyclic; tgt (N,) the current waypoints; step (N,) the
+    move per step [m]; r the switching radius; at most ``max_legs`` legs + switches.
+
+    Step by step the mean moves min(step, dist) towards its target waypoint and switches to
+    the next one at the start of a step when it is within r (at most one switch per step).
+    On a leg towards a fixed target g from q (D = |g - q|) the position after k moves is
+    g + (q - g) max(D - k step, 0) / D, and the switch comes before move
+    k* = floor((D - r) / step) + 1: so the loop runs once per leg, not once per step.
+    Each pedestrian walks on its own, in compiled loops: numpy's (N, T) form of the same
+    expressions cost 0.3 ms per cycle in small-array overhead."""
+    N = p.shape[0]
+    out = np.empty((N, T, 2))
+    for i in range(N):
+        for k in range(T):  # CV everywhere first
+            tk = dt * (k + 1)
+            out[i, k, 0] = p[i, 0] + v[i, 0] * tk
+            out[i, k, 1] = p[i, 1] + v[i, 1] * tk
+        if not has[i]:
+            continue
+        px, py, ti, m, st = p[i, 0], p[i, 1], tgt[i], M[i], step[i]
+        done, just = 0, False  # steps written so far; switched at the start of step `done`
+        for _ in range(max_legs):
+            if done >= T:
+                break
+            gx, gy = wp[i, ti, 0], wp[i, ti, 1]
+            dx, dy = gx - px, gy - py
+            dd = dx * dx + dy * dy
+            can = m > 1 and (cyc[i] or ti < m - 1)
+            if can and not just and dd < r * r:  # switch at the start of step `done`, before its move
+                ti, just = (ti + 1) % m, True
+                continue
+            D = np.sqrt(dd)
+            k_sw = np.floor((D - r) / st) + 1.0 if can and st > 0 else np.inf
+            k_sw = max(k_sw, 1.0)  # at least one move on a leg
+            n_mv = int(min(k_sw, float(T - done)))
+            scale = 1.0 / D if D > 1e-9 else 0.0
+            for k in range(1, n_mv + 1):
+                j = done + k - 1
+                if D > 1e-9:
+                    rem = max(D - k * st, 0.0)  # distance left after k moves
+                    f = rem * scale
+                    out[i, j, 0], out[i, j, 1] = gx - dx * f, gy - dy * f
+                else:  # at the target: stays
+                    out[i, j, 0], out[i, j, 1] = px, py
+            if n_mv > 0:
+                px, py = out[i, done + n_mv - 1, 0], out[i, done + n_mv - 1, 1]
+            switch = n_mv == k_sw and done + n_mv < T
+            done += n_mv
+            if switch:
+                ti = (ti + 1) % m
+            just = switch
+    return out

@@ -130,6 +130,41 @@ def test_speed_cap_and_cv_fallback_without_a_prior():
     np.testing.assert_allclose(mean[1], [10.0, 10.0] + np.outer(np.arange(1, 11) * DT, [0.3, -0.4]), atol=1e-12)
 
 
+def _walk_step_by_step(p, v, wp, cyclic, tgt, r, max_speed, T, dt):
+    """The predictor's mean as its definition says, one step at a time: at the start of
+    each step switch to the next waypoint once when within r of the target, then move
+    min(|v| dt, distance) towards it."""
+    q, m = np.array(p, float), len(wp)
+    step = min(np.hypot(*v), max_speed) * dt
+    out = np.empty((T, 2))
+    for t in range(T):
+        if m > 1 and (cyclic or tgt < m - 1) and np.hypot(*(wp[tgt] - q)) < r:
+            tgt = (tgt + 1) % m
+        d = wp[tgt] - q
+        dist = np.hypot(*d)
+        if dist > 1e-9:
+            q = q + d / dist * min(step, dist)
+        out[t] = q
+    return out
+
+
+def test_leg_walk_equals_the_step_by_step_walk():
+    """The compiled leg-at-a-time walk against the step-by-step definition, on random
+    routes (cyclic and not, 1-5 waypoints), positions (some inside r_goal) and speeds."""
+    rng = np.random.default_rng(7)
+    for trial in range(300):
+        m = int(rng.integers(1, 6))
+        wp = rng.uniform(0.0, 6.0, (m, 2))
+        cyclic = bool(rng.random() < 0.5)
+        prior = PedestrianPrior(id=1, waypoints=wp, cyclic=cyclic)
+        pred = _predictor(T=40, r_goal=0.3, priors=(prior,))
+        p = wp[rng.integers(m)] + rng.normal(0.0, 0.4 if trial % 4 else 0.1, 2)
+        v = rng.normal(0.0, 1.0, 2) * (0.0 if trial % 10 == 0 else 1.0)
+        mean = pred.propagate_mean(np.array([1]), np.array([[*p, *v]]))[0]
+        ref = _walk_step_by_step(p, v, wp, cyclic, pred.last_targets[1], 0.3, 1.5, 40, DT)
+        np.testing.assert_allclose(mean, ref, atol=1e-9, rtol=0, err_msg=f"trial {trial}")
+
+
 def test_current_waypoint_from_position_and_heading():
     wp = np.array([[7.0, 5.5], [7.0, 0.5]])  # a c9p9 crossing pedestrian
     assert infer_target(np.array([7.0, 3.0]), np.array([0.0, 1.0]), wp, True, 0.3, 0.1, 2.0) == 0
