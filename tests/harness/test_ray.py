@@ -37,7 +37,8 @@ def ray_head(tmp_path):
     """A local Ray head on 127.0.0.1 with a fresh auth token; stopped afterwards."""
     token = tmp_path / "ray_token"
     token.write_text(secrets.token_hex(32))
-    env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(token), "RAY_USAGE_STATS_ENABLED": "0"}
+    # RAY_DEDUP_LOGS=0: Ray would fold the workers' identical "skip (complete)" lines into one
+    env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(token), "RAY_USAGE_STATS_ENABLED": "0", "RAY_DEDUP_LOGS": "0"}
     port = _free_port()
     start = subprocess.run([str(BIN / "ray"), "start", "--head", f"--port={port}", "--node-ip-address=127.0.0.1",
                             "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats"],
@@ -70,4 +71,7 @@ def test_smoke_sweep_on_a_ray_cluster_equals_joblib_and_resumes(ray_head, tmp_pa
         b = pd.read_parquet(tmp_path / "joblib" / run.name / "steps.parquet")
         cols = [c for c in a.columns if not c.endswith("_ms")]
         pd.testing.assert_frame_equal(a[cols], b[cols])
+    # resume: every run is skipped as complete, and its files are left as they were
+    written = {f: f.stat().st_mtime_ns for run in runs for f in (run / "episode.json", run / "steps.parquet")}
     assert _sweep(ray_args, env).count("skip (complete)") == 4
+    assert {f: f.stat().st_mtime_ns for f in written} == written
