@@ -184,11 +184,11 @@ class GoalDirectedPredictor:
 
     # -- mean -----------------------------------------------------------------------
     def propagate_mean(self, ids: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Goal-directed means (N, T, 2) for states x (N, 4); vectorised over pedestrians."""
+        """Goal-directed means (N, T, 2) for states x (N, 4): the waypoint inference and the
+        leg walk, both compiled per pedestrian."""
         cfg = self.cfg
         T, dt = int(cfg.T), float(cfg.dt)
-        N = x.shape[0]
-        p = x[:, :2].astype(float).copy()
+        p = x[:, :2].astype(float)
         v = x[:, 2:4].astype(float)
         speed = np.minimum(np.linalg.norm(v, axis=1), float(cfg.max_speed))
         row = np.array([self._route_row.get(int(i), -1) for i in ids], dtype=int)
@@ -197,15 +197,8 @@ class GoalDirectedPredictor:
         wp, M, cyc = self._routes[r], np.where(has, self._route_len[r], 1), has & self._route_cyclic[r]
         tgt = np.where(has, infer_targets(p, v, wp, M, cyc, cfg.r_goal, cfg.min_speed, cfg.align_weight), 0)
         self.last_targets.update((int(i), int(k)) for i, k in zip(ids[has], tgt[has]))
-        return self._walk(p, v, has, wp, M, cyc, tgt, speed * dt, T, dt)
-
-    def _walk(self, p, v, has, wp, M, cyc, tgt, step, T: int, dt: float) -> np.ndarray:
-        """The goal-directed walk of T steps, (N, T, 2): ``_walk_legs`` (compiled)."""
-        return _walk_legs(np.ascontiguousarray(p, dtype=float), np.ascontiguousarray(v, dtype=float),
-                          np.ascontiguousarray(has, dtype=np.bool_), np.ascontiguousarray(wp, dtype=float),
-                          np.ascontiguousarray(M, dtype=np.int64), np.ascontiguousarray(cyc, dtype=np.bool_),
-                          np.ascontiguousarray(tgt, dtype=np.int64), np.ascontiguousarray(step, dtype=float),
-                          int(T), float(dt), float(self.cfg.r_goal), T + 2 * int(M.max(initial=1)))
+        # float64 / int64 / bool arrays as they are (the compiled walk is typed on them)
+        return _walk_legs(p, v, has, wp, M, cyc, tgt, speed * dt, T, dt, float(cfg.r_goal), T + 2 * int(M.max(initial=1)))
 
     # -- public -----------------------------------------------------------------------
     def predict_arrays(self, ids: np.ndarray, x: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
