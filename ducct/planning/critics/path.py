@@ -50,15 +50,27 @@ def densify(path: torch.Tensor, resolution: float) -> torch.Tensor:
     return path[i] + frac * seg[i]
 
 
+def arc_length(points: torch.Tensor) -> torch.Tensor:
+    """(P, 2) -> (P,) cumulative length along the points from the first (0 there)."""
+    step = torch.linalg.norm(points[1:] - points[:-1], dim=-1)
+    return torch.cat((step.new_zeros(1), torch.cumsum(step, 0)))
+
+
 @dataclass
 class LocalPath:
     """One cycle's pruned path: points (P, 2), valid (P,) bool (False in the lethal zone of
-    a detection), length [m] (Nav2's ``local_path_length``)."""
+    a detection), length [m] (Nav2's ``local_path_length``), cum (P,) the arc length of each
+    point from the first (computed when not given)."""
 
     points: torch.Tensor
     valid: torch.Tensor
     length: float
+    cum: torch.Tensor | None = None
     _furthest: int | None = None
+
+    def __post_init__(self):
+        if self.cum is None:
+            self.cum = arc_length(self.points)
 
     @classmethod
     def from_plan(cls, plan: torch.Tensor, pose_xy: torch.Tensor, prune_distance: float,
@@ -69,15 +81,15 @@ class LocalPath:
         inscribed radius, so Nav2's costmap would not mark those points either."""
         i0 = int(torch.linalg.norm(plan - pose_xy, dim=-1).argmin())
         ahead = plan[i0:]
-        step = torch.linalg.norm(ahead[1:] - ahead[:-1], dim=-1)
-        cum = torch.cat((step.new_zeros(1), torch.cumsum(step, 0)))
-        pts = ahead[: int((cum <= prune_distance + 1e-6).sum())]
+        cum = arc_length(ahead)
+        n = int((cum <= prune_distance + 1e-6).sum())
+        pts = ahead[:n]
         if obstacles.shape[0]:
             valid = torch.cdist(pts, obstacles.to(pts)).min(dim=1).values > blocked_radius
         else:
             valid = torch.ones(pts.shape[0], dtype=torch.bool, device=pts.device)
         length = float(torch.linalg.norm(pts[1:] - pts[:-1], dim=-1).sum())
-        return cls(pts, valid, length)
+        return cls(pts, valid, length, cum[:n])  # a prefix of a cumulative sum is the prefix's own
 
     def furthest_reached(self, states: torch.Tensor) -> int:
         """Nav2's furthest_reached_path_point: over the rollouts, the largest index of the
@@ -180,7 +192,7 @@ class PathAlignCritic(Critic):
             return zero
         pts = lp.points[:-1]  # Nav2's path_segments_count points
         n = pts.shape[0]
-        cum = torch.cat((pts.new_zeros(1), torch.cumsum(torch.linalg.norm(pts[1:] - pts[:-1], dim=-1), 0)))
+        cum = lp.cum[:n]
         idx = torch.arange(n, device=pts.device)
         beyond = (cum > p.occupancy_check_min_distance) & (idx >= furthest) & (idx >= 1)
         check = int(idx[beyond][0]) if bool(beyond.any()) else n
