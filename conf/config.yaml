@@ -19,6 +19,7 @@ defaults:
 seed: 0
 device: cpu          # cpu | cuda | cuda:N
 torch_threads: 1     # bitwise-identical reruns hold for the same thread count
+keep_freed_memory: true  # glibc keeps freed heap blocks for reuse instead of page-faulting them back (sim/harness/process.py)
 memory_budget_gib: 4.0  # a run whose estimated buffers (K x T, particles, logs) exceed it is refused
 
 hydra:

@@ -115,10 +115,9 @@ def report_sweep_progress(sweep_dir: Path, outcome: str) -> None:
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def _task(dcfg: DictConfig) -> bool:
-    import torch
-
     from sim.harness.episode import run_episode
     from sim.harness.log import write_json
+    from sim.harness.process import configure_worker
 
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
@@ -135,7 +134,7 @@ def _task(dcfg: DictConfig) -> bool:
         for name in RUN_FILES:
             (out_dir / name).unlink(missing_ok=True)
     cfg = to_config(dcfg)
-    torch.set_num_threads(cfg.torch_threads)
+    configure_worker(cfg.torch_threads, cfg.keep_freed_memory)
     extra = {**provenance(), "torch_threads": cfg.torch_threads, "seed": cfg.seed, "config_hash": job_hash}
     on_step = None
     if cfg.viewer.live:

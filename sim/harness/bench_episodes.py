@@ -22,6 +22,10 @@ controller x scenario in this process, one torch thread, and reports per row
   worker's steady state: a worker compiles each shape once, in its first episodes, and
   runs hundreds. The compiles' cost is ``warmup_s`` minus the episode's own wall time.
 
+The process's heap policy follows the config's ``keep_freed_memory`` (a worker's, see
+sim/harness/process.py); ``--override keep_freed_memory=false`` times glibc's defaults,
+but only in a fresh process: once set, the policy stays for the process's life.
+
 Stages are timed by wrapping the episode's components (``world.step`` /
 ``world._sense``, ``localizer.update``, ``tracker.update``, ``predictor.predict``,
 ``consistency.add``, ``controller.step``), so the same script times any version of
@@ -37,6 +41,8 @@ from collections import defaultdict
 import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
+
+from sim.harness.process import keep_freed_memory
 
 STAGES = ("physics", "sensors", "localization", "tracking", "online", "prediction", "consistency", "controller",
           "other")
@@ -72,6 +78,8 @@ def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrid
            f"episode.time_limit_s={sim_s}", *overrides]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = to_config(compose(config_name="config", overrides=ovs))
+    if cfg.keep_freed_memory:  # as a ducct-run worker (the threads are --threads)
+        keep_freed_memory()
     warmup = 0.0
     if cfg.controller.compile:  # the same episode first: every shape compiles there (a sweep worker's steady state)
         t0 = time.perf_counter()

@@ -42,6 +42,7 @@ MEANINGS = {
             "identical logs",
     "device": "torch device of the planner: cpu, cuda or cuda:N",
     "torch_threads": "torch intra-op threads; bitwise-identical reruns hold for the same count",
+    "keep_freed_memory": "glibc malloc keeps freed blocks for reuse (no trimming, fixed mmap threshold): no page faults on the per-cycle buffers; results unchanged, a worker keeps its peak heap",
     "controller.name": "vanilla | dra | ducct (chosen by the controller group)",
     "controller.mppi.K": "sampled control sequences (rollouts) per cycle",
     "controller.mppi.T": "horizon steps of each rollout (T · dt = 2 s)",

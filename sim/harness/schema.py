@@ -94,6 +94,7 @@ class Config:
     seed: int = 0
     device: str = "cpu"
     torch_threads: int = 1
+    keep_freed_memory: bool = True  # glibc heap keeps freed blocks (sim/harness/process.py)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     localization: LocalizationConfig = field(default_factory=LocalizationConfig)
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
