@@ -189,14 +189,16 @@ _DISK_SPECTRA: OrderedDict = OrderedDict()  # key -> (up, up, N1, N2 // 2 + 1) c
 _DISK_SPECTRA_MAX = 256
 
 
-def _disk_spectra(k1, k2, m1, m2, N1, N2, r, up, h1, h2) -> torch.Tensor:
+def _disk_spectra(k1, k2, m1, m2, N1, N2, r, up, h1, h2) -> list[tuple[int, int, torch.Tensor]]:
     """Spectra of the cell-area disk kernels (one per step, from the ladder indices k1,
     k2 and sizes h1, h2 (Ta,)) for the circular convolution on (N1, N2): kernel array
-    K[n - m'] = taps[m' - n], flipped, zero-padded, offset 0 rolled to index 0. Cached
-    (LRU, ``_DISK_SPECTRA_MAX`` entries of up^2 N1 (N2/2 + 1) complex values, tens of MB
-    in all) since the box, hence N and h, change slowly; a closed-loop DRA run: median
-    cycle 21 ms instead of 29 ms. Each entry is computed alone, so results do not depend
-    on the cache's history."""
+    K[n - m'] = taps[m' - n], flipped, zero-padded, offset 0 rolled to index 0, as runs
+    [(start, stop, spectrum (up, up, N1, N2 // 2 + 1))] of consecutive steps sharing one
+    (the box grows slowly along the horizon: 1-5 runs per call, never stacked per step).
+    Cached (LRU, ``_DISK_SPECTRA_MAX`` entries of up^2 N1 (N2/2 + 1) complex values, tens
+    of MB in all) since the box, hence N and h, change slowly; a closed-loop DRA run:
+    median cycle 21 ms instead of 29 ms. Each entry is computed alone, so results do not
+    depend on the cache's history."""
     dev, dt = h1.device, h1.dtype
     keys = [(a, b, m1, m2, N1, N2, float(r), int(up), str(dev), dt) for a, b in zip(k1, k2)]
     uniq: dict = {}
@@ -208,13 +210,16 @@ def _disk_spectra(k1, k2, m1, m2, N1, N2, r, up, h1, h2) -> torch.Tensor:
         Kc = torch.nn.functional.pad(taps.flip(-1, -2), (0, N2 - 2 * m2 - 1, 0, N1 - 2 * m1 - 1))
         Kc = torch.roll(Kc, shifts=(-m1, -m2), dims=(-2, -1))
         _DISK_SPECTRA[key] = torch.fft.rfft2(Kc)[0]
-    out = []
-    for key in keys:
-        _DISK_SPECTRA.move_to_end(key)
-        out.append(_DISK_SPECTRA[key])
+    runs = []
+    for i, key in enumerate(keys):
+        if i == 0 or key != keys[i - 1]:
+            _DISK_SPECTRA.move_to_end(key)
+            runs.append((i, i + 1, _DISK_SPECTRA[key]))
+        else:
+            runs[-1] = (runs[-1][0], i + 1, runs[-1][2])
     while len(_DISK_SPECTRA) > _DISK_SPECTRA_MAX:
         _DISK_SPECTRA.popitem(last=False)
-    return torch.stack(out)
+    return runs
 
 
 def _bilinear_sublattice(J: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor, up: int, H: int, W: int) -> torch.Tensor:
@@ -228,14 +233,18 @@ def _bilinear_sublattice(J: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor, up
     j0 = fj.floor().clamp(max=up * W - 2)
     wi = (fi - i0).unsqueeze(1)
     wj = (fj - j0).unsqueeze(1)
-    i0, j0 = i0.long(), j0.long()
-    flat = J.reshape(Ta, C, -1)
     # fine index i -> (sub-shift i % up, node i // up): row part (i % up) up N1 N2 + (i // up) N2,
-    # column part (j % up) N1 N2 + j // up, each taken once for i0, i0 + 1 (j0, j0 + 1)
-    rows = [(i % up) * (up * N1 * N2) + (i // up) * N2 for i in (i0, i0 + 1)]
-    cols = [(j % up) * (N1 * N2) + j // up for j in (j0, j0 + 1)]
-    pts = torch.cat((rows[0] + cols[0], rows[0] + cols[1], rows[1] + cols[0], rows[1] + cols[1]), dim=1)
-    v = flat.gather(2, pts.unsqueeze(1).expand(Ta, C, -1))
+    # column part (j % up) N1 N2 + j // up, for i0, i0 + 1 (j0, j0 + 1) at once. Float
+    # arithmetic on whole numbers below 2^24 (up^2 N1 N2 is) is exact: the same offsets as
+    # integer % and //, at a fraction of their cost, cast to long once.
+    ii = torch.stack((i0, i0 + 1))  # (2, Ta, K)
+    jj = torch.stack((j0, j0 + 1))
+    qi, qj = torch.floor(ii / up), torch.floor(jj / up)
+    rows = (ii - up * qi) * float(up * N1 * N2) + qi * float(N2)
+    cols = (jj - up * qj) * float(N1 * N2) + qj
+    pts = (rows.unsqueeze(1) + cols.unsqueeze(0)).long()  # (i edge, j edge, Ta, K)
+    pts = pts.permute(2, 0, 1, 3).reshape(Ta, 1, 4 * fi.shape[1])  # per step: (i0,j0) (i0,j1) (i1,j0) (i1,j1)
+    v = J.reshape(Ta, C, -1).gather(2, pts.expand(Ta, C, -1))
     K = fi.shape[1]
     return (1 - wi) * ((1 - wj) * v[..., :K] + wj * v[..., K : 2 * K]) + wi * ((1 - wj) * v[..., 2 * K : 3 * K] + wj * v[..., 3 * K :])
 
@@ -434,8 +443,10 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
             m1 = int(math.ceil(r / float(h1.min()) + 1.0))
             m2 = int(math.ceil(r / float(h2.min()) + 1.0))
             N1, N2 = _fft_size(max(H + _FFT_PAD, 2 * m1 + 1)), _fft_size(max(W + _FFT_PAD, 2 * m2 + 1))
-            kspec = _disk_spectra(k1, k2, m1, m2, N1, N2, r, up, h1, h2)  # (Ta, up, up, N1, N2 // 2 + 1)
-            spec = torch.fft.rfft2(fC, s=(N1, N2))[:, :, None, None] * kspec.unsqueeze(1)
+            F = torch.fft.rfft2(fC, s=(N1, N2))[:, :, None, None]  # (Ta, C, 1, 1, N1, N2 // 2 + 1)
+            spec = F.new_empty(Ta, F.shape[1], up, up, N1, F.shape[-1])
+            for a, b, kspec in _disk_spectra(k1, k2, m1, m2, N1, N2, r, up, h1, h2):  # kspec (up, up, N1, N2 // 2 + 1)
+                torch.mul(F[a:b], kspec, out=spec[a:b])
             # irfft2 as its two passes (c2c over rows, then c2r): the same arithmetic,
             # bitwise equal, and 3x faster in float32 on torch's CPU backend, whose fused
             # multi-dim c2r copies its input
