@@ -298,9 +298,9 @@ def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, s
     A = lognorm - 0.5 * M11.unsqueeze(-1) * d1 * d1  # (Ta, Nr, H)
     B = -0.5 * M22.unsqueeze(-1) * d2 * d2  # (Ta, Nr, W)
     if separable:
-        E1 = A.exp().reshape(Ta * Nr, H, 1)
-        E2 = B.exp().reshape(Ta * Nr, 1, W)
-        om = torch.baddbmm(E1.new_ones(1, 1, 1), E1, E2, alpha=-1.0)  # 1 - p in one pass
+        E1 = A.exp().unsqueeze(-1)  # (Ta, Nr, H, 1)
+        E2 = B.exp().unsqueeze(-2)  # (Ta, Nr, 1, W)
+        om = torch.mul(E1, E2).neg_().add_(1.0)  # 1 - p
     else:
         C = -M12.unsqueeze(-1) * d1
         left = torch.stack((A, torch.ones_like(A), C), dim=-1).reshape(Ta * Nr, H, 3)
