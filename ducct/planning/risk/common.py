@@ -16,8 +16,10 @@ PED_VAR_FLOOR = 1e-8  # [m^2]: a zero pedestrian covariance becomes a 0.1 mm Gau
 def rollout_boxes(positions: torch.Tensor, inflate: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-step box spanned by all rollouts, inflated (paper Sec. IV-C).
 
-    positions (K, T, 2) -> lo (T, 2), hi (T, 2)."""
-    return positions.amin(dim=0) - inflate, positions.amax(dim=0) + inflate
+    positions (K, T, 2) -> lo (T, 2), hi (T, 2). (aminmax: one pass over the strided
+    rollout view, half the time of amin + amax; min and max are exact either way.)"""
+    lo, hi = torch.aminmax(positions, dim=0)
+    return lo - inflate, hi + inflate
 
 
 @dataclass
