@@ -1,7 +1,7 @@
 """Per-process settings of a run's worker: torch threads and glibc's heap policy.
 
-A CPU control cycle allocates and frees tensors of 0.1-2 MB every few microseconds (the
-risk grid's FFT buffers, the (K, T) critic temporaries). glibc's default malloc serves
+A CPU control cycle allocates and frees tensors of 0.1-2 MB dozens of times (the risk
+grid's FFT buffers, the (K, T) critic temporaries). glibc's default malloc serves
 blocks above its dynamic mmap threshold with mmap and hands them back on free, and trims
 the heap top back to the kernel whenever more than its trim threshold is free. Either way
 the next allocation of that size touches fresh pages: one page fault per 4 KiB, which is
