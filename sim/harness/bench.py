@@ -32,6 +32,7 @@ from ducct.messages import CorridorMap, PlannerInput, PoseBelief, PredictionTube
 from ducct.planning.controller import Controller
 from ducct.planning.risk import RiskConfig, estimate_risk
 from sim.harness.app import CONF_DIR
+from sim.harness.process import keep_freed_memory
 from sim.harness.schema import Config, register_configs, to_config
 
 
@@ -192,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     if args.episodes:
-        return _episodes(args)
+        return _episodes(args)  # each episode applies its config's keep_freed_memory
+    keep_freed_memory()  # the cycle rows run under a ducct-run worker's heap policy too
     register_configs()
     try:
         controllers, estimators, models = _csv(args.controllers), _csv(args.estimators), _csv(args.models)

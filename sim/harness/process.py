@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import platform
 
 import torch
@@ -26,20 +27,14 @@ _M_MMAP_THRESHOLD = -3
 _MMAP_THRESHOLD_MAX = 32 * 1024 * 1024  # glibc's upper limit on 64-bit (4 * 1024 * 1024 * sizeof(long))
 _TRIM_NEVER = 2**31 - 1  # mallopt takes an int
 
-_applied: list[bool] = []
-
-
+@functools.cache  # once per process: the policy is process-wide
 def keep_freed_memory() -> bool:
     """Set glibc's heap to keep freed blocks (see the module docstring). Returns whether
     it took effect: False where the C library is not glibc (macOS, musl), a no-op."""
-    if _applied:
-        return _applied[0]
-    ok = False
-    if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        ok = bool(libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)) and bool(libc.mallopt(_M_TRIM_THRESHOLD, _TRIM_NEVER))
-    _applied.append(ok)
-    return ok
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return False
+    libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+    return bool(libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)) and bool(libc.mallopt(_M_TRIM_THRESHOLD, _TRIM_NEVER))
 
 
 def configure_worker(torch_threads: int, keep_freed: bool = True) -> None:

@@ -50,10 +50,14 @@ def densify(path: torch.Tensor, resolution: float) -> torch.Tensor:
     return path[i] + frac * seg[i]
 
 
+def _cumulative(step: torch.Tensor) -> torch.Tensor:
+    """Segment lengths (P - 1,) -> (P,) arc length from the first point (0 there)."""
+    return torch.cat((step.new_zeros(1), torch.cumsum(step, 0)))
+
+
 def arc_length(points: torch.Tensor) -> torch.Tensor:
     """(P, 2) -> (P,) cumulative length along the points from the first (0 there)."""
-    step = torch.linalg.norm(points[1:] - points[:-1], dim=-1)
-    return torch.cat((step.new_zeros(1), torch.cumsum(step, 0)))
+    return _cumulative(torch.linalg.norm(points[1:] - points[:-1], dim=-1))
 
 
 @dataclass
@@ -81,14 +85,15 @@ class LocalPath:
         inscribed radius, so Nav2's costmap would not mark those points either."""
         i0 = int(torch.linalg.norm(plan - pose_xy, dim=-1).argmin())
         ahead = plan[i0:]
-        cum = arc_length(ahead)
+        step = torch.linalg.norm(ahead[1:] - ahead[:-1], dim=-1)  # segment lengths, once for cum and length
+        cum = _cumulative(step)
         n = int((cum <= prune_distance + 1e-6).sum())
         pts = ahead[:n]
         if obstacles.shape[0]:
             valid = torch.cdist(pts, obstacles.to(pts)).min(dim=1).values > blocked_radius
         else:
             valid = torch.ones(pts.shape[0], dtype=torch.bool, device=pts.device)
-        length = float(torch.linalg.norm(pts[1:] - pts[:-1], dim=-1).sum())
+        length = float(step[: n - 1].sum())  # the kept points' segments
         return cls(pts, valid, length, cum[:n])  # a prefix of a cumulative sum is the prefix's own
 
     def furthest_reached(self, states: torch.Tensor) -> int:

@@ -227,6 +227,7 @@ def _bilinear_sublattice(J: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor, up
     up n + s, stored as J (Ta, C, up, up, N1, N2) (no interleaving copy). fi, fj (Ta, K)
     fine fractional indices -> (Ta, C, K)."""
     Ta, C, _, _, N1, N2 = J.shape
+    K = fi.shape[1]
     fi = fi.clamp(0.0, up * H - 1.0)
     fj = fj.clamp(0.0, up * W - 1.0)
     i0 = fi.floor().clamp(max=up * H - 2)
@@ -243,9 +244,8 @@ def _bilinear_sublattice(J: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor, up
     rows = (ii - up * qi) * float(up * N1 * N2) + qi * float(N2)
     cols = (jj - up * qj) * float(N1 * N2) + qj
     pts = (rows.unsqueeze(1) + cols.unsqueeze(0)).long()  # (i edge, j edge, Ta, K)
-    pts = pts.permute(2, 0, 1, 3).reshape(Ta, 1, 4 * fi.shape[1])  # per step: (i0,j0) (i0,j1) (i1,j0) (i1,j1)
+    pts = pts.permute(2, 0, 1, 3).reshape(Ta, 1, 4 * K)  # per step: (i0,j0) (i0,j1) (i1,j0) (i1,j1)
     v = J.reshape(Ta, C, -1).gather(2, pts.expand(Ta, C, -1))
-    K = fi.shape[1]
     return (1 - wi) * ((1 - wj) * v[..., :K] + wj * v[..., K : 2 * K]) + wi * ((1 - wj) * v[..., 2 * K : 3 * K] + wj * v[..., 3 * K :])
 
 
