@@ -17,7 +17,6 @@ import numpy as np
 import torch
 
 from ducct.messages import CorridorMap, CycleRecord, PlannerInput
-from ducct.planning import dynamics
 from ducct.planning.critics import CRITICS, RolloutBatch
 from ducct.planning.critics.path import LocalPath, PathConfig, densify
 from ducct.planning.mppi import Mppi, MppiConfig
@@ -35,8 +34,8 @@ class ControllerConfig:
     belief, DUCCT); ``failure_tolerance_s``: Nav2
     controller server's ``failure_tolerance`` (nav2_bringup's 0.3 s; -1 = never abort): how
     long consecutive failed cycles (every rollout in collision, see ``Controller.step``)
-    may last before the episode ends as ``aborted``; ``compile``: run the critic kernels
-    that measurably gain from it (costmap, path align) through torch.compile
+    may last before the episode ends as ``aborted``; ``compile``: run the kernels that
+    measurably gain from it (the rollouts, costmap, path align) through torch.compile
     (``ducct.planning.kernels``: faster cycles after a one-off compile per process, the
     same results to float rounding)."""
 
@@ -74,7 +73,7 @@ class Controller:
         self.device = torch.device(device)
         if generator is None:
             generator = torch.Generator(device=self.device).manual_seed(0)
-        self.mppi = Mppi(cfg.mppi, self.device, generator)
+        self.mppi = Mppi(cfg.mppi, self.device, generator, compile=cfg.compile)
         self.goal = torch.as_tensor(np.asarray(goal, dtype=np.float32)[:2], device=self.device)
         # (M, 2) a Nav2-like plan: a point every cfg.path.resolution metres
         self.plan = densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
@@ -171,7 +170,7 @@ class Controller:
         reset = _nonfinite_rows(u_star.reshape(1, -1), weights.reshape(1, -1)) is not None
         if reset:  # a non-finite optimum: brake from the last command and restart the warm start
             u0, u_star, weights = self.mppi.reset_to_braking(u_prev)
-        nominal = dynamics.rollout(x0, u_star[None], self.cfg.mppi.dt)[0]
+        nominal = self.mppi.rollout(x0, u_star[None])[0]
         p_exec = float((weights * batch.risk[:, 0]).sum()) if batch.risk is not None and not batch.failed \
             else float("nan")
         u0_np = u0.cpu().numpy().astype(np.float64)

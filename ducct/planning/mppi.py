@@ -8,6 +8,7 @@ clamped sequences is itself within the (convex) limits, so u*_0 needs no extra c
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,9 +74,18 @@ def clamp_sequences(u: torch.Tensor, u_prev: torch.Tensor, cfg: MppiConfig) -> t
     if u.device.type == "cpu" and u.dtype in (torch.float32, torch.float64):
         un = u.detach().contiguous().numpy()
         out = torch.empty_like(u)
-        _clamp_cpu(un, u_prev.detach().to(u).numpy(), *(np.array(x, dtype=un.dtype) for x in (lo, hi, du)), out.numpy())
+        _clamp_cpu(un, u_prev.detach().to(u).numpy(), *_bounds(lo, hi, du, un.dtype), out.numpy())
         return out
     return _clamp_torch(u, u_prev, lo, hi, du)
+
+
+@functools.cache
+def _bounds(lo, hi, du, dtype) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lo, hi, du) as read-only arrays of ``dtype`` (the same for every cycle)."""
+    out = tuple(np.array(x, dtype=dtype) for x in (lo, hi, du))
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def _clamp_torch(u: torch.Tensor, u_prev: torch.Tensor, lo, hi, du) -> torch.Tensor:
@@ -93,15 +103,18 @@ def _clamp_torch(u: torch.Tensor, u_prev: torch.Tensor, lo, hi, du) -> torch.Ten
 @njit(cache=True, nogil=True)
 def _clamp_cpu(u, u_prev, lo, hi, du, out):  # pragma: no cover - compiled
     """The recurrence of ``clamp_sequences`` on arrays u, out (B, T, 2); u_prev, lo, hi,
-    du (2,), all of u's dtype (the torch path's bound tensors are rounded the same way)."""
-    for c in range(2):
-        lo_c, hi_c, du_c = lo[c], hi[c], du[c]
-        for b in range(u.shape[0]):
-            prev = u_prev[c]
-            for t in range(u.shape[1]):
-                x = min(max(u[b, t, c], prev - du_c), prev + du_c)
-                prev = min(max(x, lo_c), hi_c)
-                out[b, t, c] = prev
+    du (2,), all of u's dtype (the torch path's bound tensors are rounded the same way).
+    Both channels in one pass: two independent chains per step, memory read once."""
+    lo0, lo1, hi0, hi1, du0, du1 = lo[0], lo[1], hi[0], hi[1], du[0], du[1]
+    for b in range(u.shape[0]):
+        p0, p1 = u_prev[0], u_prev[1]
+        for t in range(u.shape[1]):
+            x0 = min(max(u[b, t, 0], p0 - du0), p0 + du0)
+            x1 = min(max(u[b, t, 1], p1 - du1), p1 + du1)
+            p0 = min(max(x0, lo0), hi0)
+            p1 = min(max(x1, lo1), hi1)
+            out[b, t, 0] = p0
+            out[b, t, 1] = p1
 
 
 def softmin_weights(cost: torch.Tensor, valid: torch.Tensor, temperature: float) -> torch.Tensor:
@@ -129,11 +142,17 @@ class Mppi:
     (total cost (K,), reject (K,) bool, risk (K,T) or None).
     """
 
-    def __init__(self, cfg: MppiConfig, device: str | torch.device, generator: torch.Generator):
+    def __init__(self, cfg: MppiConfig, device: str | torch.device, generator: torch.Generator,
+                 compile: bool = False):
         self.cfg = cfg
+        self.compile = compile  # the rollout through torch.compile (controller.compile)
         self.device = torch.device(device)
         self.gen = generator
         self.noise_std = torch.tensor(cfg.noise_std, dtype=torch.float32, device=self.device)
+        # (T, 2) copies: broadcasting a (2,) vector over (K, T, 2) runs torch's CPU kernels two
+        # elements at a time; a (T, 2) operand coalesces with the rows (the same products)
+        self._std_rows = self.noise_std.expand(cfg.T, 2).contiguous()
+        self._var_rows = torch.clamp(self._std_rows**2, min=1e-9)
         self.reset()
 
     def reset(self) -> None:
@@ -157,15 +176,14 @@ class Mppi:
     def sample(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Perturbed, clamped sequences (K, T, 2) and the raw perturbation (K, T, 2)."""
         cfg = self.cfg
-        eps = torch.randn(cfg.K, cfg.T, 2, generator=self.gen, device=self.device) * self.noise_std
+        eps = torch.randn(cfg.K, cfg.T, 2, generator=self.gen, device=self.device) * self._std_rows
         eps[0] = 0.0  # keep the warm start itself among the samples
         u = clamp_sequences(self.u_nominal + eps, self.u_prev, cfg)
         return u, eps
 
     def control_cost(self, eps: torch.Tensor) -> torch.Tensor:
         """Nav2's gamma * sum_t u_nom^T Sigma^-1 eps. (K,)."""
-        var = torch.clamp(self.noise_std**2, min=1e-9)
-        return self.cfg.gamma * (self.u_nominal[None] * eps / var).sum(dim=(1, 2))
+        return self.cfg.gamma * (self.u_nominal[None] * eps / self._var_rows).sum(dim=(1, 2))
 
     def update(self, u: torch.Tensor, cost: torch.Tensor, reject: torch.Tensor,
                risk: torch.Tensor | None, collide: torch.Tensor | None = None
@@ -208,5 +226,5 @@ class Mppi:
         return u_star[0].clone(), u_star, torch.zeros(self.cfg.K, device=self.device)
 
     def rollout(self, x0: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        """(K, T, 2) controls from pose x0 (3,) -> (K, T+1, 3)."""
-        return dynamics.rollout(x0, u, self.cfg.dt)
+        """(B, T, 2) controls from pose x0 (3,) -> (B, T+1, 3)."""
+        return dynamics.rollout(x0, u, self.cfg.dt, compiled=self.compile)
