@@ -127,13 +127,18 @@ class Controller:
             timings[key] = timings.get(key, 0.0) + (time.perf_counter() - tc) * 1e3
         return batch, costs
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def step(self, inp: PlannerInput) -> tuple[np.ndarray, CycleRecord]:
         """One cycle. As Nav2's optimizer: when every rollout is in collision (the costmap
         critic's ``batch.failed``), reset the warm start and resample, up to
         ``mppi.retry_attempt_limit`` times; if it still fails, the command is a braking
         step (Nav2's controller server publishes zero velocity on NoValidControl) and the
-        record says ``failed`` (its p_exec is NaN: no weighted rollout was executed)."""
+        record says ``failed`` (its p_exec is NaN: no weighted rollout was executed).
+
+        It runs under ``torch.inference_mode`` (less per-op and per-compiled-call overhead
+        than ``no_grad``; the same kernels, so the same numbers): the record's tensors and
+        the new warm start are inference tensors, readable anywhere but writable in place
+        only inside inference mode (assign new tensors instead, as ``ducct-bench`` does)."""
         timings: dict[str, float] = {}
         t_start = time.perf_counter()
         x0 = torch.as_tensor(np.asarray(inp.belief.mean, dtype=np.float32), device=self.device)

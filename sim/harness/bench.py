@@ -95,8 +95,7 @@ def bench_row(controller: str, estimator: str, model: str, K: int, n_peds: int, 
     gen = torch.Generator(device=device).manual_seed(0)
     ctrl = Controller(cfg.controller, CorridorMap.rectangle(40, 6), [38.0, 3.0], [[2.0, 3.0], [38.0, 3.0]],
                       device=device, generator=gen)
-    ctrl.mppi.u_nominal[:, 0] = 0.8
-    ctrl.mppi.u_prev[0] = 0.8
+    cruise = torch.tensor([0.8, 0.0], device=device)  # the warm start every cycle begins from
     belief = PoseBelief(np.array([12.0, 3.0, 0.0]), np.diag([0.05, 0.01, 0.003]))
     inp = PlannerInput(belief, tube.current, tube if cfg.controller.use_risk else None)
     stash: dict = {}
@@ -111,9 +110,9 @@ def bench_row(controller: str, estimator: str, model: str, K: int, n_peds: int, 
     record = None
     for i in range(warmup + cycles):
         # the same input every cycle: reset the warm start so each cycle sees the same rollout spread
-        ctrl.mppi.u_nominal[:] = 0.0
-        ctrl.mppi.u_nominal[:, 0] = 0.8
-        ctrl.mppi.u_prev[:] = torch.tensor([0.8, 0.0])
+        # (new tensors: the step's own are inference tensors, not writable outside it)
+        ctrl.mppi.u_nominal = cruise.expand(T, 2).clone()
+        ctrl.mppi.u_prev = cruise.clone()
         if device.startswith("cuda"):
             torch.cuda.synchronize()
         t0 = time.perf_counter()
