@@ -34,8 +34,8 @@ class ControllerConfig:
     belief, DUCCT); ``failure_tolerance_s``: Nav2
     controller server's ``failure_tolerance`` (nav2_bringup's 0.3 s; -1 = never abort): how
     long consecutive failed cycles (every rollout in collision, see ``Controller.step``)
-    may last before the episode ends as ``aborted``; ``compile``: run the kernels that
-    measurably gain from it (the rollouts, costmap, path align) through torch.compile
+    may last before the episode ends as ``aborted``; ``compile``: run the critic kernels
+    that measurably gain from it (costmap, path align) through torch.compile
     (``ducct.planning.kernels``: faster cycles after a one-off compile per process, the
     same results to float rounding)."""
 
@@ -73,7 +73,7 @@ class Controller:
         self.device = torch.device(device)
         if generator is None:
             generator = torch.Generator(device=self.device).manual_seed(0)
-        self.mppi = Mppi(cfg.mppi, self.device, generator, compile=cfg.compile)
+        self.mppi = Mppi(cfg.mppi, self.device, generator)
         self.goal = torch.as_tensor(np.asarray(goal, dtype=np.float32)[:2], device=self.device)
         # (M, 2) a Nav2-like plan: a point every cfg.path.resolution metres
         self.plan = densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),

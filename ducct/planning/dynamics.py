@@ -10,8 +10,6 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ducct.planning.kernels import kernel
-
 
 def _ops(a):
     """(cat, cumsum, cos, sin, stack) of a's array library, numpy or torch (positional
@@ -29,15 +27,12 @@ def step(state, u, dt: float):
     return stack((state[..., 0] + v * cos(yaw) * dt, state[..., 1] + v * sin(yaw) * dt, yaw + w * dt), -1)
 
 
-@kernel
 def rollout(x0, controls, dt: float):
     """Roll out control sequences without a Python loop over time.
 
     x0: (3,) or (B, 3) start state(s); controls: (B, T, 2), torch tensors or numpy
     arrays (the one-tube's 7 sigma points run in numpy: less per-op overhead).
     Returns states (B, T+1, 3) with states[:, 0] = x0.
-    ``rollout(..., compiled=True)`` runs it through torch.compile (torch tensors only,
-    ``controller.compile``): one fused loop instead of a dozen ops, equal to float rounding.
     """
     B, T, _ = controls.shape
     cat, cumsum, cos, sin, stack = _ops(controls)

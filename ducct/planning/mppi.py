@@ -142,10 +142,8 @@ class Mppi:
     (total cost (K,), reject (K,) bool, risk (K,T) or None).
     """
 
-    def __init__(self, cfg: MppiConfig, device: str | torch.device, generator: torch.Generator,
-                 compile: bool = False):
+    def __init__(self, cfg: MppiConfig, device: str | torch.device, generator: torch.Generator):
         self.cfg = cfg
-        self.compile = compile  # the rollout through torch.compile (controller.compile)
         self.device = torch.device(device)
         self.gen = generator
         self.noise_std = torch.tensor(cfg.noise_std, dtype=torch.float32, device=self.device)
@@ -227,4 +225,4 @@ class Mppi:
 
     def rollout(self, x0: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """(B, T, 2) controls from pose x0 (3,) -> (B, T+1, 3)."""
-        return dynamics.rollout(x0, u, self.cfg.dt, compiled=self.compile)
+        return dynamics.rollout(x0, u, self.cfg.dt)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from ducct.planning import dynamics, kernels
+from ducct.planning import kernels
 from ducct.planning.critics.nav import PAD_FAR, costmap_cost
 from ducct.planning.critics.path import align_cost
 from ducct.planning.kernels import Kernel, pad_rows
@@ -59,19 +59,6 @@ def test_compiled_path_align_equals_eager():
     valid = torch.rand(51, generator=g) > 0.2
     torch.testing.assert_close(align_cost(states, pts, cum, valid, 4, compiled=True), align_cost(states, pts, cum, valid, 4),
                                rtol=1e-5, atol=1e-6)
-
-
-@pytest.mark.slow
-def test_compiled_rollout_equals_eager():
-    """The K rollouts and the one nominal sequence (two shapes, one compile each)."""
-    g = torch.Generator().manual_seed(4)
-    x0 = torch.tensor([1.0, 3.0, 0.4])
-    for B in (64, 1):
-        u = torch.randn(B, 40, 2, generator=g) * torch.tensor([0.5, 1.0])
-        eager = dynamics.rollout(x0, u, 0.05)
-        compiled = dynamics.rollout(x0, u, 0.05, compiled=True)
-        assert compiled.shape == (B, 41, 3) and torch.equal(compiled[:, 0], x0.expand(B, 3))
-        torch.testing.assert_close(compiled, eager, rtol=1e-5, atol=1e-5)
 
 
 def test_compile_failure_falls_back_to_eager(monkeypatch):
