@@ -138,7 +138,7 @@ class Controller:
         It runs under ``torch.inference_mode`` (less per-op and per-compiled-call overhead
         than ``no_grad``; the same kernels, so the same numbers): the record's tensors and
         the new warm start are inference tensors, readable anywhere but writable in place
-        only inside inference mode (assign new tensors instead, as ``ducct-bench`` does)."""
+        only inside inference mode (``Mppi.set_warm_start`` sets a warm start from outside)."""
         timings: dict[str, float] = {}
         t_start = time.perf_counter()
         x0 = torch.as_tensor(np.asarray(inp.belief.mean, dtype=np.float32), device=self.device)

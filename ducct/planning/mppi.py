@@ -157,6 +157,12 @@ class Mppi:
         self.u_nominal = torch.zeros(self.cfg.T, 2, device=self.device)
         self.u_prev = torch.zeros(2, device=self.device)
 
+    def set_warm_start(self, u_nominal: torch.Tensor, u_prev: torch.Tensor) -> None:
+        """Warm start := u_nominal (T, 2), last command := u_prev (2,), as copies (the
+        controller's own are inference tensors after a step, not writable in place)."""
+        self.u_nominal = u_nominal.to(self.u_nominal).expand(self.cfg.T, 2).clone()
+        self.u_prev = u_prev.to(self.u_prev).reshape(2).clone()
+
     def soft_reset(self) -> None:
         """Nav2's fallback reset: drop the warm start (zero sequence). The last command
         stays, as it is the robot's speed the acceleration limits act from."""

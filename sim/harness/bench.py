@@ -110,9 +110,7 @@ def bench_row(controller: str, estimator: str, model: str, K: int, n_peds: int, 
     record = None
     for i in range(warmup + cycles):
         # the same input every cycle: reset the warm start so each cycle sees the same rollout spread
-        # (new tensors: the step's own are inference tensors, not writable outside it)
-        ctrl.mppi.u_nominal = cruise.expand(T, 2).clone()
-        ctrl.mppi.u_prev = cruise.clone()
+        ctrl.mppi.set_warm_start(cruise, cruise)
         if device.startswith("cuda"):
             torch.cuda.synchronize()
         t0 = time.perf_counter()

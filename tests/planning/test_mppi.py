@@ -232,3 +232,21 @@ def test_nonfinite_rows_finds_exactly_the_bad_rows_and_survives_overflow():
     risk[4, 3] = float("inf")
     cost[5] = -float("inf")
     assert _nonfinite_rows(cost, states, risk).tolist() == [False, True, False, False, True, True]
+
+
+def test_set_warm_start_after_a_step_gives_writable_copies():
+    """Controller.step runs under inference mode, so the warm start it leaves cannot be
+    written in place from outside; set_warm_start installs ordinary copies."""
+    from ducct.planning.controller import Controller, ControllerConfig
+    c = Controller(ControllerConfig(mppi=MppiConfig(K=16, T=6)), CorridorMap.rectangle(40, 6), [38.0, 3.0],
+                   [[2.0, 3.0], [38.0, 3.0]], generator=torch.Generator().manual_seed(0))
+    c.step(PlannerInput(PoseBelief(np.array([10.0, 3.0, 0.0]), np.zeros((3, 3))), torch.zeros(0, 2)))
+    assert c.mppi.u_nominal.is_inference()
+    with pytest.raises(RuntimeError, match="Inplace update to inference tensor"):
+        c.mppi.u_nominal[:] = 0.0
+    cruise = torch.tensor([0.8, 0.1])
+    c.mppi.set_warm_start(cruise, cruise)
+    assert not c.mppi.u_nominal.is_inference() and c.mppi.u_nominal.shape == (6, 2)
+    assert torch.equal(c.mppi.u_nominal, cruise.expand(6, 2)) and torch.equal(c.mppi.u_prev, cruise)
+    c.mppi.u_nominal[0, 0] = 0.5  # writable, and not an alias of the argument
+    assert float(cruise[0]) == pytest.approx(0.8)

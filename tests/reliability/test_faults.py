@@ -89,7 +89,7 @@ def test_nonfinite_warm_start_is_reset_to_braking():
         ep.step()
     ctrl = ep.controller
     u_prev = ctrl.mppi.u_prev.clone()
-    ctrl.mppi.u_nominal = torch.full_like(ctrl.mppi.u_nominal, float("nan"))  # a step's own are inference tensors
+    ctrl.mppi.set_warm_start(torch.full_like(ctrl.mppi.u_nominal, float("nan")), ctrl.mppi.u_prev)
     inp = PlannerInput(PoseBelief(np.array([6.0, 3.0, 0.0]), 1e-4 * np.eye(3)), torch.zeros(0, 2), ep.last_tube)
     u, rec = ctrl.step(inp)
     assert rec.warm_start_reset and np.isfinite(u).all()
