@@ -222,27 +222,32 @@ def _disk_spectra(k1, k2, m1, m2, N1, N2, r, up, h1, h2) -> list[tuple[int, int,
     return runs
 
 
-def _bilinear_sublattice(J: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor, up: int, H: int, W: int) -> torch.Tensor:
+def _lerp_index(f: torch.Tensor, up: int, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Fractional indices f on a lattice of up n nodes -> (i0, w): the lower node (float,
+    whole) and the weight f - i0, clamped so that i0 and i0 + 1 are both on it."""
+    f = f.clamp(0.0, up * n - 1.0)
+    i0 = f.floor().clamp(max=up * n - 2)
+    return i0, f - i0
+
+
+def _bilinear_sublattice(J: torch.Tensor, i0: torch.Tensor, wi: torch.Tensor, j0: torch.Tensor, wj: torch.Tensor,
+                         up: int, row0: torch.Tensor) -> torch.Tensor:
     """Bilinear interpolation on the fine lattice (node n, sub-shift s) -> fine index
-    up n + s, stored as J (Ta, C, up, up, N1, N2) (no interleaving copy). fi, fj (Ta, K)
-    fine fractional indices -> (Ta, C, K)."""
-    Ta, C, _, _, N1, N2 = J.shape
-    K = fi.shape[1]
-    fi = fi.clamp(0.0, up * H - 1.0)
-    fj = fj.clamp(0.0, up * W - 1.0)
-    i0 = fi.floor().clamp(max=up * H - 2)
-    j0 = fj.floor().clamp(max=up * W - 2)
-    wi = (fi - i0).unsqueeze(1)
-    wj = (fj - j0).unsqueeze(1)
-    # fine index i -> (sub-shift i % up, node i // up): row part (i % up) up N1 N2 + (i // up) N2,
-    # column part (j % up) N1 N2 + j // up, for i0, i0 + 1 (j0, j0 + 1) at once. Float
-    # arithmetic on whole numbers below 2^24 (up^2 N1 N2 is) is exact: the same offsets as
+    up n + s, stored as J (Ta, C, up, up, R, N2) (no interleaving copy), the node rows
+    row0 .. row0 + R - 1 of each step (row0 (Ta,), whole floats). i0, wi, j0, wj (Ta, K)
+    from ``_lerp_index`` -> (Ta, C, K)."""
+    Ta, C, _, _, R, N2 = J.shape
+    K = i0.shape[1]
+    wi, wj = wi.unsqueeze(1), wj.unsqueeze(1)
+    # fine index i -> (sub-shift i % up, node i // up): row part (i % up) up R N2 + (i // up - row0) N2,
+    # column part (j % up) R N2 + j // up, for i0, i0 + 1 (j0, j0 + 1) at once. Float
+    # arithmetic on whole numbers below 2^24 (up^2 R N2 is) is exact: the same offsets as
     # integer % and //, at a fraction of their cost, cast to long once.
     ii = torch.stack((i0, i0 + 1))  # (2, Ta, K)
     jj = torch.stack((j0, j0 + 1))
     qi, qj = torch.floor(ii / up), torch.floor(jj / up)
-    rows = (ii - up * qi) * float(up * N1 * N2) + qi * float(N2)
-    cols = (jj - up * qj) * float(N1 * N2) + qj
+    rows = (ii - up * qi) * float(up * R * N2) + (qi - row0.view(-1, 1)) * float(N2)
+    cols = (jj - up * qj) * float(R * N2) + qj
     pts = (rows.unsqueeze(1) + cols.unsqueeze(0)).long()  # (i edge, j edge, Ta, K)
     pts = pts.permute(2, 0, 1, 3).reshape(Ta, 1, 4 * K)  # per step: (i0,j0) (i0,j1) (i1,j0) (i1,j1)
     v = J.reshape(Ta, C, -1).gather(2, pts.expand(Ta, C, -1))
@@ -449,11 +454,19 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
                 torch.mul(F[a:b], kspec, out=spec[a:b])
             # irfft2 as its two passes (c2c over rows, then c2r): the same arithmetic,
             # bitwise equal, and 3x faster in float32 on torch's CPU backend, whose fused
-            # multi-dim c2r copies its input
-            Jsub = torch.fft.irfft(torch.fft.ifft(spec, dim=-2), n=N2, dim=-1)  # (Ta, C, up, up, N1, N2), node n at index n
-            fi = (v1 + e1.view(-1, 1)) / (h1 / up).view(-1, 1) - 0.5
-            fj = (v2 + e2.view(-1, 1)) / (h2 / up).view(-1, 1) - 0.5
-            vals = _bilinear_sublattice(Jsub, fi, fj, up, H, W)  # (Ta, C, K)
+            # multi-dim c2r copies its input. The c2r pass runs only on the node rows the
+            # interpolation reads (each row's transform is independent: the same numbers):
+            # the rollouts fill ~15 % of the grid, whose margins hold the pedestrians within
+            # r of them.
+            i0, wi = _lerp_index((v1 + e1.view(-1, 1)) / (h1 / up).view(-1, 1) - 0.5, up, H)
+            j0, wj = _lerp_index((v2 + e2.view(-1, 1)) / (h2 / up).view(-1, 1) - 0.5, up, W)
+            row0 = torch.floor(i0.amin(dim=1) / up)  # (Ta,) first node row read
+            R = int((torch.floor((i0.amax(dim=1) + 1) / up) - row0).max()) + 1
+            rows = (row0.long().view(-1, 1) + torch.arange(R, device=dev)).clamp_(max=N1 - 1)  # (Ta, R)
+            cols = torch.fft.ifft(spec, dim=-2)  # (Ta, C, up, up, N1, N2 // 2 + 1)
+            cols = cols.gather(4, rows.view(Ta, 1, 1, 1, R, 1).expand(*cols.shape[:4], R, cols.shape[-1]))
+            Jsub = torch.fft.irfft(cols, n=N2, dim=-1)  # (Ta, C, up, up, R, N2): node row0 + n at index n
+            vals = _bilinear_sublattice(Jsub, i0, wi, j0, wj, up, row0)  # (Ta, C, K)
     I = vals[:, 0].clamp(min=0.0)
     D = vals[:, 1] if want_self else None
     return I, D, h1, h2
