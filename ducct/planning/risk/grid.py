@@ -278,9 +278,23 @@ def _grid_precision(g: PedGaussians, cs: torch.Tensor, sn: torch.Tensor):
     return a1 * a1 * il1 + a2 * a2 * il2, a1 * b1 * il1 + a2 * b2 * il2, b1 * b1 * il1 + b2 * b2 * il2
 
 
-def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, separable: bool, clip: bool = True) -> torch.Tensor:
+def _ped_terms(g: PedGaussians, ctr, cs, sn) -> torch.Tensor:
+    """Per pedestrian and step, what its density on the grid needs: (Ta, Nr, 6) =
+    (c1, c2) its mean in grid coordinates (relative to ctr), (M11, M12, M22) its
+    precision Sigma_o^-1 in the grid frame, log(norm). One tensor, so a subset of
+    pedestrians is one gather."""
+    cs2, sn2 = cs.view(-1, 1), sn.view(-1, 1)
+    qx = g.mean[..., 0] - ctr[:, 0:1]
+    qy = g.mean[..., 1] - ctr[:, 1:2]
+    c1 = cs2 * qx + sn2 * qy
+    c2 = -sn2 * qx + cs2 * qy
+    return torch.stack((c1, c2, *_grid_precision(g, cs, sn), torch.log(g.norm)), dim=-1)
+
+
+def _one_minus_on_grid(terms: torch.Tensor, pv: torch.Tensor, u1, u2, separable: bool, clip: bool = True) -> torch.Tensor:
     """prod_o (1 - min(1, N(x; mu_o, Sigma_o))) (Ta, H, W) at the grid nodes (clip=False:
-    the bare densities, factors may be negative).
+    the bare densities, factors may be negative); terms (Ta, Nr, 6) from ``_ped_terms``,
+    pv (Ta, Nr) the valid (not padded) entries.
 
     With the pedestrian mean at grid coordinates (c1, c2), d1 = u1_i - c1, d2 = u2_j - c2
     and M = Sigma_o^-1 in the grid frame, the log-density is
@@ -289,17 +303,12 @@ def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, s
     ``separable``: M12 = 0 for all of them (e.g. isotropic Sigma_o), then the density is
     the outer product exp(A_i) exp(B_j): O(H + W) exponentials per pedestrian.
     Padded pedestrians get log(norm) = -1e30 (density 0)."""
-    Ta, Nr = g.cos.shape
+    Ta, Nr, _ = terms.shape
     H, W = u1.shape[1], u2.shape[1]
-    cs2, sn2 = cs.view(-1, 1), sn.view(-1, 1)
-    qx = g.mean[..., 0] - ctr[:, 0:1]
-    qy = g.mean[..., 1] - ctr[:, 1:2]
-    c1 = cs2 * qx + sn2 * qy  # (Ta, Nr) pedestrian mean in grid coordinates
-    c2 = -sn2 * qx + cs2 * qy
-    M11, M12, M22 = _grid_precision(g, cs, sn)
+    c1, c2, M11, M12, M22, logn = terms.unbind(-1)
     d1 = u1.unsqueeze(1) - c1.unsqueeze(-1)  # (Ta, Nr, H)
     d2 = u2.unsqueeze(1) - c2.unsqueeze(-1)  # (Ta, Nr, W)
-    lognorm = torch.where(pv, torch.log(g.norm), torch.full_like(g.norm, -1e30)).unsqueeze(-1)
+    lognorm = torch.where(pv, logn, torch.full_like(logn, -1e30)).unsqueeze(-1)
     A = lognorm - 0.5 * M11.unsqueeze(-1) * d1 * d1  # (Ta, Nr, H)
     B = -0.5 * M22.unsqueeze(-1) * d2 * d2  # (Ta, Nr, W)
     if separable:
@@ -313,12 +322,6 @@ def _one_minus_on_grid(g: PedGaussians, pv: torch.Tensor, ctr, cs, sn, u1, u2, s
         om = torch.bmm(left, right).exp_().neg_().add_(1.0)
     om = (om.clamp_(min=0.0) if clip else om).view(Ta, Nr, H, W)
     return torch.prod(om, dim=1) if Nr > 1 else om[:, 0]
-
-
-def _grid_separable_mask(g: PedGaussians, cs: torch.Tensor, sn: torch.Tensor) -> torch.Tensor:
-    """(Ta, N') bool: pedestrian precision diagonal in the grid frame (rel. tol 1e-6)."""
-    M11, M12, M22 = _grid_precision(g, cs, sn)
-    return M12.abs() <= 1e-6 * torch.sqrt(M11 * M22)
 
 
 def _cell_rule(cfg, rel_a: torch.Tensor, sd_min_all: torch.Tensor, e1: torch.Tensor, e2: torch.Tensor):
@@ -378,14 +381,16 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
     # P_joint of the relevant pedestrians; separable ones (precision diagonal in the
     # grid frame) in O(H + W) exponentials each
     g, pv = _gather_peds(peds, rel_a, ta)
-    sep = _grid_separable_mask(g, cs, sn) | ~pv
+    terms = _ped_terms(g, ctr, cs, sn)  # (Ta, Nr, 6)
+    M11, M12, M22 = terms[..., 2], terms[..., 3], terms[..., 4]
+    sep = (M12.abs() <= 1e-6 * torch.sqrt(M11 * M22)) | ~pv  # precision diagonal in the grid frame (rel. tol 1e-6)
     om = None
     for flag in (True, False):
         sel = pv & (sep if flag else ~sep)
         if not bool(sel.any()):
             continue
-        gs, pvs = (g, sel) if sel.shape[1] == 1 else _gather_sub(g, sel)
-        part = _one_minus_on_grid(gs, pvs, ctr, cs, sn, u1, u2, separable=flag, clip=cfg.clip_density)
+        ts, pvs = (terms, sel) if sel.shape[1] == 1 else _pack(terms, sel)
+        part = _one_minus_on_grid(ts, pvs, u1, u2, separable=flag, clip=cfg.clip_density)
         om = part if om is None else om.mul_(part)
     f = om.neg_().add_(1.0)  # P_joint (Ta, H, W) at the cell centres
     if cover is not None:
@@ -472,14 +477,14 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
     return I, D, h1, h2
 
 
-def _gather_sub(g: PedGaussians, sel: torch.Tensor) -> tuple[PedGaussians, torch.Tensor]:
-    """Repack the (Ta, Nr) gathered pedestrians keeping those with sel true."""
+def _pack(terms: torch.Tensor, sel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Repack terms (Ta, Nr, 6) keeping the entries with sel (Ta, Nr) true, packed first:
+    (Ta, Ns, 6) and their valid mask (Ta, Ns)."""
     counts = sel.sum(dim=1)
     Ns = int(counts.max())
     order = torch.argsort((~sel).to(torch.int8), dim=1, stable=True)[:, :Ns]
     pv = torch.arange(Ns, device=sel.device).view(1, -1) < counts.view(-1, 1)
-    take = lambda a: torch.gather(a, 1, order) if a.dim() == 2 else torch.gather(a, 1, order.unsqueeze(-1).expand(-1, -1, a.shape[-1]))
-    return PedGaussians(take(g.mean), take(g.lam), take(g.cos), take(g.sin), take(g.norm)), pv
+    return torch.gather(terms, 1, order.unsqueeze(-1).expand(-1, -1, terms.shape[-1])), pv
 
 
 def grid_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaussians, info: dict | None = None) -> torch.Tensor:
