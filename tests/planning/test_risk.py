@@ -194,3 +194,29 @@ def test_disk_kernel_cache_does_not_change_results():
         estimate_risk(RiskConfig.dra(), *other)
     after = estimate_risk(RiskConfig.dra(), pos, rc, tube).p
     assert torch.equal(cold, warm) and torch.equal(cold, after) and float(cold.max()) > 0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rotated_cover_cpu_pass_equals_the_torch_ops(seed):
+    """The CPU pass of the rotated grid's coverage (compiled) and the torch ops (every
+    other device) agree bitwise; hand-checked cells: one well inside B_t covers 1, one
+    centred on a slab edge of an unrotated grid covers 1/2, one far outside 0."""
+    from ducct.planning.risk.grid import _rotated_cover, _rotated_cover_torch
+
+    g = torch.Generator().manual_seed(seed)
+    Ta, H, W = 5, 23, 31
+    th = torch.rand(Ta, generator=g) * math.pi - math.pi / 2
+    cs, sn = th.cos(), th.sin()
+    half = 0.5 + torch.rand(Ta, 2, generator=g)
+    h1, h2 = 0.03 + 0.05 * torch.rand(Ta, generator=g), 0.03 + 0.05 * torch.rand(Ta, generator=g)
+    e1 = cs.abs() * half[:, 0] + sn.abs() * half[:, 1]
+    e2 = sn.abs() * half[:, 0] + cs.abs() * half[:, 1]
+    u1 = -e1.view(-1, 1) + (torch.arange(H) + 0.5) * (2 * e1 / H).view(-1, 1)
+    u2 = -e2.view(-1, 1) + (torch.arange(W) + 0.5) * (2 * e2 / W).view(-1, 1)
+    got = _rotated_cover(cs, sn, u1, u2, half, h1, h2)
+    assert torch.equal(got, _rotated_cover_torch(cs, sn, u1, u2, half, h1, h2))
+    assert float(got.min()) >= 0.0 and float(got.max()) <= 1.0 and float(got.max()) == 1.0
+    one = torch.ones(1)
+    edge = _rotated_cover(one, 0 * one, torch.tensor([[0.0, 1.0, 5.0]]), torch.tensor([[0.0]]),
+                          torch.tensor([[1.0, 1.0]]), 0.1 * one, 0.1 * one)
+    assert edge.flatten().tolist() == pytest.approx([1.0, 0.5, 0.0], abs=1e-6)

@@ -47,7 +47,9 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 
+import numpy as np
 import torch
+from numba import njit
 
 from ducct.planning.occupancy import _quadrant_disk_area, box_kernel_antiderivative
 from ducct.planning.risk.common import PedGaussians, box_relevance, rollout_boxes
@@ -73,6 +75,70 @@ def _slab_fraction(x: torch.Tensor, half: torch.Tensor, a: torch.Tensor, b: torc
     """Fraction of a cell centred at x (projected widths a, b) inside |x| <= half."""
     F = _trapezoid_cdf(torch.stack((half - x, -half - x)), a, b)
     return (F[0] - F[1]).clamp_(0.0, 1.0)
+
+
+def _rotated_cover(cs, sn, u1, u2, half, h1, h2) -> torch.Tensor:
+    """Coverage of B_t (Ta, H, W) by the cells of a grid rotated by (cs, sn) (Ta,): the
+    product of the cell's fractions inside B_t's two slabs (half (Ta, 2) its half sides),
+    cell centres u1 (Ta, H), u2 (Ta, W) and sizes h1, h2 (Ta,) in the grid frame. On a
+    CPU one compiled pass (``_rotated_cover_cpu``: the same float32 operations in the same
+    order, identical results, without two dozen full-size temporaries); elsewhere torch."""
+    if cs.device.type == "cpu" and cs.dtype == torch.float32:
+        out = u1.new_empty(u1.shape[0], u1.shape[1], u2.shape[1])
+        args = (cs, sn, u1, u2, half, h1, h2)
+        _rotated_cover_cpu(*(a.contiguous().numpy() for a in args), out.numpy())
+        return out
+    return _rotated_cover_torch(cs, sn, u1, u2, half, h1, h2)
+
+
+def _rotated_cover_torch(cs, sn, u1, u2, half, h1, h2) -> torch.Tensor:
+    c3, s3 = cs.view(-1, 1, 1), sn.view(-1, 1, 1)
+    dxm = c3 * u1.unsqueeze(2) - s3 * u2.unsqueeze(1)  # (Ta, H, W) map offsets from ctr
+    dym = s3 * u1.unsqueeze(2) + c3 * u2.unsqueeze(1)
+    hx1, hx2 = h1.view(-1, 1, 1), h2.view(-1, 1, 1)
+    fx = _slab_fraction(dxm, half[:, 0].view(-1, 1, 1), hx1 * c3.abs(), hx2 * s3.abs())
+    fy = _slab_fraction(dym, half[:, 1].view(-1, 1, 1), hx1 * s3.abs(), hx2 * c3.abs())
+    return fx * fy
+
+
+_F32_HALF, _F32_TWO, _F32_EPS = np.float32(0.5), np.float32(2.0), np.float32(1e-12)
+
+
+@njit(cache=True, nogil=True)
+def _trapezoid_cdf_scalar(d, amax, bmin, mid, top, den):  # pragma: no cover - compiled
+    """``_trapezoid_cdf`` at one d, with amax, bmin (clamped), mid = 0.5 (amax + bmin),
+    top = amax + bmin and den = 2 amax bmin precomputed as the torch path rounds them."""
+    u = min(max(d + mid, np.float32(0.0)), top)
+    m = min(u, bmin)
+    r = max(u - amax, np.float32(0.0))
+    return (m * (u + u - m) - r * r) / den
+
+
+@njit(cache=True, nogil=True)
+def _slab_consts(a, b):  # pragma: no cover - compiled
+    amax = max(a, b)
+    bmin = max(min(a, b), _F32_EPS)
+    return amax, bmin, _F32_HALF * (amax + bmin), amax + bmin, _F32_TWO * amax * bmin
+
+
+@njit(cache=True, nogil=True)
+def _rotated_cover_cpu(cs, sn, u1, u2, half, h1, h2, out):  # pragma: no cover - compiled
+    """``_rotated_cover`` on float32 arrays into out (Ta, H, W)."""
+    zero, one = np.float32(0.0), np.float32(1.0)
+    for t in range(out.shape[0]):
+        c, s = cs[t], sn[t]
+        ac, as_ = abs(c), abs(s)
+        ax, bx, mx, tx, dx = _slab_consts(h1[t] * ac, h2[t] * as_)
+        ay, by, my, ty, dy = _slab_consts(h1[t] * as_, h2[t] * ac)
+        hx, hy = half[t, 0], half[t, 1]
+        for i in range(out.shape[1]):
+            cu, su = c * u1[t, i], s * u1[t, i]
+            for j in range(out.shape[2]):
+                x = cu - s * u2[t, j]
+                y = su + c * u2[t, j]
+                fx = _trapezoid_cdf_scalar(hx - x, ax, bx, mx, tx, dx) - _trapezoid_cdf_scalar(-hx - x, ax, bx, mx, tx, dx)
+                fy = _trapezoid_cdf_scalar(hy - y, ay, by, my, ty, dy) - _trapezoid_cdf_scalar(-hy - y, ay, by, my, ty, dy)
+                out[t, i, j] = min(max(fx, zero), one) * min(max(fy, zero), one)
 
 
 def _erf_kernel_matrix(u_out: torch.Tensor, edges: torch.Tensor, L: float, lam: torch.Tensor) -> torch.Tensor:
@@ -370,13 +436,7 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
     if disk or not bool((sn != 0).any()):
         cover = None  # a map-aligned grid fits B_t exactly
     else:
-        c3, s3 = cs.view(-1, 1, 1), sn.view(-1, 1, 1)
-        dxm = c3 * u1.unsqueeze(2) - s3 * u2.unsqueeze(1)  # (Ta, H, W) map offsets from ctr
-        dym = s3 * u1.unsqueeze(2) + c3 * u2.unsqueeze(1)
-        hx1, hx2 = h1.view(-1, 1, 1), h2.view(-1, 1, 1)
-        fx = _slab_fraction(dxm, half[:, 0].view(-1, 1, 1), hx1 * c3.abs(), hx2 * s3.abs())
-        fy = _slab_fraction(dym, half[:, 1].view(-1, 1, 1), hx1 * s3.abs(), hx2 * c3.abs())
-        cover = fx * fy
+        cover = _rotated_cover(cs, sn, u1, u2, half, h1, h2)
 
     # P_joint of the relevant pedestrians; separable ones (precision diagonal in the
     # grid frame) in O(H + W) exponentials each
