@@ -7,9 +7,12 @@ in a ``CriticParams`` dataclass with Nav2's defaults.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
+import numpy as np
 import torch
+from numba import njit
 
 from ducct.planning.critics.base import Critic, CriticParams, RolloutBatch, register
 from ducct.planning.kernels import kernel, pad_rows
@@ -148,7 +151,22 @@ def obstacle_distance(points: torch.Tensor, walls: list[tuple[float, float, floa
     a CPU several times faster than broadcasting to (K, T, W, 2) and reducing over the
     small W axis (per-op overhead dominates), and compiled one fused loop. Exact squared
     distances (torch.cdist's matrix-product mode is off by millimetres at these
-    coordinates)."""
+    coordinates). Eagerly on a CPU in float32 the squared distances come from one compiled
+    pass (``_squared_distances_cpu``: the same float32 operations in the same order, no
+    (K, T) temporaries per segment); the square roots stay torch's (not the correctly
+    rounded ones), so the results are identical."""
+    if points.device.type == "cpu" and points.dtype == torch.float32 and not torch.compiler.is_compiling():
+        obstacles = obstacles.detach().to(points).reshape(-1, 2)
+        d2 = points.new_empty(points.shape[:-1])
+        dp2 = points.new_empty(points.shape[:-1] if obstacles.shape[0] else (0, 0))
+        _squared_distances_cpu(points.detach().numpy(), _wall_array(tuple(walls)), obstacles.numpy(), d2.numpy(),
+                               dp2.numpy())
+        dist = d2.sqrt_()
+        return torch.minimum(dist, dp2.sqrt_() - obstacle_radius) if obstacles.shape[0] else dist
+    return _obstacle_distance_torch(points, walls, obstacles, obstacle_radius)
+
+
+def _obstacle_distance_torch(points, walls, obstacles, obstacle_radius) -> torch.Tensor:
     px, py = points[..., 0], points[..., 1]
     d2 = None
     for ax, ay, dx, dy, inv in walls:
@@ -166,6 +184,39 @@ def obstacle_distance(points: torch.Tensor, walls: list[tuple[float, float, floa
             dp2 = dd if dp2 is None else torch.minimum(dp2, dd)
         dist = torch.minimum(dist, dp2.sqrt_() - obstacle_radius)
     return dist
+
+
+@functools.lru_cache(maxsize=16)
+def _wall_array(walls: tuple) -> np.ndarray:
+    """The wall constants as a read-only float32 (W, 5) array: each rounded as torch rounds
+    a Python scalar operand of a float32 tensor op."""
+    a = np.array(walls, dtype=np.float32).reshape(-1, 5)
+    a.flags.writeable = False
+    return a
+
+
+@njit(cache=True, nogil=True)
+def _squared_distances_cpu(p, walls, obs, d2, dp2):  # pragma: no cover - compiled
+    """Squared distances of the points p (K, T, 2) (float32, any strides) to the nearest
+    wall segment (walls (W, 5)) into d2 (K, T), and to the nearest obstacle centre
+    (obs (N, 2)) into dp2 (K, T) when N > 0."""
+    zero, one, inf = np.float32(0.0), np.float32(1.0), np.float32(np.inf)
+    for k in range(p.shape[0]):
+        for t in range(p.shape[1]):
+            px, py = p[k, t, 0], p[k, t, 1]
+            m = inf
+            for w in range(walls.shape[0]):
+                rx, ry = px - walls[w, 0], py - walls[w, 1]
+                s = min(max((rx * walls[w, 2] + ry * walls[w, 3]) * walls[w, 4], zero), one)
+                ex, ey = rx - s * walls[w, 2], ry - s * walls[w, 3]
+                m = min(m, ex * ex + ey * ey)
+            d2[k, t] = m
+            if obs.shape[0] > 0:
+                m = inf
+                for i in range(obs.shape[0]):
+                    dx, dy = px - obs[i, 0], py - obs[i, 1]
+                    m = min(m, dx * dx + dy * dy)
+                dp2[k, t] = m
 
 
 def cell_cost(dist: torch.Tensor, inscribed: float, inflation: float, scaling: float) -> torch.Tensor:
