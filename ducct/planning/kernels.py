@@ -24,6 +24,7 @@ import warnings
 from typing import Callable
 
 import torch
+from numba import njit
 
 _BROKEN: list[str] = []  # the first compile failure's message: eager from then on
 
@@ -69,3 +70,16 @@ def pad_rows(x: torch.Tensor, multiple: int, fill: float) -> torch.Tensor:
     if m == n:
         return x
     return torch.cat((x, x.new_full((m - n, x.shape[1]), fill)), dim=0)
+
+
+# Scalar helpers of the CPU passes compiled by numba (costmap distances, grid coverage):
+# torch.minimum / torch.maximum semantics, NaN in either argument giving NaN (Python's
+# min / max would drop it), so a pass reproduces the torch ops on non-finite input too.
+@njit(inline="always")
+def tmin(a, b):  # pragma: no cover - compiled
+    return a if (a < b or a != a) else b
+
+
+@njit(inline="always")
+def tmax(a, b):  # pragma: no cover - compiled
+    return a if (a > b or a != a) else b

@@ -197,17 +197,20 @@ def test_costmap_inflation_values_and_lethal_collision():
 @pytest.mark.parametrize("n_obstacles", [0, 1, 7])
 def test_cpu_obstacle_distance_pass_equals_the_torch_ops(n_obstacles):
     """The CPU pass of the costmap's distance (compiled) and the torch ops (every other
-    device, and inside a compiled kernel) agree bitwise on strided rollout views; by hand:
-    0.5 m above the wall y = 0, and 1.0 - 0.5 m from a pedestrian's disk."""
+    device, and inside a compiled kernel) agree bitwise on strided rollout views, NaN and
+    inf points included; by hand: 0.5 m above the wall y = 0, and 1.0 - 0.5 m from a
+    pedestrian's disk."""
     from ducct.planning.critics.nav import _obstacle_distance_torch, obstacle_distance
 
     walls = [(0.0, 0.0, 20.0, 0.0, 1.0 / 400.0), (0.0, 6.0, 20.0, 0.0, 1.0 / 400.0), (20.0, 0.0, 0.0, 6.0, 1.0 / 36.0)]
     g = torch.Generator().manual_seed(n_obstacles)
     states = torch.rand(50, 13, 3, generator=g) * torch.tensor([22.0, 7.0, 3.0]) - 1.0
+    states[3, 4, 0], states[5, 6, 1], states[7, 8, 0] = float("nan"), float("inf"), -float("inf")
     pts = states[:, 1:, :2]  # the critic's strided view
     obs = torch.rand(n_obstacles, 2, generator=g) * torch.tensor([20.0, 6.0])
     got = obstacle_distance(pts, walls, obs, 0.5)
-    assert got.shape == (50, 12) and torch.equal(got, _obstacle_distance_torch(pts, walls, obs, 0.5))
+    assert got.shape == (50, 12) and int(got.isnan().sum()) == 3
+    torch.testing.assert_close(got, _obstacle_distance_torch(pts, walls, obs, 0.5), rtol=0, atol=0, equal_nan=True)
     hand = obstacle_distance(torch.tensor([[[5.0, 0.5], [5.0, 3.0]]]), walls, torch.tensor([[6.0, 3.0]]), 0.5)
     assert hand.flatten().tolist() == pytest.approx([0.5, 0.5])
 

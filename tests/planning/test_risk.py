@@ -215,6 +215,9 @@ def test_rotated_cover_cpu_pass_equals_the_torch_ops(seed):
     u2 = -e2.view(-1, 1) + (torch.arange(W) + 0.5) * (2 * e2 / W).view(-1, 1)
     got = _rotated_cover(cs, sn, u1, u2, half, h1, h2)
     assert torch.equal(got, _rotated_cover_torch(cs, sn, u1, u2, half, h1, h2))
+    u1[1, 2], u2[3, 4] = float("nan"), float("inf")  # non-finite input: the same NaNs
+    torch.testing.assert_close(_rotated_cover(cs, sn, u1, u2, half, h1, h2),
+                               _rotated_cover_torch(cs, sn, u1, u2, half, h1, h2), rtol=0, atol=0, equal_nan=True)
     assert float(got.min()) >= 0.0 and float(got.max()) <= 1.0 and float(got.max()) == 1.0
     one = torch.ones(1)
     edge = _rotated_cover(one, 0 * one, torch.tensor([[0.0, 1.0, 5.0]]), torch.tensor([[0.0]]),

@@ -15,7 +15,7 @@ import torch
 from numba import njit
 
 from ducct.planning.critics.base import Critic, CriticParams, RolloutBatch, register
-from ducct.planning.kernels import kernel, pad_rows
+from ducct.planning.kernels import kernel, pad_rows, tmax, tmin
 
 
 @dataclass
@@ -207,15 +207,15 @@ def _squared_distances_cpu(p, walls, obs, d2, dp2):  # pragma: no cover - compil
             m = inf
             for w in range(walls.shape[0]):
                 rx, ry = px - walls[w, 0], py - walls[w, 1]
-                s = min(max((rx * walls[w, 2] + ry * walls[w, 3]) * walls[w, 4], zero), one)
+                s = tmin(tmax((rx * walls[w, 2] + ry * walls[w, 3]) * walls[w, 4], zero), one)
                 ex, ey = rx - s * walls[w, 2], ry - s * walls[w, 3]
-                m = min(m, ex * ex + ey * ey)
+                m = tmin(m, ex * ex + ey * ey)
             d2[k, t] = m
             if obs.shape[0] > 0:
                 m = inf
                 for i in range(obs.shape[0]):
                     dx, dy = px - obs[i, 0], py - obs[i, 1]
-                    m = min(m, dx * dx + dy * dy)
+                    m = tmin(m, dx * dx + dy * dy)
                 dp2[k, t] = m
 
 

@@ -51,6 +51,7 @@ import numpy as np
 import torch
 from numba import njit
 
+from ducct.planning.kernels import tmax, tmin
 from ducct.planning.occupancy import _quadrant_disk_area, box_kernel_antiderivative
 from ducct.planning.risk.common import PedGaussians, box_relevance, rollout_boxes
 from ducct.planning.risk.geometry import CollisionGeometry
@@ -108,16 +109,16 @@ _F32_HALF, _F32_TWO, _F32_EPS = np.float32(0.5), np.float32(2.0), np.float32(1e-
 def _trapezoid_cdf_scalar(d, amax, bmin, mid, top, den):  # pragma: no cover - compiled
     """``_trapezoid_cdf`` at one d, with amax, bmin (clamped), mid = 0.5 (amax + bmin),
     top = amax + bmin and den = 2 amax bmin precomputed as the torch path rounds them."""
-    u = min(max(d + mid, np.float32(0.0)), top)
-    m = min(u, bmin)
-    r = max(u - amax, np.float32(0.0))
+    u = tmin(tmax(d + mid, np.float32(0.0)), top)
+    m = tmin(u, bmin)
+    r = tmax(u - amax, np.float32(0.0))
     return (m * (u + u - m) - r * r) / den
 
 
 @njit(cache=True, nogil=True)
 def _slab_consts(a, b):  # pragma: no cover - compiled
-    amax = max(a, b)
-    bmin = max(min(a, b), _F32_EPS)
+    amax = tmax(a, b)
+    bmin = tmax(tmin(a, b), _F32_EPS)
     return amax, bmin, _F32_HALF * (amax + bmin), amax + bmin, _F32_TWO * amax * bmin
 
 
@@ -138,7 +139,7 @@ def _rotated_cover_cpu(cs, sn, u1, u2, half, h1, h2, out):  # pragma: no cover -
                 y = su + c * u2[t, j]
                 fx = _trapezoid_cdf_scalar(hx - x, ax, bx, mx, tx, dx) - _trapezoid_cdf_scalar(-hx - x, ax, bx, mx, tx, dx)
                 fy = _trapezoid_cdf_scalar(hy - y, ay, by, my, ty, dy) - _trapezoid_cdf_scalar(-hy - y, ay, by, my, ty, dy)
-                out[t, i, j] = min(max(fx, zero), one) * min(max(fy, zero), one)
+                out[t, i, j] = tmin(tmax(fx, zero), one) * tmin(tmax(fy, zero), one)
 
 
 def _erf_kernel_matrix(u_out: torch.Tensor, edges: torch.Tensor, L: float, lam: torch.Tensor) -> torch.Tensor:
