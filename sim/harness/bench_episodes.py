@@ -16,11 +16,15 @@ controller x scenario in this process, one torch thread, and reports per row
 * ``core_Msteps``: the MPPI core's throughput in million rollout-steps per second,
   K * T / (median of rollout + weights), i.e. sampling, clamping, the rollout, the
   softmin and the average, without the critics;
-* ``warmup_s``: with ``--override controller.compile=true``, the wall seconds of the
-  same episode run once first in the same process. Every kernel shape the timed episode
-  meets (e.g. a bucket of more than 8 detections) compiles there, so ``rtf`` is a sweep
-  worker's steady state: a worker compiles each shape once, in its first episodes, and
-  runs hundreds. The compiles' cost is ``warmup_s`` minus the episode's own wall time.
+* ``warmup_s``: the wall seconds of the unmeasured warm-up, the same episode run first in
+  the same process, so that ``rtf`` is a sweep worker's steady state (a worker pays its
+  one-off costs in its first episode and runs hundreds). Eager, the warm-up is the
+  episode's first ``EAGER_WARMUP_S`` = 2 simulated seconds: the process's first step loads
+  numba's cache of the compiled CPU passes (~0.5 s, once per process), which a 20-s row
+  would otherwise carry and the next rows of the same invocation would not. With
+  ``--override controller.compile=true`` it is the whole episode: every kernel shape the
+  timed episode meets (e.g. a bucket of more than 8 detections) compiles there, once per
+  worker; the compiles' cost is ``warmup_s`` minus the episode's own wall time.
 
 The process's heap policy follows the config's ``keep_freed_memory`` (a worker's, see
 sim/harness/process.py); ``--override keep_freed_memory=false`` times glibc's defaults,
@@ -46,6 +50,7 @@ from sim.harness.process import keep_freed_memory
 
 STAGES = ("physics", "sensors", "localization", "tracking", "online", "prediction", "consistency", "controller",
           "other")
+EAGER_WARMUP_S = 2.0  # simulated seconds of the unmeasured warm-up of an eager row
 OPTIONAL = ("online",)  # stages only some configurations have (a row without them leaves the cell empty)
 
 
@@ -80,13 +85,15 @@ def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrid
         cfg = to_config(compose(config_name="config", overrides=ovs))
     if cfg.keep_freed_memory:  # as a ducct-run worker (the threads are --threads)
         keep_freed_memory()
-    warmup = 0.0
-    if cfg.controller.compile:  # the same episode first: every shape compiles there (a sweep worker's steady state)
-        t0 = time.perf_counter()
-        warm = Episode(cfg, None)
-        while not warm.done:
-            warm.step()
-        warmup = time.perf_counter() - t0
+    # the same episode first, unmeasured (a sweep worker's steady state): compiled, all of it,
+    # so that every kernel shape compiles there; eager, its first EAGER_WARMUP_S, which load
+    # the process's numba cache (~0.5 s in the first step) and torch's lazy state
+    t0 = time.perf_counter()
+    warm = Episode(cfg, None)
+    warm_s = sim_s if cfg.controller.compile else min(sim_s, EAGER_WARMUP_S)
+    while not warm.done and warm.step_index * cfg.world.dt < warm_s - 1e-9:
+        warm.step()
+    warmup = time.perf_counter() - t0
     ep = Episode(cfg, None)
     timer = _Timer()
     timer.wrap(ep.world, "_sense", "sensors")

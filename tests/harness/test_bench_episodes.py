@@ -21,6 +21,7 @@ def test_episode_bench_reports_the_online_stage(tmp_path, capsys):
     assert rc == 0
     (row,) = [json.loads(line) for line in out.read_text().splitlines()]
     assert row["online_ms"] >= 0 and row["K"] == 16
+    assert row["sim_s"] == 0.25 and row["warmup_s"] > 0  # the timed episode is whole; an eager warm-up ran first
     assert {"physics_ms", "tracking_ms", "prediction_ms", "controller_ms", "other_ms"} <= set(row)
     heads = capsys.readouterr().out.splitlines()[1].split()
     assert heads.index("tracking") < heads.index("online") < heads.index("prediction")
