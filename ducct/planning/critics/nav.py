@@ -199,24 +199,32 @@ def _wall_array(walls: tuple) -> np.ndarray:
 def _squared_distances_cpu(p, walls, obs, d2, dp2):  # pragma: no cover - compiled
     """Squared distances of the points p (K, T, 2) (float32, any strides) to the nearest
     wall segment (walls (W, 5)) into d2 (K, T), and to the nearest obstacle centre
-    (obs (N, 2)) into dp2 (K, T) when N > 0."""
+    (obs (N, 2)) into dp2 (K, T) when N > 0. The coordinates are first copied to
+    contiguous rows, so that the loops over the points (innermost) vectorise."""
     zero, one, inf = np.float32(0.0), np.float32(1.0), np.float32(np.inf)
-    for k in range(p.shape[0]):
-        for t in range(p.shape[1]):
-            px, py = p[k, t, 0], p[k, t, 1]
-            m = inf
-            for w in range(walls.shape[0]):
-                rx, ry = px - walls[w, 0], py - walls[w, 1]
-                s = tmin(tmax((rx * walls[w, 2] + ry * walls[w, 3]) * walls[w, 4], zero), one)
-                ex, ey = rx - s * walls[w, 2], ry - s * walls[w, 3]
-                m = tmin(m, ex * ex + ey * ey)
-            d2[k, t] = m
-            if obs.shape[0] > 0:
-                m = inf
-                for i in range(obs.shape[0]):
-                    dx, dy = px - obs[i, 0], py - obs[i, 1]
-                    m = tmin(m, dx * dx + dy * dy)
-                dp2[k, t] = m
+    K, T = p.shape[0], p.shape[1]
+    n = K * T
+    px, py = np.empty(n, np.float32), np.empty(n, np.float32)
+    for k in range(K):
+        for t in range(T):
+            px[k * T + t], py[k * T + t] = p[k, t, 0], p[k, t, 1]
+    m = d2.reshape(n)
+    m[:] = inf
+    for w in range(walls.shape[0]):
+        ax, ay, dx, dy, inv = walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3], walls[w, 4]
+        for i in range(n):
+            rx, ry = px[i] - ax, py[i] - ay
+            s = tmin(tmax((rx * dx + ry * dy) * inv, zero), one)
+            ex, ey = rx - s * dx, ry - s * dy
+            m[i] = tmin(m[i], ex * ex + ey * ey)
+    if obs.shape[0] > 0:
+        m = dp2.reshape(n)
+        m[:] = inf
+        for j in range(obs.shape[0]):
+            ox, oy = obs[j, 0], obs[j, 1]
+            for i in range(n):
+                ex, ey = px[i] - ox, py[i] - oy
+                m[i] = tmin(m[i], ex * ex + ey * ey)
 
 
 def cell_cost(dist: torch.Tensor, inscribed: float, inflation: float, scaling: float) -> torch.Tensor:
