@@ -223,3 +223,25 @@ def test_rotated_cover_cpu_pass_equals_the_torch_ops(seed):
     edge = _rotated_cover(one, 0 * one, torch.tensor([[0.0, 1.0, 5.0]]), torch.tensor([[0.0]]),
                           torch.tensor([[1.0, 1.0]]), 0.1 * one, 0.1 * one)
     assert edge.flatten().tolist() == pytest.approx([1.0, 0.5, 0.0], abs=1e-6)
+
+
+def test_bilinear_sublattice_cpu_pass_equals_the_torch_ops():
+    """The DRA grid's interpolation on its fine lattice: the CPU pass (compiled) and the
+    torch ops agree bitwise, on the whole lattice and on a window of node rows starting at
+    row0 (what grid_risk passes: the same values); zero weights read the node itself."""
+    from ducct.planning.risk.grid import _bilinear_sublattice, _bilinear_sublattice_torch, _lerp_index
+
+    g = torch.Generator().manual_seed(4)
+    Ta, C, up, H, W, K = 3, 2, 2, 9, 11, 50
+    J = torch.randn(Ta, C, up, up, H, W, generator=g)
+    i0, wi = _lerp_index(3.0 + torch.rand(Ta, K, generator=g) * 10.0, up, H)  # fine rows 3..13: nodes 1..7
+    j0, wj = _lerp_index(torch.rand(Ta, K, generator=g) * up * W, up, W)
+    full = _bilinear_sublattice(J, i0, wi, j0, wj, up, torch.zeros(Ta))
+    assert full.shape == (Ta, C, K) and torch.equal(full, _bilinear_sublattice_torch(J, i0, wi, j0, wj, up, torch.zeros(Ta)))
+    row0 = torch.floor(i0.amin(dim=1) / up)
+    R = int((torch.floor((i0.amax(dim=1) + 1) / up) - row0).max()) + 1
+    window = torch.stack([J[t, :, :, :, int(row0[t]):int(row0[t]) + R] for t in range(Ta)])
+    assert R < H and torch.equal(_bilinear_sublattice(window, i0, wi, j0, wj, up, row0), full)
+    z = torch.zeros(1, 1)  # fine index (3, 4) -> node (1, 2), sub-shift (1, 0)
+    exact = _bilinear_sublattice(J[:1], z + 3, z, z + 4, z, up, torch.zeros(1))
+    assert float(exact[0, 0, 0]) == float(J[0, 0, 1, 0, 1, 2])

@@ -302,7 +302,34 @@ def _bilinear_sublattice(J: torch.Tensor, i0: torch.Tensor, wi: torch.Tensor, j0
     """Bilinear interpolation on the fine lattice (node n, sub-shift s) -> fine index
     up n + s, stored as J (Ta, C, up, up, R, N2) (no interleaving copy), the node rows
     row0 .. row0 + R - 1 of each step (row0 (Ta,), whole floats). i0, wi, j0, wj (Ta, K)
-    from ``_lerp_index`` -> (Ta, C, K)."""
+    from ``_lerp_index`` -> (Ta, C, K). On a CPU in float32 one compiled pass
+    (``_bilinear_sublattice_cpu``: the same reads and float32 operations, identical
+    results); elsewhere torch ops."""
+    if J.device.type == "cpu" and J.dtype == torch.float32:
+        out = J.new_empty(J.shape[0], J.shape[1], i0.shape[1])
+        _bilinear_sublattice_cpu(*(a.contiguous().numpy() for a in (J, i0, wi, j0, wj, row0)), up, out.numpy())
+        return out
+    return _bilinear_sublattice_torch(J, i0, wi, j0, wj, up, row0)
+
+
+@njit(cache=True, nogil=True)
+def _bilinear_sublattice_cpu(J, i0, wi, j0, wj, row0, up, out):  # pragma: no cover - compiled
+    """``_bilinear_sublattice`` on float32 arrays into out (Ta, C, K)."""
+    one = np.float32(1.0)
+    for t in range(out.shape[0]):
+        r0 = int(row0[t])
+        for k in range(out.shape[2]):
+            a, b = int(i0[t, k]), int(j0[t, k])
+            sa, na, sa1, na1 = a % up, a // up - r0, (a + 1) % up, (a + 1) // up - r0
+            sb, nb, sb1, nb1 = b % up, b // up, (b + 1) % up, (b + 1) // up
+            p, q = wi[t, k], wj[t, k]
+            for c in range(out.shape[1]):
+                v00, v01 = J[t, c, sa, sb, na, nb], J[t, c, sa, sb1, na, nb1]
+                v10, v11 = J[t, c, sa1, sb, na1, nb], J[t, c, sa1, sb1, na1, nb1]
+                out[t, c, k] = (one - p) * ((one - q) * v00 + q * v01) + p * ((one - q) * v10 + q * v11)
+
+
+def _bilinear_sublattice_torch(J, i0, wi, j0, wj, up, row0) -> torch.Tensor:
     Ta, C, _, _, R, N2 = J.shape
     K = i0.shape[1]
     wi, wj = wi.unsqueeze(1), wj.unsqueeze(1)
