@@ -245,3 +245,21 @@ def test_bilinear_sublattice_cpu_pass_equals_the_torch_ops():
     z = torch.zeros(1, 1)  # fine index (3, 4) -> node (1, 2), sub-shift (1, 0)
     exact = _bilinear_sublattice(J[:1], z + 3, z, z + 4, z, up, torch.zeros(1))
     assert float(exact[0, 0, 0]) == float(J[0, 0, 1, 0, 1, 2])
+
+
+@pytest.mark.parametrize("n_ped", [1, 3, 20])
+@pytest.mark.parametrize("clip", [True, False])
+def test_separable_joint_cpu_pass_equals_the_torch_ops(n_ped, clip):
+    """prod_o (1 - p_o) of separable pedestrian densities on the grid: the CPU pass
+    (compiled) and the torch ops (outer products, clamp, torch.prod) agree bitwise,
+    densities above 1 (clipped or not) included."""
+    from ducct.planning.risk.grid import _product_of_factors, _separable_one_minus
+
+    g = torch.Generator().manual_seed(n_ped)
+    E1 = torch.rand(4, n_ped, 17, generator=g) * 1.6
+    E2 = torch.rand(4, n_ped, 13, generator=g) * 1.3
+    ref = _product_of_factors(torch.mul(E1.unsqueeze(-1), E2.unsqueeze(-2)).neg_().add_(1.0), clip)
+    got = _separable_one_minus(E1, E2, clip)
+    assert got.shape == (4, 17, 13) and torch.equal(got, ref)
+    if clip:  # a density above 1 clips its factor to 0
+        assert bool((got >= 0).all()) and bool((got == 0).any())

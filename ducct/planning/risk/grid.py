@@ -406,16 +406,45 @@ def _one_minus_on_grid(terms: torch.Tensor, pv: torch.Tensor, u1, u2, separable:
     A = lognorm - 0.5 * M11.unsqueeze(-1) * d1 * d1  # (Ta, Nr, H)
     B = -0.5 * M22.unsqueeze(-1) * d2 * d2  # (Ta, Nr, W)
     if separable:
-        E1 = A.exp().unsqueeze(-1)  # (Ta, Nr, H, 1)
-        E2 = B.exp().unsqueeze(-2)  # (Ta, Nr, 1, W)
-        om = torch.mul(E1, E2).neg_().add_(1.0)  # 1 - p
-    else:
-        C = -M12.unsqueeze(-1) * d1
-        left = torch.stack((A, torch.ones_like(A), C), dim=-1).reshape(Ta * Nr, H, 3)
-        right = torch.stack((torch.ones_like(B), B, d2), dim=-2).reshape(Ta * Nr, 3, W)
-        om = torch.bmm(left, right).exp_().neg_().add_(1.0)
-    om = (om.clamp_(min=0.0) if clip else om).view(Ta, Nr, H, W)
-    return torch.prod(om, dim=1) if Nr > 1 else om[:, 0]
+        return _separable_one_minus(A.exp(), B.exp(), clip)
+    C = -M12.unsqueeze(-1) * d1
+    left = torch.stack((A, torch.ones_like(A), C), dim=-1).reshape(Ta * Nr, H, 3)
+    right = torch.stack((torch.ones_like(B), B, d2), dim=-2).reshape(Ta * Nr, 3, W)
+    return _product_of_factors(torch.bmm(left, right).exp_().neg_().add_(1.0).view(Ta, Nr, H, W), clip)
+
+
+def _product_of_factors(om: torch.Tensor, clip: bool) -> torch.Tensor:
+    """(Ta, Nr, H, W) factors 1 - p -> their product over Nr (each clamped at 0 when clip)."""
+    om = om.clamp_(min=0.0) if clip else om
+    return torch.prod(om, dim=1) if om.shape[1] > 1 else om[:, 0]
+
+
+def _separable_one_minus(E1: torch.Tensor, E2: torch.Tensor, clip: bool) -> torch.Tensor:
+    """prod_o (1 - E1[:, o, :, None] E2[:, o, None, :]) for E1 (Ta, Nr, H), E2 (Ta, Nr, W)
+    -> (Ta, H, W). On a CPU in float32 one compiled pass (``_separable_one_minus_cpu``: the
+    same products in torch.prod's order, identical results, no (Ta, Nr, H, W) temporary);
+    elsewhere torch ops."""
+    if E1.device.type == "cpu" and E1.dtype == torch.float32:
+        out = E1.new_empty(E1.shape[0], E1.shape[2], E2.shape[2])
+        _separable_one_minus_cpu(E1.contiguous().numpy(), E2.contiguous().numpy(), clip, out.numpy())
+        return out
+    return _product_of_factors(torch.mul(E1.unsqueeze(-1), E2.unsqueeze(-2)).neg_().add_(1.0), clip)
+
+
+@njit(cache=True, nogil=True)
+def _separable_one_minus_cpu(E1, E2, clip, out):  # pragma: no cover - compiled
+    """prod_o (1 - E1[o, i] E2[o, j]) (each factor clamped at 0 when clip) into out
+    (Ta, H, W): the torch ops' float32 products, in the order o = 0, 1, ... of torch.prod."""
+    zero, one = np.float32(0.0), np.float32(1.0)
+    for t in range(out.shape[0]):
+        for i in range(out.shape[1]):
+            for j in range(out.shape[2]):
+                x = one - E1[t, 0, i] * E2[t, 0, j]
+                acc = tmax(x, zero) if clip else x
+                for o in range(1, E1.shape[1]):
+                    x = one - E1[t, o, i] * E2[t, o, j]
+                    acc = acc * (tmax(x, zero) if clip else x)
+                out[t, i, j] = acc
 
 
 def _cell_rule(cfg, rel_a: torch.Tensor, sd_min_all: torch.Tensor, e1: torch.Tensor, e2: torch.Tensor):
