@@ -434,17 +434,19 @@ def _separable_one_minus(E1: torch.Tensor, E2: torch.Tensor, clip: bool) -> torc
 @njit(cache=True, nogil=True)
 def _separable_one_minus_cpu(E1, E2, clip, out):  # pragma: no cover - compiled
     """prod_o (1 - E1[o, i] E2[o, j]) (each factor clamped at 0 when clip) into out
-    (Ta, H, W): the torch ops' float32 products, in the order o = 0, 1, ... of torch.prod."""
+    (Ta, H, W): the torch ops' float32 products, in the order o = 0, 1, ... of torch.prod,
+    accumulated in out with j innermost (contiguous: the loop vectorises)."""
     zero, one = np.float32(0.0), np.float32(1.0)
     for t in range(out.shape[0]):
-        for i in range(out.shape[1]):
-            for j in range(out.shape[2]):
-                x = one - E1[t, 0, i] * E2[t, 0, j]
-                acc = tmax(x, zero) if clip else x
-                for o in range(1, E1.shape[1]):
-                    x = one - E1[t, o, i] * E2[t, o, j]
-                    acc = acc * (tmax(x, zero) if clip else x)
-                out[t, i, j] = acc
+        for o in range(E1.shape[1]):
+            for i in range(out.shape[1]):
+                e = E1[t, o, i]
+                row = out[t, i]
+                for j in range(out.shape[2]):
+                    x = one - e * E2[t, o, j]
+                    if clip:
+                        x = tmax(x, zero)
+                    row[j] = x if o == 0 else row[j] * x
 
 
 def _cell_rule(cfg, rel_a: torch.Tensor, sd_min_all: torch.Tensor, e1: torch.Tensor, e2: torch.Tensor):
