@@ -117,6 +117,8 @@ def _trapezoid_cdf_scalar(d, amax, bmin, mid, top, den):  # pragma: no cover - c
 
 @njit(cache=True, nogil=True)
 def _slab_consts(a, b):  # pragma: no cover - compiled
+    """One step's constants of ``_trapezoid_cdf`` for the cell projections a, b (float32):
+    (amax, bmin clamped, mid, top, den), each rounded as the torch path rounds it."""
     amax = tmax(a, b)
     bmin = tmax(tmin(a, b), _F32_EPS)
     return amax, bmin, _F32_HALF * (amax + bmin), amax + bmin, _F32_TWO * amax * bmin
