@@ -72,6 +72,12 @@ def pad_rows(x: torch.Tensor, multiple: int, fill: float) -> torch.Tensor:
     return torch.cat((x, x.new_full((m - n, x.shape[1]), fill)), dim=0)
 
 
+def cpu_pass(x: torch.Tensor) -> bool:
+    """Whether a float32 numba CPU pass may replace the torch ops on x: a CPU float32
+    tensor, outside torch.compile's tracing (a compiled kernel keeps the torch ops)."""
+    return x.device.type == "cpu" and x.dtype == torch.float32 and not torch.compiler.is_compiling()
+
+
 # Scalar helpers of the CPU passes compiled by numba (costmap distances, grid coverage):
 # torch.minimum / torch.maximum semantics, NaN in either argument giving NaN (Python's
 # min / max would drop it), so a pass reproduces the torch ops on non-finite input too.

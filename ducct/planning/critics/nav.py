@@ -15,7 +15,7 @@ import torch
 from numba import njit
 
 from ducct.planning.critics.base import Critic, CriticParams, RolloutBatch, register
-from ducct.planning.kernels import kernel, pad_rows, tmax, tmin
+from ducct.planning.kernels import cpu_pass, kernel, pad_rows, tmax, tmin
 
 
 @dataclass
@@ -155,7 +155,7 @@ def obstacle_distance(points: torch.Tensor, walls: list[tuple[float, float, floa
     pass (``_squared_distances_cpu``: the same float32 operations in the same order, no
     (K, T) temporaries per segment); the square roots stay torch's (not the correctly
     rounded ones), so the results are identical."""
-    if points.device.type == "cpu" and points.dtype == torch.float32 and not torch.compiler.is_compiling():
+    if cpu_pass(points):
         obstacles = obstacles.detach().to(points).reshape(-1, 2)
         d2 = points.new_empty(points.shape[:-1])
         dp2 = points.new_empty(points.shape[:-1] if obstacles.shape[0] else (0, 0))

@@ -51,7 +51,7 @@ import numpy as np
 import torch
 from numba import njit
 
-from ducct.planning.kernels import tmax, tmin
+from ducct.planning.kernels import cpu_pass, tmax, tmin
 from ducct.planning.occupancy import _quadrant_disk_area, box_kernel_antiderivative
 from ducct.planning.risk.common import PedGaussians, box_relevance, rollout_boxes
 from ducct.planning.risk.geometry import CollisionGeometry
@@ -84,7 +84,7 @@ def _rotated_cover(cs, sn, u1, u2, half, h1, h2) -> torch.Tensor:
     cell centres u1 (Ta, H), u2 (Ta, W) and sizes h1, h2 (Ta,) in the grid frame. On a
     CPU one compiled pass (``_rotated_cover_cpu``: the same float32 operations in the same
     order, identical results, without two dozen full-size temporaries); elsewhere torch."""
-    if cs.device.type == "cpu" and cs.dtype == torch.float32:
+    if cpu_pass(cs):
         out = u1.new_empty(u1.shape[0], u1.shape[1], u2.shape[1])
         args = (cs, sn, u1, u2, half, h1, h2)
         _rotated_cover_cpu(*(a.contiguous().numpy() for a in args), out.numpy())
@@ -307,7 +307,7 @@ def _bilinear_sublattice(J: torch.Tensor, i0: torch.Tensor, wi: torch.Tensor, j0
     from ``_lerp_index`` -> (Ta, C, K). On a CPU in float32 one compiled pass
     (``_bilinear_sublattice_cpu``: the same reads and float32 operations, identical
     results); elsewhere torch ops."""
-    if J.device.type == "cpu" and J.dtype == torch.float32:
+    if cpu_pass(J):
         out = J.new_empty(J.shape[0], J.shape[1], i0.shape[1])
         _bilinear_sublattice_cpu(*(a.contiguous().numpy() for a in (J, i0, wi, j0, wj, row0)), up, out.numpy())
         return out
@@ -426,7 +426,7 @@ def _separable_one_minus(E1: torch.Tensor, E2: torch.Tensor, clip: bool) -> torc
     -> (Ta, H, W). On a CPU in float32 one compiled pass (``_separable_one_minus_cpu``: the
     same products in torch.prod's order, identical results, no (Ta, Nr, H, W) temporary);
     elsewhere torch ops."""
-    if E1.device.type == "cpu" and E1.dtype == torch.float32:
+    if cpu_pass(E1):
         out = E1.new_empty(E1.shape[0], E1.shape[2], E2.shape[2])
         _separable_one_minus_cpu(E1.contiguous().numpy(), E2.contiguous().numpy(), clip, out.numpy())
         return out
