@@ -350,15 +350,21 @@ def _bilinear_sublattice_torch(J, i0, wi, j0, wj, up, row0) -> torch.Tensor:
     return (1 - wi) * ((1 - wj) * v[..., :K] + wj * v[..., K : 2 * K]) + wi * ((1 - wj) * v[..., 2 * K : 3 * K] + wj * v[..., 3 * K :])
 
 
-def _gather_peds(peds: PedGaussians, sel: torch.Tensor, ta: torch.Tensor) -> tuple[PedGaussians, torch.Tensor] | tuple[None, None]:
-    """Pedestrians with sel (Ta, N) true, packed first: fields (Ta, Nr), valid mask (Ta, Nr)."""
+def _packing(sel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """sel (Ta, N) bool -> (order (Ta, Nr) the indices of the true entries first, in their
+    order; valid (Ta, Nr) which of them are true), Nr = the most true entries of a row."""
     counts = sel.sum(dim=1)
     Nr = int(counts.max()) if sel.numel() else 0
-    if Nr == 0:
-        return None, None
     order = torch.argsort((~sel).to(torch.int8), dim=1, stable=True)[:, :Nr]
-    pv = torch.arange(Nr, device=sel.device).view(1, -1) < counts.view(-1, 1)
-    return peds.select(order, ta.view(-1, 1).expand(-1, Nr)), pv
+    return order, torch.arange(Nr, device=sel.device).view(1, -1) < counts.view(-1, 1)
+
+
+def _gather_peds(peds: PedGaussians, sel: torch.Tensor, ta: torch.Tensor) -> tuple[PedGaussians, torch.Tensor] | tuple[None, None]:
+    """Pedestrians with sel (Ta, N) true, packed first: fields (Ta, Nr), valid mask (Ta, Nr)."""
+    order, pv = _packing(sel)
+    if order.shape[1] == 0:
+        return None, None
+    return peds.select(order, ta.view(-1, 1).expand(-1, order.shape[1])), pv
 
 
 def _grid_precision(g: PedGaussians, cs: torch.Tensor, sn: torch.Tensor):
@@ -601,10 +607,7 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
 def _pack(terms: torch.Tensor, sel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Repack terms (Ta, Nr, 6) keeping the entries with sel (Ta, Nr) true, packed first:
     (Ta, Ns, 6) and their valid mask (Ta, Ns)."""
-    counts = sel.sum(dim=1)
-    Ns = int(counts.max())
-    order = torch.argsort((~sel).to(torch.int8), dim=1, stable=True)[:, :Ns]
-    pv = torch.arange(Ns, device=sel.device).view(1, -1) < counts.view(-1, 1)
+    order, pv = _packing(sel)
     return torch.gather(terms, 1, order.unsqueeze(-1).expand(-1, -1, terms.shape[-1])), pv
 
 
