@@ -38,6 +38,22 @@ def test_rollout_and_step_take_numpy_arrays_too():
     np.testing.assert_allclose(step, got[:, 1], rtol=0, atol=1e-15)
 
 
+@pytest.mark.parametrize("B,T,batched_x0", [(400, 40, False), (1, 40, False), (7, 1, True), (33, 13, True)])
+def test_cpu_rollout_passes_equal_the_torch_ops(B, T, batched_x0):
+    """The CPU float32 rollout (two compiled passes around torch's cos and sin) and the torch
+    ops (every other device) agree bitwise, non-finite controls included; by hand: v = 1,
+    omega = 0 for one step of 0.05 s from yaw 0 moves 0.05 in x."""
+    g = torch.Generator().manual_seed(B + T)
+    u = torch.randn(B, T, 2, generator=g) * torch.tensor([0.5, 1.5])
+    u[0, 0, 0], u[-1, -1, 1] = float("nan"), float("inf")
+    x0 = torch.randn(B, 3, generator=g) * 10.0 if batched_x0 else torch.randn(3, generator=g) * 10.0
+    got = dynamics.rollout(x0, u, 0.05)
+    assert got.shape == (B, T + 1, 3) and bool(got.isnan().any())
+    torch.testing.assert_close(got, dynamics._rollout_ops(x0, u, 0.05), rtol=0, atol=0, equal_nan=True)
+    hand = dynamics.rollout(torch.zeros(3), torch.tensor([[[1.0, 0.0]]]), 0.05)
+    assert hand[0, 1].tolist() == pytest.approx([0.05, 0.0, 0.0], abs=1e-9)
+
+
 def test_unicycle_step_hand_computed():
     # v = 1, omega = 2 for 0.5 s from yaw = pi/2: moves +0.5 in y, yaw += 1
     out = dynamics.step(torch.tensor([0.0, 0.0, math.pi / 2]), torch.tensor([1.0, 2.0]), 0.5)
@@ -192,6 +208,24 @@ def test_costmap_inflation_values_and_lethal_collision():
     # beyond the inflation radius: free
     s4 = torch.tensor([[[5.0, 3.0, 0.0], [5.0, 3.0, 0.0]]])
     assert float(c.score(_batch(s4))[0]) == 0.0
+
+
+def test_cpu_cell_selection_pass_equals_the_torch_ops():
+    """The costmap's cell costs and lethal flags from the CPU pass equal the torch ops'
+    bitwise, NaN / inf distances and the two radii themselves included; by hand: 254 at
+    the inscribed radius, 252 e^{-3 (0.5 - 0.3)} at 0.5 m, 0 beyond the inflation radius
+    and for NaN."""
+    from ducct.planning.critics.nav import cell_cost, cell_cost_and_collide
+
+    g = torch.Generator().manual_seed(3)
+    d = torch.rand(60, 40, generator=g) + 0.29  # about a third of the rows reach the lethal zone
+    d[1, 2], d[3, 4], d[5, 6], d[7, 8], d[9, 9] = float("nan"), float("inf"), -float("inf"), 0.3, 0.7
+    c, collide = cell_cost_and_collide(d, 0.3, 0.7, 3.0)
+    ref = cell_cost(d, 0.3, 0.7, 3.0)
+    torch.testing.assert_close(c, ref, rtol=0, atol=0)
+    assert torch.equal(collide, (ref >= 254.0).any(dim=1)) and 0 < int(collide.sum()) < 60
+    hand, hit = cell_cost_and_collide(torch.tensor([[0.3, 0.5, 0.8, float("nan")]]), 0.3, 0.7, 3.0)
+    assert hand[0].tolist() == pytest.approx([254.0, 252.0 * math.exp(-0.6), 0.0, 0.0], rel=1e-6) and bool(hit[0])
 
 
 @pytest.mark.parametrize("n_obstacles", [0, 1, 7])

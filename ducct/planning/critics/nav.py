@@ -235,13 +235,46 @@ def cell_cost(dist: torch.Tensor, inscribed: float, inflation: float, scaling: f
                        torch.where(dist <= inflation, inflated, torch.zeros_like(dist)))
 
 
+def cell_cost_and_collide(dist: torch.Tensor, inscribed: float, inflation: float,
+                          scaling: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """(``cell_cost`` (K, T), collide (K,) bool: a lethal cell on the rollout). Eagerly on
+    a CPU in float32 torch takes the exponentials and one compiled pass
+    (``_select_cells_cpu``) the two selections and the any-reduction, which torch's
+    where / comparison / bool kernels run several times slower than the arithmetic; a
+    selection copies values, so the results are identical."""
+    if cpu_pass(dist):
+        inflated = (252.0 * torch.exp(-scaling * (dist - inscribed))).contiguous()
+        c = torch.empty_like(inflated)
+        collide = torch.empty(dist.shape[0], dtype=torch.bool, device=dist.device)
+        _select_cells_cpu(dist.detach().contiguous().numpy(), inflated.numpy(), np.float32(inscribed),
+                          np.float32(inflation), c.numpy(), collide.numpy())
+        return c, collide
+    c = cell_cost(dist, inscribed, inflation, scaling)
+    return c, (c >= 254.0).any(dim=1)
+
+
+@njit(cache=True, nogil=True)
+def _select_cells_cpu(dist, inflated, inscribed, inflation, c, collide):  # pragma: no cover - compiled
+    """``cell_cost``'s selections (254 within inscribed, inflated out to inflation, else 0:
+    a NaN distance is neither, so 0) into c (K, T), and collide (K,) = any(c >= 254)."""
+    lethal, zero = np.float32(254.0), np.float32(0.0)
+    for k in range(dist.shape[0]):
+        hit = False
+        for t in range(dist.shape[1]):
+            d = dist[k, t]
+            v = lethal if d <= inscribed else (inflated[k, t] if d <= inflation else zero)
+            c[k, t] = v
+            hit = hit or v >= lethal
+        collide[k] = hit
+
+
 @kernel
 def costmap_cost(points: torch.Tensor, walls: list, obstacles: torch.Tensor, obstacle_radius: float,
                  inscribed: float, inflation: float, scaling: float, weight: float,
                  collision_cost: float) -> tuple[torch.Tensor, torch.Tensor]:
     """-> (cost (K,), collide (K,) bool): weight * mean_t(cell cost / 254), or
     ``collision_cost`` for a rollout touching a lethal cell."""
-    c = cell_cost(obstacle_distance(points, walls, obstacles, obstacle_radius), inscribed, inflation, scaling)
-    collide = (c >= 254.0).any(dim=1)
+    c, collide = cell_cost_and_collide(obstacle_distance(points, walls, obstacles, obstacle_radius), inscribed,
+                                       inflation, scaling)
     cost = weight * (c / 254.0).mean(dim=1)
     return torch.where(collide, torch.full_like(cost, collision_cost), cost), collide
