@@ -210,6 +210,26 @@ def test_costmap_inflation_values_and_lethal_collision():
     assert float(c.score(_batch(s4))[0]) == 0.0
 
 
+def test_cpu_overshoot_pass_equals_the_torch_ops():
+    """The constraint critic's overshoot from the CPU pass equals the torch ops' bitwise
+    (NaN, inf and signed zeros included); by hand: v = 1.5 over v_max 1 by 0.5, v = -0.5
+    under v_min -0.3 by 0.2, |w| = 2 over w_max 1.8 by 0.2."""
+    from ducct.planning.critics.nav import ConstraintParams, overshoot
+
+    p = ConstraintParams(v_max=1.0, v_min=-0.3, w_max=1.8)
+    g = torch.Generator().manual_seed(5)
+    nominal = torch.randn(40, 2, generator=g)
+    noise = torch.randn(50, 40, 2, generator=g) * torch.tensor([0.6, 1.2])
+    noise[0, 0, 0], noise[1, 1, 1], noise[2, 2, 0] = float("nan"), float("inf"), -float("inf")
+    got = overshoot(nominal, noise, p)
+    raw = nominal[None] + noise
+    ref = torch.relu(raw[..., 0] - p.v_max) + torch.relu(p.v_min - raw[..., 0]) + torch.relu(raw[..., 1].abs() - p.w_max)
+    torch.testing.assert_close(got, ref, rtol=0, atol=0, equal_nan=True)
+    assert torch.equal(torch.signbit(got), torch.signbit(ref)) and int(got.isnan().sum()) == 1
+    hand = overshoot(torch.zeros(3, 2), torch.tensor([[[1.5, 0.0], [-0.5, 0.0], [0.0, -2.0]]]), p)
+    assert hand[0].tolist() == pytest.approx([0.5, 0.2, 0.2], abs=1e-6)
+
+
 def test_cpu_cell_selection_pass_equals_the_torch_ops():
     """The costmap's cell costs and lethal flags from the CPU pass equal the torch ops'
     bitwise, NaN / inf distances and the two radii themselves included; by hand: 254 at

@@ -92,11 +92,41 @@ class ConstraintCritic(Critic):
     Params = ConstraintParams
 
     def score(self, batch: RolloutBatch) -> torch.Tensor:
-        raw = batch.nominal[None] + batch.noise
-        v, w = raw[..., 0], raw[..., 1]
-        p = self.p
-        over = torch.relu(v - p.v_max) + torch.relu(p.v_min - v) + torch.relu(w.abs() - p.w_max)
-        return self.weight * over.sum(dim=1) * batch.dt
+        return self.weight * overshoot(batch.nominal, batch.noise, self.p).sum(dim=1) * batch.dt
+
+
+def overshoot(nominal: torch.Tensor, noise: torch.Tensor, p: ConstraintParams) -> torch.Tensor:
+    """(K, T) relu(v - v_max) + relu(v_min - v) + relu(|w| - w_max) of the sampled controls
+    nominal (T, 2) + noise (K, T, 2). On a CPU in float32 one compiled pass
+    (``_overshoot_cpu``: the same float32 operations, torch's relu keeping NaN and -0),
+    identical results; elsewhere torch ops."""
+    if cpu_pass(noise):
+        out = noise.new_empty(noise.shape[:2])
+        lim = np.array((p.v_max, p.v_min, p.w_max), dtype=np.float32)  # as torch rounds Python scalar operands
+        _overshoot_cpu(nominal.detach().to(noise).contiguous().numpy(), noise.detach().contiguous().numpy(), lim,
+                       out.numpy())
+        return out
+    raw = nominal[None] + noise
+    v, w = raw[..., 0], raw[..., 1]
+    return torch.relu(v - p.v_max) + torch.relu(p.v_min - v) + torch.relu(w.abs() - p.w_max)
+
+
+@njit(inline="always")
+def _relu(x):  # pragma: no cover - compiled
+    """torch.relu's clamp_min(x, 0): NaN and -0 pass through."""
+    return np.float32(0.0) if x < np.float32(0.0) else x
+
+
+@njit(cache=True, nogil=True)
+def _overshoot_cpu(nominal, noise, lim, out):  # pragma: no cover - compiled
+    """``overshoot`` on float32 arrays nominal (T, 2), noise (K, T, 2), lim (v_max, v_min,
+    w_max) into out (K, T)."""
+    v_max, v_min, w_max = lim[0], lim[1], lim[2]
+    for k in range(noise.shape[0]):
+        for t in range(noise.shape[1]):
+            v = nominal[t, 0] + noise[k, t, 0]
+            w = nominal[t, 1] + noise[k, t, 1]
+            out[k, t] = _relu(v - v_max) + _relu(v_min - v) + _relu(abs(w) - w_max)
 
 
 @register
