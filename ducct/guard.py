@@ -24,10 +24,12 @@ Counts are per cycle (``reset_counts`` each step); channels are the keys of ``CH
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
 import torch
+from numba import njit
 
 from ducct.messages import Detections, LaserScan, Odometry, PoseBelief, PredictionTube, SensorFrame
 
@@ -38,35 +40,103 @@ PSD_TOL = 1e-9  # relative tolerance on the smallest eigenvalue / asymmetry
 
 
 def finite(*arrays) -> bool:
-    return all(bool(np.all(np.isfinite(np.asarray(a, dtype=float)))) for a in arrays)
+    """Every value of every argument (Python / numpy scalars or arrays) finite."""
+    for a in arrays:
+        if isinstance(a, (float, int)):  # numpy float64 included: no array round trip
+            if not math.isfinite(a):
+                return False
+        elif not np.isfinite(np.asarray(a, dtype=float)).all():
+            return False
+    return True
 
 
 def is_psd(cov: np.ndarray) -> bool:
-    """cov (..., d, d) finite, symmetric and positive semi-definite (all matrices)."""
+    """cov (..., d, d) finite, symmetric and positive semi-definite (all matrices).
+
+    Symmetric within ``PSD_TOL`` of the largest |entry| (at least 1), and the smallest
+    eigenvalue of the symmetrised matrices >= -PSD_TOL times that scale. The finite and
+    symmetry checks and a Gershgorin bound run as one compiled pass (``_psd_screen``):
+    when every matrix's bound min_i (s_ii - sum_{j != i} |s_ij|) is >= 0, all eigenvalues
+    are, and ``eigvalsh`` (tens of microseconds on a 3 x 3) is not needed; otherwise it
+    decides as before."""
     c = np.asarray(cov, dtype=float)
     if c.size == 0:
         return True
-    if not finite(c):
-        return False
+    d = c.shape[-1]
+    verdict = _psd_screen(np.ascontiguousarray(c).reshape(-1, d, d), PSD_TOL)
+    if verdict != _UNDECIDED:
+        return verdict == _PSD
     scale = max(1.0, float(np.abs(c).max()))
-    if np.abs(c - np.swapaxes(c, -1, -2)).max() > PSD_TOL * scale:
-        return False
     return bool(np.linalg.eigvalsh(0.5 * (c + np.swapaxes(c, -1, -2))).min() >= -PSD_TOL * scale)
+
+
+_NOT_PSD, _PSD, _UNDECIDED = 0, 1, 2
+
+
+@njit(cache=True, nogil=True)
+def _psd_screen(c, tol):  # pragma: no cover - compiled
+    """c (M, d, d) float64: _NOT_PSD if an entry is not finite or some |c_ij - c_ji| >
+    tol * scale (scale = max(1, max |c|)); _PSD if every symmetrised matrix has a
+    non-negative Gershgorin lower bound; else _UNDECIDED (the eigenvalues decide)."""
+    scale = 1.0
+    for x in c.ravel():
+        if not np.isfinite(x):
+            return _NOT_PSD
+        scale = max(scale, abs(x))
+    M, d = c.shape[0], c.shape[1]
+    asym = 0.0
+    for m in range(M):
+        for i in range(d):
+            for j in range(d):
+                asym = max(asym, abs(c[m, i, j] - c[m, j, i]))
+    if asym > tol * scale:
+        return _NOT_PSD
+    for m in range(M):
+        for i in range(d):
+            r = 0.0
+            for j in range(d):
+                if j != i:
+                    r += abs(0.5 * (c[m, i, j] + c[m, j, i]))
+            if c[m, i, i] - r < 0.0:
+                return _UNDECIDED
+    return _PSD
 
 
 def tube_ok(current: torch.Tensor, mean: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
     """Per-pedestrian validity (N,) bool: finite current (N,2), mean (N,T,2), cov
     (N,T,2,2), every 2x2 step symmetric with a, c >= 0 and ac - b^2 >= 0 (closed form).
-    Checked in numpy on host copies: a dozen ops on a few hundred numbers, where torch's
-    per-op overhead cost 0.3 ms per cycle; the same arithmetic in the same dtype."""
-    cur, m, c = (x.detach().cpu().numpy() for x in (current, mean, cov))
-    ok = np.isfinite(cur).all(-1) & np.isfinite(m).all(axis=(1, 2)) & np.isfinite(c).all(axis=(1, 2, 3))
-    a, b, b2, d = c[..., 0, 0], c[..., 0, 1], c[..., 1, 0], c[..., 1, 1]
-    one = np.asarray(1.0, dtype=c.dtype)
-    tol = np.asarray(PSD_TOL, dtype=c.dtype) * np.maximum(np.abs(c).max(axis=(-2, -1), initial=0), one)
-    with np.errstate(invalid="ignore", over="ignore"):  # non-finite entries are already refused by ok
-        psd = (a >= -tol) & (d >= -tol) & (np.abs(b - b2) <= tol) & (a * d - b * b2 >= -tol * np.maximum(tol, one))
-    return torch.as_tensor(ok & psd.all(-1), device=current.device)
+    Checked on host copies in one compiled pass (``_tube_ok_cpu``, in the tensors' dtype:
+    the arithmetic of the former numpy expression, in the same order)."""
+    return torch.as_tensor(_tube_ok(current, mean, cov), device=current.device)
+
+
+def _tube_ok(current, mean, cov) -> np.ndarray:
+    cur, m, c = (x.detach().cpu().contiguous().numpy() for x in (current, mean, cov))
+    ok = np.empty(cur.shape[0], dtype=np.bool_)
+    _tube_ok_cpu(cur, m, c, c.dtype.type(PSD_TOL), ok)
+    return ok
+
+
+@njit(cache=True, nogil=True)
+def _tube_ok_cpu(cur, m, c, tol, ok):  # pragma: no cover - compiled
+    """``tube_ok`` into ok (N,): per step tol_t = tol * max(max |c_t|, 1) and
+    a >= -tol_t, d >= -tol_t, |b - b'| <= tol_t, a d - b b' >= -tol_t max(tol_t, 1)."""
+    one = c.dtype.type(1.0)
+    for n in range(cur.shape[0]):
+        good = np.isfinite(cur[n, 0]) and np.isfinite(cur[n, 1])
+        for t in range(m.shape[1]):
+            good = good and np.isfinite(m[n, t, 0]) and np.isfinite(m[n, t, 1])
+        for t in range(c.shape[1]):
+            if not good:
+                break
+            a, b, b2, d = c[n, t, 0, 0], c[n, t, 0, 1], c[n, t, 1, 0], c[n, t, 1, 1]
+            if not (np.isfinite(a) and np.isfinite(b) and np.isfinite(b2) and np.isfinite(d)):
+                good = False
+                break
+            big = max(max(max(abs(a), abs(b)), max(abs(b2), abs(d))), c.dtype.type(0.0))
+            tt = tol * max(big, one)
+            good = a >= -tt and d >= -tt and abs(b - b2) <= tt and a * d - b * b2 >= -tt * max(tt, one)
+        ok[n] = good
 
 
 class StackGuard:
@@ -148,14 +218,16 @@ class StackGuard:
         """Each broken pedestrian's tube -> the wide disc at its last good position."""
         if tube is None or tube.n == 0:
             return tube
-        ok = tube_ok(tube.current, tube.mean, tube.cov)
+        ok_np = _tube_ok(tube.current, tube.mean, tube.cov)
         ids = np.asarray(tube.ids, dtype=int)
         cur = tube.current.detach().cpu().numpy()
-        for i in np.flatnonzero(ok.cpu().numpy()):
-            self._ped_pos[int(ids[i])] = cur[i].astype(float)
-        if bool(ok.all()):
+        good = cur.astype(float)
+        for i in np.flatnonzero(ok_np).tolist():
+            self._ped_pos[int(ids[i])] = good[i]
+        if ok_np.all():
             return tube
-        bad = np.flatnonzero(~ok.cpu().numpy())
+        ok = torch.as_tensor(ok_np, device=tube.current.device)
+        bad = np.flatnonzero(~ok_np)
         self._flag("tube", bad.size)
         keep = ok.clone()
         mean, cov, current = tube.mean.clone(), tube.cov.clone(), tube.current.clone()
