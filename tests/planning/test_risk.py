@@ -225,6 +225,30 @@ def test_rotated_cover_cpu_pass_equals_the_torch_ops(seed):
     assert edge.flatten().tolist() == pytest.approx([1.0, 0.5, 0.0], abs=1e-6)
 
 
+def test_footprint_corner_reads_cpu_pass_equals_the_torch_gather():
+    """The 16 corner reads per rollout of the DUCCT footprint integral: the CPU pass equals
+    torch's gather bitwise (a hand-read corner too); it declines an index off the lattice
+    or NaN, which torch's gather then refuses with an error, as before the pass."""
+    from ducct.planning.risk.grid import _corner_values, _corner_values_cpu, _corner_values_torch
+
+    g = torch.Generator().manual_seed(6)
+    Ta, Ch, Hn, Wn, K = 4, 2, 9, 13, 30
+    C = torch.randn(Ta, Ch, Hn, Wn, generator=g)
+    i0 = torch.floor(torch.rand(Ta, 2, K, generator=g) * (Hn - 1))
+    j0 = torch.floor(torch.rand(Ta, 2, K, generator=g) * (Wn - 1))
+    got = _corner_values(C, i0, j0)
+    assert got.shape == (Ta, Ch, 4, 2, 2, K) and torch.equal(got, _corner_values_torch(C, i0, j0))
+    t, k = 2, 7  # node 3 (i + 1, j + 1) of the (j edge 1, i edge 0) corner
+    assert float(got[t, 1, 3, 1, 0, k]) == float(C[t, 1, int(i0[t, 0, k]) + 1, int(j0[t, 1, k]) + 1])
+    v = torch.empty_like(got)
+    for bad in (float("nan"), Hn - 1.0, -1.0):
+        i_bad = i0.clone()
+        i_bad[1, 1, 3] = bad
+        assert not _corner_values_cpu(C.numpy(), i_bad.numpy(), j0.numpy(), v.numpy())
+    with pytest.raises(RuntimeError):
+        _corner_values(C, i_bad, j0)
+
+
 def test_bilinear_sublattice_cpu_pass_equals_the_torch_ops():
     """The DRA grid's interpolation on its fine lattice: the CPU pass (compiled) and the
     torch ops agree bitwise, on the whole lattice and on a window of node rows starting at

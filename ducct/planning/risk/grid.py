@@ -151,18 +151,20 @@ def _erf_kernel_matrix(u_out: torch.Tensor, edges: torch.Tensor, L: float, lam: 
     return torch.diff(F, dim=2)
 
 
-_TOEPLITZ_IDX: OrderedDict = OrderedDict()  # (H, up, device) -> (up H + 1, H) long
+_TOEPLITZ_IDX: OrderedDict = OrderedDict()  # (H, up, device) -> ((up H + 1) H,) long
 
 
 def _toeplitz_index(H: int, up: int, device) -> torch.Tensor:
-    """idx[j, m] = j - up m + up (H - 1) + up: where entry (j, m) of a matrix that depends
-    on j - up m only sits in its vector of values at n = -up H .. up H (cached, LRU)."""
+    """idx[j H + m] = j - up m + up (H - 1): where entry (j, m) of a matrix that depends on
+    j - up m only sits in its vector psi of values at n = -up (H - 1) .. up H, flattened
+    for ``index_select`` (a plain gather, several times faster on a CPU than indexing
+    with a 2-D index tensor; the same values). Cached, LRU."""
     key = (H, up, str(device))
     idx = _TOEPLITZ_IDX.get(key)
     if idx is None:
         j = torch.arange(up * H + 1, device=device).view(-1, 1)
         m = torch.arange(H, device=device).view(1, -1)
-        idx = _TOEPLITZ_IDX[key] = j - up * m + up * H
+        idx = _TOEPLITZ_IDX[key] = (j - up * m + up * (H - 1)).flatten()
         while len(_TOEPLITZ_IDX) > 64:
             _TOEPLITZ_IDX.popitem(last=False)
     _TOEPLITZ_IDX.move_to_end(key)
@@ -185,7 +187,7 @@ def _cumulative_matrix(H: int, up: int, h: torch.Tensor, lam: torch.Tensor) -> t
     Gs = x * 0.5 * (1.0 + torch.erf(u / math.sqrt(2.0))) + ss * torch.exp(-0.5 * u * u) / math.sqrt(2.0 * math.pi)
     Gs = torch.where(s < 1e-5, x.clamp(min=0.0), Gs)
     psi = Gs[:, up:] - Gs[:, :-up]  # psi(n) = Gs(n h / up) - Gs(n h / up - h), n = -up (H - 1) .. up H
-    return psi[:, _toeplitz_index(H, up, h.device) - up]
+    return psi.index_select(1, _toeplitz_index(H, up, h.device)).view(-1, up * H + 1, H)
 
 
 def _footprint_integral(C: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor) -> torch.Tensor:
@@ -203,14 +205,60 @@ def _footprint_integral(C: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor) -> 
     j0 = fj.floor().clamp(max=Wn - 2)
     wi = (fi - i0).view(Ta, 1, 1, 2, K)
     wj = (fj - j0).view(Ta, 1, 2, 1, K)
-    base = (i0.long() * Wn).unsqueeze(1) + j0.long().unsqueeze(2)  # (Ta, 2 j edges, 2 i edges, K)
-    nodes = torch.tensor([0, 1, Wn, Wn + 1], device=C.device).view(1, 4, 1, 1, 1)
-    idx = (base.unsqueeze(1) + nodes).view(Ta, 1, -1)  # (Ta, 1, 4 * 2 * 2 * K)
-    v = C.reshape(Ta, Ch, Hn * Wn).gather(2, idx.expand(Ta, Ch, -1)).view(Ta, Ch, 4, 2, 2, K)
+    v = _corner_values(C, i0, j0)  # (Ta, Ch, 4 nodes, 2 j edges, 2 i edges, K)
     lower = torch.lerp(v[:, :, 0], v[:, :, 1], wj)
     upper = torch.lerp(v[:, :, 2], v[:, :, 3], wj)
     S = torch.lerp(lower, upper, wi)  # (Ta, Ch, j edge, i edge, K)
     return S[:, :, 0, 0] - S[:, :, 0, 1] - S[:, :, 1, 0] + S[:, :, 1, 1]
+
+
+def _corner_values(C: torch.Tensor, i0: torch.Tensor, j0: torch.Tensor) -> torch.Tensor:
+    """The 16 reads of ``_footprint_integral``: v[t, c, node, je, ie, k] = C[t, c, i0[t, ie, k]
+    + (node >= 2), j0[t, je, k] + node % 2], for C (Ta, Ch, Hn, Wn) and the lower lattice
+    indices i0, j0 (Ta, 2, K) (whole floats). On a CPU one compiled pass
+    (``_corner_values_cpu``: the same copies, without the (Ta, 16 K) int64 index
+    arithmetic); it declines indices off the lattice (NaN included), which then go to
+    torch's gather and its error, as before."""
+    Ta, Ch, Hn, Wn = C.shape
+    K = i0.shape[2]
+    if cpu_pass(C):
+        v = C.new_empty(Ta, Ch, 4, 2, 2, K)
+        if _corner_values_cpu(C.contiguous().numpy(), i0.contiguous().numpy(), j0.contiguous().numpy(), v.numpy()):
+            return v
+    return _corner_values_torch(C, i0, j0)
+
+
+def _corner_values_torch(C: torch.Tensor, i0: torch.Tensor, j0: torch.Tensor) -> torch.Tensor:
+    Ta, Ch, Hn, Wn = C.shape
+    K = i0.shape[2]
+    base = (i0.long() * Wn).unsqueeze(1) + j0.long().unsqueeze(2)  # (Ta, 2 j edges, 2 i edges, K)
+    nodes = torch.tensor([0, 1, Wn, Wn + 1], device=C.device).view(1, 4, 1, 1, 1)
+    idx = (base.unsqueeze(1) + nodes).view(Ta, 1, -1)  # (Ta, 1, 4 * 2 * 2 * K)
+    return C.reshape(Ta, Ch, Hn * Wn).gather(2, idx.expand(Ta, Ch, -1)).view(Ta, Ch, 4, 2, 2, K)
+
+
+@njit(cache=True, nogil=True)
+def _corner_values_cpu(C, i0, j0, v) -> bool:  # pragma: no cover - compiled
+    """``_corner_values`` into v; False (v unfinished) if an index is not a node of the
+    lattice with a neighbour after it (0 <= i0 <= Hn - 2, 0 <= j0 <= Wn - 2)."""
+    Hn, Wn = C.shape[2], C.shape[3]
+    for t in range(i0.shape[0]):
+        for e in range(2):
+            for k in range(i0.shape[2]):
+                a, b = i0[t, e, k], j0[t, e, k]
+                if not (a >= 0.0 and a <= Hn - 2 and b >= 0.0 and b <= Wn - 2):
+                    return False
+    for t in range(v.shape[0]):
+        for c in range(v.shape[1]):
+            for je in range(2):
+                for ie in range(2):
+                    for k in range(v.shape[5]):
+                        a, b = int(i0[t, ie, k]), int(j0[t, je, k])
+                        v[t, c, 0, je, ie, k] = C[t, c, a, b]
+                        v[t, c, 1, je, ie, k] = C[t, c, a, b + 1]
+                        v[t, c, 2, je, ie, k] = C[t, c, a + 1, b]
+                        v[t, c, 3, je, ie, k] = C[t, c, a + 1, b + 1]
+    return True
 
 
 def _disk_taps(m1: int, m2: int, h1: torch.Tensor, h2: torch.Tensor, r: float, up: int) -> torch.Tensor:
