@@ -249,6 +249,40 @@ def test_footprint_corner_reads_cpu_pass_equals_the_torch_gather():
         _corner_values(C, i_bad, j0)
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_bucket_ped_terms_and_pack_cpu_passes_equal_the_torch_ops(seed):
+    """The pedestrians' grid terms of a bucket (gather of the relevant ones, packed first,
+    and their mean / precision in the grid frame, log norm) and the repacking of a subset:
+    the CPU passes equal the torch ops bitwise; by hand, an isotropic pedestrian of
+    variance 0.25 at the grid centre has terms (0, 0, 4, 0, 4, log norm)."""
+    from ducct.planning.risk.common import PedGaussians
+    from ducct.planning.risk.grid import _bucket_ped_terms, _bucket_ped_terms_torch, _pack, _pack_torch
+
+    g = torch.Generator().manual_seed(seed)
+    N, T, Ta = 7, 12, 5
+    cov = torch.randn(N, T, 2, 2, generator=g)
+    cov = cov @ cov.transpose(-1, -2) * 0.1 + 0.01 * torch.eye(2)
+    peds = PedGaussians.from_tube(torch.randn(N, T, 2, generator=g) * 3.0, cov)
+    ta = torch.sort(torch.randperm(T, generator=g)[:Ta]).values
+    rel_a = torch.rand(Ta, N, generator=g) < 0.5
+    rel_a[:, seed] = True  # every step has a relevant pedestrian, as in grid_risk
+    ctr = torch.randn(Ta, 2, generator=g)
+    th = torch.rand(Ta, generator=g) * 3.0
+    args = (peds, rel_a, ta, ctr, torch.cos(th), torch.sin(th))
+    terms, pv = _bucket_ped_terms(*args)
+    ref, pv_ref = _bucket_ped_terms_torch(*args)
+    assert terms.shape == (Ta, int(rel_a.sum(1).max()), 6) and torch.equal(pv, pv_ref)
+    torch.testing.assert_close(terms, ref, rtol=0, atol=0)
+    sub = pv & (torch.rand(pv.shape, generator=g) < 0.5)
+    sub[:, 0] = pv[:, 0]
+    for got, want in zip(_pack(terms, sub), _pack_torch(terms, sub)):
+        assert torch.equal(got, want)
+    iso = PedGaussians.from_tube(torch.zeros(1, 1, 2), 0.25 * torch.eye(2).expand(1, 1, 2, 2))
+    one, _ = _bucket_ped_terms(iso, torch.ones(1, 1, dtype=torch.bool), torch.zeros(1, dtype=torch.long),
+                               torch.zeros(1, 2), torch.ones(1), torch.zeros(1))
+    assert one[0, 0].tolist() == pytest.approx([0.0, 0.0, 4.0, 0.0, 4.0, math.log(1.0 / (2 * math.pi * 0.25))], abs=1e-6)
+
+
 def test_bilinear_sublattice_cpu_pass_equals_the_torch_ops():
     """The DRA grid's interpolation on its fine lattice: the CPU pass (compiled) and the
     torch ops agree bitwise, on the whole lattice and on a window of node rows starting at

@@ -555,8 +555,7 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
 
     # P_joint of the relevant pedestrians; separable ones (precision diagonal in the
     # grid frame) in O(H + W) exponentials each
-    g, pv = _gather_peds(peds, rel_a, ta)
-    terms = _ped_terms(g, ctr, cs, sn)  # (Ta, Nr, 6)
+    terms, pv = _bucket_ped_terms(peds, rel_a, ta, ctr, cs, sn)  # (Ta, Nr, 6), (Ta, Nr)
     M11, M12, M22 = terms[..., 2], terms[..., 3], terms[..., 4]
     sep = (M12.abs() <= 1e-6 * torch.sqrt(M11 * M22)) | ~pv  # precision diagonal in the grid frame (rel. tol 1e-6)
     om = None
@@ -654,9 +653,108 @@ def _grid_block(cfg, disk, L, r, H, W, ctr, half, lam, cs, sn, e1, e2, pos_t, pe
 
 def _pack(terms: torch.Tensor, sel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Repack terms (Ta, Nr, 6) keeping the entries with sel (Ta, Nr) true, packed first:
-    (Ta, Ns, 6) and their valid mask (Ta, Ns)."""
+    (Ta, Ns, 6) and their valid mask (Ta, Ns). On a CPU one compiled pass (the same copies
+    in the same order)."""
+    if cpu_pass(terms):
+        sel_np = sel.contiguous().numpy()
+        Ns = int(sel_np.sum(axis=1).max()) if sel_np.size else 0
+        out = terms.new_empty(terms.shape[0], Ns, terms.shape[2])
+        pv = torch.empty(terms.shape[0], Ns, dtype=torch.bool)
+        _pack_rows_cpu(terms.contiguous().numpy(), sel_np, out.numpy(), pv.numpy())
+        return out, pv
+    return _pack_torch(terms, sel)
+
+
+def _pack_torch(terms: torch.Tensor, sel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     order, pv = _packing(sel)
     return torch.gather(terms, 1, order.unsqueeze(-1).expand(-1, -1, terms.shape[-1])), pv
+
+
+@njit(cache=True, nogil=True)
+def _packed_order(sel_row, order):  # pragma: no cover - compiled
+    """``_packing``'s order for one row: the true entries' indices, then the false ones',
+    each ascending (a stable argsort of ~sel), into order (as many as it holds); returns
+    the number of true entries."""
+    n, m = 0, order.shape[0]
+    for i in range(sel_row.shape[0]):
+        if sel_row[i]:
+            if n < m:
+                order[n] = i
+            n += 1
+    j = n
+    for i in range(sel_row.shape[0]):
+        if j >= m:
+            break
+        if not sel_row[i]:
+            order[j] = i
+            j += 1
+    return n
+
+
+@njit(cache=True, nogil=True)
+def _pack_rows_cpu(terms, sel, out, pv):  # pragma: no cover - compiled
+    """``_pack`` into out (Ta, Ns, D), pv (Ta, Ns)."""
+    order = np.empty(out.shape[1], np.int64)
+    for t in range(out.shape[0]):
+        n = _packed_order(sel[t], order)
+        for q in range(out.shape[1]):
+            pv[t, q] = q < n
+            out[t, q, :] = terms[t, order[q], :]
+
+
+def _bucket_ped_terms(peds: PedGaussians, rel_a: torch.Tensor, ta: torch.Tensor, ctr, cs, sn):
+    """The relevant pedestrians of each step of a bucket, packed first, and their grid
+    terms: (terms (Ta, Nr, 6) as ``_ped_terms``, valid (Ta, Nr)); rel_a (Ta, N) bool, ta
+    (Ta,) the steps. On a CPU in float32 the gather and the float32 arithmetic of the
+    terms are one compiled pass (``_ped_terms_cpu``: the same operations in the same
+    order) and torch takes the logarithm of the gathered norms; identical results."""
+    if cpu_pass(ctr):
+        sel = rel_a.contiguous().numpy()
+        Nr = int(sel.sum(axis=1).max()) if sel.size else 0
+        Ta = sel.shape[0]
+        terms = ctr.new_empty(Ta, Nr, 6)
+        norm = ctr.new_empty(Ta, Nr)
+        pv = torch.empty(Ta, Nr, dtype=torch.bool)
+        fields = (peds.mean, peds.lam, peds.cos, peds.sin, peds.norm, ctr, cs, sn)
+        _ped_terms_cpu(*(f.contiguous().numpy() for f in fields), sel, ta.numpy(), terms.numpy(), norm.numpy(),
+                       pv.numpy())
+        terms[..., 5] = torch.log(norm)
+        return terms, pv
+    return _bucket_ped_terms_torch(peds, rel_a, ta, ctr, cs, sn)
+
+
+def _bucket_ped_terms_torch(peds: PedGaussians, rel_a: torch.Tensor, ta: torch.Tensor, ctr, cs, sn):
+    g, pv = _gather_peds(peds, rel_a, ta)
+    return _ped_terms(g, ctr, cs, sn), pv
+
+
+@njit(cache=True, nogil=True)
+def _ped_terms_cpu(mean, lam, co, so, norm, ctr, cs, sn, sel, ta, terms, norm_out, pv):  # pragma: no cover - compiled
+    """``_gather_peds`` + ``_ped_terms`` (without the log) on float32 arrays: per step t and
+    packed slot q, pedestrian o = order[q] at horizon step ta[t]."""
+    one = np.float32(1.0)
+    order = np.empty(terms.shape[1], np.int64)
+    for t in range(terms.shape[0]):
+        n = _packed_order(sel[t], order)
+        s_t, c_t = sn[t], cs[t]
+        for q in range(terms.shape[1]):
+            o, h = order[q], ta[t]
+            pv[t, q] = q < n
+            qx = mean[o, h, 0] - ctr[t, 0]
+            qy = mean[o, h, 1] - ctr[t, 1]
+            c_o, s_o = co[o, h], so[o, h]
+            a1 = c_o * c_t + s_o * s_t
+            b1 = -c_o * s_t + s_o * c_t
+            a2 = -s_o * c_t + c_o * s_t
+            b2 = s_o * s_t + c_o * c_t
+            il1 = (one / lam[o, h, 0]) * one  # torch's 1.0 / x: reciprocal(x) * 1.0
+            il2 = (one / lam[o, h, 1]) * one
+            terms[t, q, 0] = c_t * qx + s_t * qy
+            terms[t, q, 1] = -s_t * qx + c_t * qy
+            terms[t, q, 2] = a1 * a1 * il1 + a2 * a2 * il2
+            terms[t, q, 3] = a1 * b1 * il1 + a2 * b2 * il2
+            terms[t, q, 4] = b1 * b1 * il1 + b2 * b2 * il2
+            norm_out[t, q] = norm[o, h]
 
 
 def grid_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, peds: PedGaussians, info: dict | None = None) -> torch.Tensor:
