@@ -283,6 +283,32 @@ def test_bucket_ped_terms_and_pack_cpu_passes_equal_the_torch_ops(seed):
     assert one[0, 0].tolist() == pytest.approx([0.0, 0.0, 4.0, 0.0, 4.0, math.log(1.0 / (2 * math.pi * 0.25))], abs=1e-6)
 
 
+@pytest.mark.parametrize("separable", [True, False])
+def test_one_minus_on_grid_cpu_exponents_equal_the_torch_ops(separable):
+    """prod_o (1 - N_o) on the grid from the CPU pass of the exponents (and the bmm for the
+    non-separable pedestrians) equals the torch ops bitwise, padded entries included; by
+    hand, one pedestrian with density e^{-1/2} at a node gives 1 - e^{-1/2}."""
+    from ducct.planning.risk.grid import _one_minus_on_grid, _one_minus_on_grid_torch
+
+    g = torch.Generator().manual_seed(int(separable))
+    Ta, Nr, H, W = 3, 4, 9, 11
+    terms = torch.randn(Ta, Nr, 6, generator=g)
+    terms[..., 2] = terms[..., 2].abs() + 0.5  # M11, M22 > 0
+    terms[..., 4] = terms[..., 4].abs() + 0.5
+    terms[..., 3] = 0.0 if separable else 0.3 * terms[..., 3]
+    terms[..., 5] = -terms[..., 5].abs()  # log norm <= 0: densities <= 1
+    pv = torch.rand(Ta, Nr, generator=g) < 0.7
+    pv[:, 0] = True
+    u1, u2 = torch.randn(Ta, H, generator=g), torch.randn(Ta, W, generator=g)
+    for clip in (True, False):
+        got = _one_minus_on_grid(terms, pv, u1, u2, separable, clip)
+        torch.testing.assert_close(got, _one_minus_on_grid_torch(terms, pv, u1, u2, separable, clip), rtol=0, atol=0)
+    one = torch.tensor([[[0.0, 0.0, 1.0, 0.0, 1.0, 0.0]]])  # unit precision, norm 1, at (0, 0)
+    at = _one_minus_on_grid(one, torch.ones(1, 1, dtype=torch.bool), torch.tensor([[1.0]]), torch.tensor([[0.0]]),
+                            separable)
+    assert float(at) == pytest.approx(1.0 - math.exp(-0.5), abs=1e-7)
+
+
 def test_bilinear_sublattice_cpu_pass_equals_the_torch_ops():
     """The DRA grid's interpolation on its fine lattice: the CPU pass (compiled) and the
     torch ops agree bitwise, on the whole lattice and on a window of node rows starting at

@@ -452,13 +452,30 @@ def _one_minus_on_grid(terms: torch.Tensor, pv: torch.Tensor, u1, u2, separable:
     batched matmul instead of a dozen elementwise passes over (Ta, Nr, H, W).
     ``separable``: M12 = 0 for all of them (e.g. isotropic Sigma_o), then the density is
     the outer product exp(A_i) exp(B_j): O(H + W) exponentials per pedestrian.
-    Padded pedestrians get log(norm) = -1e30 (density 0)."""
+    Padded pedestrians get log(norm) = ``_LOG_ZERO`` (density 0). On a CPU in float32 the
+    exponents come from one compiled pass (identical results)."""
+    Ta, Nr, _ = terms.shape
+    H, W = u1.shape[1], u2.shape[1]
+    if cpu_pass(terms):
+        # the exponents' float32 arithmetic in one compiled pass (the same operations in
+        # the same order as below), written straight into the layouts the exp / bmm read
+        if separable:
+            A, B = terms.new_empty(Ta, Nr, H), terms.new_empty(Ta, Nr, W)
+            _log_factors_cpu(*(x.contiguous().numpy() for x in (terms, pv, u1, u2)), A.numpy(), B.numpy())
+            return _separable_one_minus(A.exp_(), B.exp_(), clip)
+        left, right = terms.new_empty(Ta * Nr, H, 3), terms.new_empty(Ta * Nr, 3, W)
+        _log_factor_matrices_cpu(*(x.contiguous().numpy() for x in (terms, pv, u1, u2)), left.numpy(), right.numpy())
+        return _product_of_factors(torch.bmm(left, right).exp_().neg_().add_(1.0).view(Ta, Nr, H, W), clip)
+    return _one_minus_on_grid_torch(terms, pv, u1, u2, separable, clip)
+
+
+def _one_minus_on_grid_torch(terms, pv, u1, u2, separable: bool, clip: bool) -> torch.Tensor:
     Ta, Nr, _ = terms.shape
     H, W = u1.shape[1], u2.shape[1]
     c1, c2, M11, M12, M22, logn = terms.unbind(-1)
     d1 = u1.unsqueeze(1) - c1.unsqueeze(-1)  # (Ta, Nr, H)
     d2 = u2.unsqueeze(1) - c2.unsqueeze(-1)  # (Ta, Nr, W)
-    lognorm = torch.where(pv, logn, torch.full_like(logn, -1e30)).unsqueeze(-1)
+    lognorm = torch.where(pv, logn, torch.full_like(logn, _LOG_ZERO)).unsqueeze(-1)
     A = lognorm - 0.5 * M11.unsqueeze(-1) * d1 * d1  # (Ta, Nr, H)
     B = -0.5 * M22.unsqueeze(-1) * d2 * d2  # (Ta, Nr, W)
     if separable:
@@ -467,6 +484,51 @@ def _one_minus_on_grid(terms: torch.Tensor, pv: torch.Tensor, u1, u2, separable:
     left = torch.stack((A, torch.ones_like(A), C), dim=-1).reshape(Ta * Nr, H, 3)
     right = torch.stack((torch.ones_like(B), B, d2), dim=-2).reshape(Ta * Nr, 3, W)
     return _product_of_factors(torch.bmm(left, right).exp_().neg_().add_(1.0).view(Ta, Nr, H, W), clip)
+
+
+_LOG_ZERO = -1e30  # log(norm) of a padded pedestrian: density 0
+
+
+@njit(cache=True, nogil=True)
+def _log_factors_cpu(terms, pv, u1, u2, A, B):  # pragma: no cover - compiled
+    """The exponents A = log(norm) - (0.5 M11 d1) d1 (Ta, Nr, H) and B = (-0.5 M22 d2) d2
+    (Ta, Nr, W) of ``_one_minus_on_grid``, float32 as the torch ops round them."""
+    half, mhalf, zero_log = np.float32(0.5), np.float32(-0.5), np.float32(_LOG_ZERO)
+    for t in range(A.shape[0]):
+        for o in range(A.shape[1]):
+            c1, c2, M11, M22 = terms[t, o, 0], terms[t, o, 1], terms[t, o, 2], terms[t, o, 4]
+            ln = terms[t, o, 5] if pv[t, o] else zero_log
+            a, b = half * M11, mhalf * M22
+            for i in range(A.shape[2]):
+                d1 = u1[t, i] - c1
+                A[t, o, i] = ln - a * d1 * d1
+            for j in range(B.shape[2]):
+                d2 = u2[t, j] - c2
+                B[t, o, j] = b * d2 * d2
+
+
+@njit(cache=True, nogil=True)
+def _log_factor_matrices_cpu(terms, pv, u1, u2, left, right):  # pragma: no cover - compiled
+    """``_one_minus_on_grid``'s rank-3 factors for torch.bmm: left (Ta Nr, H, 3) rows
+    (A_i, 1, C_i = -M12 d1_i), right (Ta Nr, 3, W) rows (1, B_j, d2_j)."""
+    half, mhalf, zero_log, one = np.float32(0.5), np.float32(-0.5), np.float32(_LOG_ZERO), np.float32(1.0)
+    Nr = pv.shape[1]
+    for t in range(pv.shape[0]):
+        for o in range(Nr):
+            r = t * Nr + o
+            c1, c2, M11, M12, M22 = terms[t, o, 0], terms[t, o, 1], terms[t, o, 2], terms[t, o, 3], terms[t, o, 4]
+            ln = terms[t, o, 5] if pv[t, o] else zero_log
+            a, b, m = half * M11, mhalf * M22, -M12
+            for i in range(left.shape[1]):
+                d1 = u1[t, i] - c1
+                left[r, i, 0] = ln - a * d1 * d1
+                left[r, i, 1] = one
+                left[r, i, 2] = m * d1
+            for j in range(right.shape[2]):
+                d2 = u2[t, j] - c2
+                right[r, 0, j] = one
+                right[r, 1, j] = b * d2 * d2
+                right[r, 2, j] = d2
 
 
 def _product_of_factors(om: torch.Tensor, clip: bool) -> torch.Tensor:
