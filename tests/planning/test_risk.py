@@ -309,6 +309,28 @@ def test_one_minus_on_grid_cpu_exponents_equal_the_torch_ops(separable):
     assert float(at) == pytest.approx(1.0 - math.exp(-0.5), abs=1e-7)
 
 
+@pytest.mark.parametrize("up", [1, 2])
+def test_cumulative_matrix_cpu_passes_equal_the_torch_ops(up, monkeypatch):
+    """The DUCCT grid's cumulative matrices: the CPU passes around torch's erf and exp give
+    the torch ops' values bitwise, a zero-variance step (the box limit max(x, 0)) included;
+    and a row sums its cells' Phi integrals, Gs(z) - Gs(z - H h): at the top edge z = H h,
+    for sigma = 1e-4, H h - sigma phi(0)."""
+    import ducct.planning.risk.grid as grid
+
+    g = torch.Generator().manual_seed(up)
+    H = 17
+    h = 0.02 + 0.05 * torch.rand(4, generator=g)
+    lam = 0.01 * torch.rand(4, generator=g)
+    lam[1] = 0.0
+    got = grid._cumulative_matrix(H, up, h, lam)
+    monkeypatch.setattr(grid, "cpu_pass", lambda x: False)
+    ref = grid._cumulative_matrix(H, up, h, lam)
+    assert got.shape == (4, up * H + 1, H)
+    torch.testing.assert_close(got, ref, rtol=0, atol=0)
+    tight = grid._cumulative_matrix(H, up, h, torch.full((4,), 1e-8))
+    torch.testing.assert_close(tight[:, -1].sum(-1), H * h - 1e-4 / math.sqrt(2.0 * math.pi), rtol=1e-5, atol=0)
+
+
 def test_bilinear_sublattice_cpu_pass_equals_the_torch_ops():
     """The DRA grid's interpolation on its fine lattice: the CPU pass (compiled) and the
     torch ops agree bitwise, on the whole lattice and on a window of node rows starting at

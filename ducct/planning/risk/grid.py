@@ -181,13 +181,58 @@ def _cumulative_matrix(H: int, up: int, h: torch.Tensor, lam: torch.Tensor) -> t
     sense): Gs is evaluated on the 2 up H + 1 offsets and the matrix gathered from them."""
     s = lam.clamp(min=0.0).sqrt().view(-1, 1)
     ss = s.clamp(min=1e-5)
-    n = torch.arange(-up * H, up * H + 1, device=h.device, dtype=h.dtype)
-    x = n.view(1, -1) * (h / up).view(-1, 1)  # (Ta, 2 up H + 1): z_j - e_m at j - up m = n
-    u = x / ss
-    Gs = x * 0.5 * (1.0 + torch.erf(u / math.sqrt(2.0))) + ss * torch.exp(-0.5 * u * u) / math.sqrt(2.0 * math.pi)
-    Gs = torch.where(s < 1e-5, x.clamp(min=0.0), Gs)
-    psi = Gs[:, up:] - Gs[:, :-up]  # psi(n) = Gs(n h / up) - Gs(n h / up - h), n = -up (H - 1) .. up H
+    step = (h / up).view(-1, 1)
+    if cpu_pass(h):
+        # the + - x / around torch's erf and exp in two compiled passes (the same float32
+        # operations in the same order as below; erf and exp see the same tensors)
+        Ta, M = h.shape[0], 2 * up * H + 1
+        x, b, q = (h.new_empty(Ta, M) for _ in range(3))
+        _cum_args_cpu(-up * H, step.contiguous().numpy(), ss.contiguous().numpy(), x.numpy(), b.numpy(), q.numpy())
+        psi = h.new_empty(Ta, M - up)
+        _cum_values_cpu(x.numpy(), torch.erf(b).numpy(), torch.exp(q).numpy(), ss.contiguous().numpy(),
+                        (s < 1e-5).contiguous().numpy(), up, psi.numpy())
+    else:
+        n = torch.arange(-up * H, up * H + 1, device=h.device, dtype=h.dtype)
+        x = n.view(1, -1) * step  # (Ta, 2 up H + 1): z_j - e_m at j - up m = n
+        u = x / ss
+        Gs = x * 0.5 * (1.0 + torch.erf(u / _SQRT2)) + ss * torch.exp(-0.5 * u * u) / _SQRT_2PI
+        Gs = torch.where(s < 1e-5, x.clamp(min=0.0), Gs)
+        psi = Gs[:, up:] - Gs[:, :-up]  # psi(n) = Gs(n h / up) - Gs(n h / up - h), n = -up (H - 1) .. up H
     return psi.index_select(1, _toeplitz_index(H, up, h.device)).view(-1, up * H + 1, H)
+
+
+_SQRT2, _SQRT_2PI = math.sqrt(2.0), math.sqrt(2.0 * math.pi)
+
+
+@njit(cache=True, nogil=True)
+def _cum_args_cpu(n0, step, ss, x, b, q):  # pragma: no cover - compiled
+    """x = n step (n = n0, n0 + 1, ...), u = x / ss and erf's argument b = u / sqrt 2,
+    exp's q = (-0.5 u) u, (Ta, M) float32 each; step, ss (Ta, 1)."""
+    r2, mhalf = np.float32(_SQRT2), np.float32(-0.5)
+    for t in range(x.shape[0]):
+        for i in range(x.shape[1]):
+            xv = np.float32(n0 + i) * step[t, 0]
+            u = xv / ss[t, 0]
+            x[t, i] = xv
+            b[t, i] = u / r2
+            q[t, i] = mhalf * u * u
+
+
+@njit(cache=True, nogil=True)
+def _cum_values_cpu(x, erf_b, exp_q, ss, tiny, up, psi):  # pragma: no cover - compiled
+    """Gs = (x 0.5) (1 + erf) + (ss exp) / sqrt(2 pi) (max(x, 0) where tiny, the box limit)
+    and psi = Gs[:, up:] - Gs[:, :-up] (Ta, M - up), float32 as the torch ops round them."""
+    half, one, zero, r2pi = np.float32(0.5), np.float32(1.0), np.float32(0.0), np.float32(_SQRT_2PI)
+    M = x.shape[1]
+    g = np.empty(M, np.float32)
+    for t in range(x.shape[0]):
+        for i in range(M):
+            if tiny[t, 0]:
+                g[i] = x[t, i] if (x[t, i] >= zero or x[t, i] != x[t, i]) else zero  # clamp(min=0) keeps NaN
+            else:
+                g[i] = x[t, i] * half * (one + erf_b[t, i]) + ss[t, 0] * exp_q[t, i] / r2pi
+        for i in range(M - up):
+            psi[t, i] = g[i + up] - g[i]
 
 
 def _footprint_integral(C: torch.Tensor, fi: torch.Tensor, fj: torch.Tensor) -> torch.Tensor:
