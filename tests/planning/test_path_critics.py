@@ -8,8 +8,9 @@ import pytest
 import torch
 
 from ducct.messages import PlannerInput, PoseBelief
+from ducct.planning import dynamics
 from ducct.planning.critics import CRITICS, RolloutBatch
-from ducct.planning.critics.path import LocalPath, closest_by_arclength, densify
+from ducct.planning.critics.path import LocalPath, align_cost, closest_by_arclength, densify
 
 
 def _path(n=6, invalid=()):
@@ -91,6 +92,29 @@ def test_path_align_arc_length_matched_distance():
     # |(2,0)-(3.4,1)| = sqrt(2.96); k1: (1,0),(3,0): travelled 2 -> pt 2 vs (3,0): 1
     c2 = CRITICS["path_align"](weight=2.0, offset_from_furthest=2, trajectory_point_step=2)
     torch.testing.assert_close(c2.score(_batch(s, _path(7))), torch.tensor([2 * math.sqrt(2.96), 2.0]))
+
+
+@pytest.mark.parametrize("step", [1, 3, 4])
+def test_align_cost_cpu_passes_equal_the_torch_ops(step, monkeypatch):
+    """PathAlign's cost from the CPU passes (differences, arc length, matching) equals the
+    torch ops' bitwise: random rollouts along a path with blocked points, exact ties of
+    the arc length with path points, and NaN / inf states."""
+    import ducct.planning.critics.path as path
+
+    g = torch.Generator().manual_seed(step)
+    pts = densify(torch.tensor([[0.0, 3.0], [4.0, 3.5]]), 0.05)[:-1]
+    cum = torch.cat((torch.zeros(1), torch.cumsum(torch.linalg.norm(pts[1:] - pts[:-1], dim=-1), 0)))
+    valid = torch.rand(pts.shape[0], generator=g) > 0.1
+    u = torch.stack((torch.rand(50, 40, generator=g), torch.randn(50, 40, generator=g)), -1)
+    states = dynamics.rollout(torch.tensor([0.1, 3.0, 0.1]), u, 0.05)
+    states[1, :, 0] = torch.arange(41) * 0.05  # along x in path-point steps: ties with cum
+    states[1, :, 1] = 3.0
+    states[2, 5, 0], states[3, 9, 1], states[4, 13, 0] = float("nan"), float("inf"), -float("inf")
+    got = align_cost(states, pts, cum, valid, step)
+    monkeypatch.setattr(path, "cpu_pass", lambda x: False)
+    ref = align_cost(states, pts, cum, valid, step)
+    assert got.shape == (50,) and bool(got.isnan().any())
+    torch.testing.assert_close(got, ref, rtol=0, atol=0, equal_nan=True)
 
 
 def test_path_angle_mean_heading_error_to_the_offset_point():

@@ -15,10 +15,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
+from numba import njit
 
 from ducct.planning.critics.base import Critic, CriticParams, RolloutBatch, register
-from ducct.planning.kernels import kernel
+from ducct.planning.kernels import cpu_pass, kernel
 
 
 @dataclass
@@ -212,14 +214,67 @@ class PathAlignCritic(Critic):
 def align_cost(states: torch.Tensor, pts: torch.Tensor, cum: torch.Tensor, valid: torch.Tensor, step: int) -> torch.Tensor:
     """PathAlign's mean distance (K,): every ``step``-th point of states (K, T+1, 3) after
     the first against the path point pts (P, 2) at the same arc length (cum (P,)), over
-    the points whose match is valid (P,) bool; 0 where none is."""
-    traj = states[:, 1::step, :2]  # Nav2's trajectories start after step 1
-    travelled = torch.cumsum(torch.linalg.norm(traj[:, 1:] - traj[:, :-1], dim=-1), dim=1)  # (K, S-1)
-    match = closest_by_arclength(cum, travelled)
-    ok = valid[match]
-    d = torch.linalg.norm(pts[match] - traj[:, 1:], dim=-1) * ok
+    the points whose match is valid (P,) bool; 0 where none is.
+
+    Eagerly on a CPU in float32 the differences, the cumulative arc length and the
+    matching run as two compiled passes (``_traj_steps_cpu``, ``_align_match_cpu``: the
+    same float32 operations, torch's float64 cumsum accumulation and its searchsorted's
+    lower-bound search), around torch's norms; identical results."""
+    if cpu_pass(states):
+        st = states.detach().contiguous().numpy()
+        K, S = states.shape[0], len(range(1, states.shape[1], step))
+        seg = states.new_empty(K, max(S - 1, 0), 2)
+        _traj_steps_cpu(st, step, seg.numpy())
+        diff = torch.empty_like(seg)
+        ok = torch.empty(seg.shape[:2], dtype=torch.bool)
+        _align_match_cpu(st, step, torch.linalg.norm(seg, dim=-1).numpy(), cum.detach().contiguous().numpy(),
+                         pts.detach().contiguous().numpy(), valid.contiguous().numpy(), diff.numpy(), ok.numpy())
+        d = torch.linalg.norm(diff, dim=-1) * ok
+    else:
+        traj = states[:, 1::step, :2]  # Nav2's trajectories start after step 1
+        travelled = torch.cumsum(torch.linalg.norm(traj[:, 1:] - traj[:, :-1], dim=-1), dim=1)  # (K, S-1)
+        match = closest_by_arclength(cum, travelled)
+        ok = valid[match]
+        d = torch.linalg.norm(pts[match] - traj[:, 1:], dim=-1) * ok
     count = ok.sum(dim=1)
     return torch.where(count > 0, d.sum(dim=1) / count.clamp_min(1), torch.zeros_like(d[:, 0]))
+
+
+@njit(cache=True, nogil=True)
+def _traj_steps_cpu(states, step, seg):  # pragma: no cover - compiled
+    """seg[k, i] = traj[k, i + 1] - traj[k, i], traj = states[:, 1::step, :2]."""
+    for k in range(seg.shape[0]):
+        for i in range(seg.shape[1]):
+            a, b = 1 + i * step, 1 + (i + 1) * step
+            seg[k, i, 0] = states[k, b, 0] - states[k, a, 0]
+            seg[k, i, 1] = states[k, b, 1] - states[k, a, 1]
+
+
+@njit(cache=True, nogil=True)
+def _align_match_cpu(states, step, lengths, cum, pts, valid, diff, ok):  # pragma: no cover - compiled
+    """Per rollout k and point i: the travelled arc length (float64 accumulation of the
+    float32 lengths (K, S-1), rounded per step, as torch's cumsum), its path point by
+    ``closest_by_arclength`` (torch.searchsorted's lower bound: first cum >= s, NaN past
+    the end), ok = valid there, diff = that point - traj[k, i + 1]."""
+    n = cum.shape[0]
+    for k in range(lengths.shape[0]):
+        acc = 0.0
+        for i in range(lengths.shape[1]):
+            acc += np.float64(lengths[k, i])
+            s = np.float32(acc)
+            a, b = 0, n
+            while a < b:
+                mid = a + ((b - a) >> 1)
+                if not (cum[mid] >= s):
+                    a = mid + 1
+                else:
+                    b = mid
+            hi, lo = min(a, n - 1), max(a - 1, 0)
+            m = n - 1 if a >= n else (lo if (a > 0 and s - cum[lo] < cum[hi] - s) else hi)
+            ok[k, i] = valid[m]
+            r = 1 + (i + 1) * step
+            diff[k, i, 0] = pts[m, 0] - states[k, r, 0]
+            diff[k, i, 1] = pts[m, 1] - states[k, r, 1]
 
 
 @dataclass
