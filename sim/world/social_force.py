@@ -364,9 +364,24 @@ def substep_velocities(
     ``cap_speed(vel + total_force(...).total * h, cap)`` bit for bit, in two compiled
     calls (the world calls it every sub-step). pos, vel, goal (N, 2) float64 contiguous;
     desired_speed, cap (N,); walls (W, 4); robot_pos (2,)."""
-    f = _all_forces(pos, vel, goal, desired_speed, walls, robot_pos, True, radius, cfg.desired_factor,
-                    cfg.relaxation_time, cfg.goal_radius, cfg.obstacle_factor, cfg.obstacle_sigma,
-                    _mean_aggregation(cfg), cfg.social_factor, cfg.lambda_, cfg.gamma, cfg.n, cfg.n_prime)
+    return substep_rows(pos, vel, goal, desired_speed, walls, robot_pos, radius, force_params(cfg),
+                        _mean_aggregation(cfg), h, cap)
+
+
+def force_params(cfg: SocialForceConfig) -> np.ndarray:
+    """The force constants ``substep_rows`` takes, in its order (float64 (10,)): desired
+    factor, relaxation time, goal radius, obstacle factor and sigma, social factor, lambda,
+    gamma, n, n'."""
+    return np.array([cfg.desired_factor, cfg.relaxation_time, cfg.goal_radius, cfg.obstacle_factor, cfg.obstacle_sigma,
+                     cfg.social_factor, cfg.lambda_, cfg.gamma, cfg.n, cfg.n_prime], dtype=np.float64)
+
+
+@njit(**_JIT)
+def substep_rows(pos, vel, goal, v0, walls, robot, radius, prm, mean, h, cap):
+    """``substep_velocities`` in compiled code (callable from other compiled passes, e.g.
+    the world's sub-step): prm from ``force_params``, mean the obstacle aggregation."""
+    f = _all_forces(pos, vel, goal, v0, walls, robot, True, radius, prm[0], prm[1], prm[2], prm[3], prm[4], mean,
+                    prm[5], prm[6], prm[7], prm[8], prm[9])
     return _capped_velocities(vel, f[0] + f[1] + f[2], h, cap)
 
 

@@ -48,7 +48,7 @@ from sim.world.sensors import (
     WheelOdometry,
     rate_period_steps,
 )
-from sim.world.social_force import SocialForceConfig, substep_velocities
+from sim.world.social_force import SocialForceConfig, _mean_aggregation, force_params, substep_rows
 
 # pymunk collision categories
 CAT_WALL = 0b0001
@@ -138,6 +138,17 @@ def _pedestrian_inputs(state, ped_rows, wp, goal_idx, phase, speed, t):
         goals[i, 0], goals[i, 1] = wp[i, goal_idx[i], 0], wp[i, goal_idx[i], 1]
         v0[i] = speed[i] if t >= phase[i] else 0.0
     return pos, vel, goals, v0
+
+
+@njit(cache=True, nogil=True)
+def _pedestrian_substep(state, ped_rows, robot_row, wp, goal_idx, phase, speed, t, walls, radius, prm, mean, h, cap,
+                        vel_out):
+    """The pedestrians' velocities after one sub-step (``substep_rows`` of their inputs at
+    time t) into vel_out[ped_rows, :2]: one compiled call per sub-step."""
+    pos, vel, goals, v0 = _pedestrian_inputs(state, ped_rows, wp, goal_idx, phase, speed, t)
+    new = substep_rows(pos, vel, goals, v0, walls, state[robot_row, 1:3], radius, prm, mean, h, cap)
+    for i in range(ped_rows.shape[0]):
+        vel_out[ped_rows[i], 0], vel_out[ped_rows[i], 1] = new[i, 0], new[i, 1]
 
 
 @njit(cache=True, nogil=True)
@@ -302,6 +313,7 @@ class World:
         self.robot_contacts = set()
         n = len(self._bodies)
         walls = self._walls64
+        radius, prm, mean = float(cfg.ped_radius), force_params(sf), _mean_aggregation(sf)
         io, r = self._io, self._io.robot_row
         fwd = 0.0
         t0 = self.t
@@ -311,10 +323,8 @@ class World:
             t_sub = t0 + k * h
             vel_out = state[:, 3:6].copy()
             if n:
-                pos, vel, goals, v0 = _pedestrian_inputs(state, io.ped_rows, self._wp, self._goal_idx, self._phase,
-                                                         self._speed, t_sub)
-                vel_out[io.ped_rows, :2] = substep_velocities(pos, vel, goals, v0, walls, state[r, 1:3],
-                                                              cfg.ped_radius, sf, h, self._cap)
+                _pedestrian_substep(state, io.ped_rows, r, self._wp, self._goal_idx, self._phase, self._speed, t_sub,
+                                    walls, radius, prm, mean, h, self._cap, vel_out)
             vel_out[r] = self.robot.drive(h, state[r, 3:5], state[r, 0], state[r, 5])
             io.write_velocities(vel_out)
             self.space.step(h)
