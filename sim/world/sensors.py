@@ -45,6 +45,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ducct.messages import Detections, LaserScan, Odometry
 
@@ -143,6 +144,17 @@ class Lidar:
         a = self.angles + float(pose[2])
         dx, dy = np.cos(a), np.sin(a)  # (B,) unit beam directions
         px, py = float(pose[0]), float(pose[1])
+        circles = np.ascontiguousarray(np.asarray(circles, dtype=float).reshape(-1, 2))
+        r = np.empty_like(dx)
+        _ray_ranges(dx, dy, px, py, self._wa, self._we, circles, float(radius), float(c.range_min), float(c.range_max), r)
+        return r
+
+    def _true_ranges_numpy(self, pose: np.ndarray, circles: np.ndarray, radius: float) -> np.ndarray:
+        """``true_ranges`` as numpy array operations (the reference of ``_ray_ranges``)."""
+        c = self.cfg
+        a = self.angles + float(pose[2])
+        dx, dy = np.cos(a), np.sin(a)  # (B,) unit beam directions
+        px, py = float(pose[0]), float(pose[1])
         # walls: p + t d = a_w + s e_w, 0 <= s <= 1, t >= 0 (cross-product form)
         rx, ry = self._wa[:, 0] - px, self._wa[:, 1] - py  # (W,)
         ex, ey = self._we[:, 0], self._we[:, 1]
@@ -172,6 +184,48 @@ class Lidar:
         noise = self.rng.normal(0.0, c.range_std, r.shape)
         r = np.where(hit, np.clip(r + noise, c.range_min, c.range_max), c.range_max)
         return LaserScan(t=t, angles=self.angles.copy(), ranges=r, range_min=c.range_min, range_max=c.range_max)
+
+
+@njit(cache=True, nogil=True)
+def _nanmin(a, b):  # pragma: no cover - compiled
+    """np.minimum's NaN-propagating minimum."""
+    return a if (a < b or a != a) else b
+
+
+@njit(cache=True, nogil=True)
+def _ray_ranges(dx, dy, px, py, wa, we, circles, radius, range_min, range_max, r):  # pragma: no cover - compiled
+    """``Lidar.true_ranges`` beam by beam into r (B,), the float64 operations of its numpy
+    form in the same order (the beam directions dx, dy come from numpy's cos / sin):
+    the first wall crossing (cross-product form) and circle entry, capped at range_max,
+    range_max below range_min."""
+    inf = np.inf
+    rr = radius * radius
+    for i in range(dx.shape[0]):
+        best = inf
+        for w in range(wa.shape[0]):
+            rx, ry = wa[w, 0] - px, wa[w, 1] - py
+            ex, ey = we[w, 0], we[w, 1]
+            den = dx[i] * ey - dy[i] * ex
+            safe = den if den != 0.0 else 1.0
+            t = (rx * ey - ry * ex) / safe
+            u = (rx * dy[i] - ry * dx[i]) / safe
+            if not (den != 0.0 and u >= 0.0 and u <= 1.0 and t >= 0.0):
+                t = inf
+            best = t if w == 0 else _nanmin(best, t)
+        if circles.shape[0]:
+            tmin = inf
+            for j in range(circles.shape[0]):
+                fx, fy = px - circles[j, 0], py - circles[j, 1]
+                b = dx[i] * fx + dy[i] * fy
+                cc = fx * fx + fy * fy - rr
+                disc = b * b - cc
+                tc = -b - math.sqrt(max(disc, 0.0))
+                if not (disc >= 0.0 and tc >= 0.0):
+                    tc = inf
+                tmin = tc if j == 0 else _nanmin(tmin, tc)
+            best = _nanmin(best, tmin)
+        best = _nanmin(best, range_max)
+        r[i] = range_max if best < range_min else best
 
 
 class PedestrianDetector:

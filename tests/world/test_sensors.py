@@ -190,3 +190,21 @@ def test_lidar_config_beams_and_angle_min():
     assert f.scan.angles.shape == (90,) and f.scan.angles[0] == 0.0
     assert f.scan.angles[1] == pytest.approx(2 * math.pi / 90)
     assert w.step(np.zeros(2)).scan is not None
+
+
+def test_compiled_lidar_ranges_equal_the_numpy_form():
+    """The lidar's compiled beam loop gives the numpy form's ranges bitwise: random poses
+    in and around the corridor (some outside it), 0-11 pedestrians, the sensor inside a
+    pedestrian's circle (that circle unseen), beams past range_max."""
+    from sim.world.sensors import Lidar
+
+    walls = np.array([[0, 0, 40, 0], [40, 0, 40, 6], [40, 6, 0, 6], [0, 6, 0, 0]], float)
+    lidar = Lidar(LidarConfig(), walls, np.random.default_rng(0))
+    for seed in range(120):
+        g = np.random.default_rng(seed)
+        pose = np.array([g.uniform(-1.0, 41.0), g.uniform(-1.0, 7.0), g.uniform(-4.0, 4.0)])
+        circles = g.uniform([0.0, 0.0], [40.0, 6.0], (int(g.integers(0, 12)), 2))
+        if seed % 7 == 0 and len(circles):
+            circles[0] = pose[:2] + 0.1
+        got = lidar.true_ranges(pose, circles, 0.25)
+        assert np.array_equal(got, lidar._true_ranges_numpy(pose, circles, 0.25)), seed
