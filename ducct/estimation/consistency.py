@@ -32,6 +32,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 from scipy import stats
 
 
@@ -47,6 +48,37 @@ def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
         return (c * e0 * e0 - 2.0 * b * e0 * e1 + a * e1 * e1) / (a * c - b * b)
     sol = np.linalg.solve(cov, err[..., None])[..., 0]
     return np.einsum("ni,ni->n", err, sol)
+
+
+@njit(cache=True, nogil=True)
+def _match_rows(s, hs, t0, tube_ids, mean, cov, ids_sorted, sid, pos):  # pragma: no cover - compiled
+    """For the live ring slots s (S',) at horizon steps hs: each pedestrian of the slot's
+    tube (tube_ids (S, Nmax), -1 padded) found among the truth's ids (sorted, with sid the
+    sort order into pos (N, 2)) gives a row (t0, h, id, NEES of mean[slot, n, h - 1] -
+    pos under cov[slot, n, h - 1]) by ``nees``'s closed form, the same float64 operations.
+    Returns (rows (M, 4), n (M,) the pedestrian's index in its tube)."""
+    Nmax = tube_ids.shape[1]
+    rows = np.empty((s.shape[0] * Nmax, 4))
+    nis = np.empty(s.shape[0] * Nmax, np.int64)
+    m = 0
+    last = ids_sorted.shape[0] - 1
+    for a in range(s.shape[0]):
+        slot, h = s[a], hs[a]
+        for n in range(Nmax):
+            tid = tube_ids[slot, n]
+            k = min(np.searchsorted(ids_sorted, tid), last)
+            if tid < 0 or ids_sorted[k] != tid:
+                continue
+            j = sid[k]
+            e0 = mean[slot, n, h - 1, 0] - pos[j, 0]
+            e1 = mean[slot, n, h - 1, 1] - pos[j, 1]
+            P = cov[slot, n, h - 1]
+            ca, cb, cc = P[0, 0], 0.5 * (P[0, 1] + P[1, 0]), P[1, 1]
+            rows[m, 0], rows[m, 1], rows[m, 2] = t0[slot], h, tid
+            rows[m, 3] = (cc * e0 * e0 - 2.0 * cb * e0 * e1 + ca * e1 * e1) / (ca * cc - cb * cb)
+            nis[m] = n
+            m += 1
+    return rows[:m], nis[:m]
 
 
 def l2_divergence(nees_samples, dof: int = 2, bin_width: float = 0.25, grid_step: float = 0.01,
@@ -198,21 +230,14 @@ class ConsistencyAccumulator:
         if not live.any():
             return
         s = np.flatnonzero(live)
-        hs = h[s]
-        tids = ring.ids[s]  # (S', Nmax), -1 padded
         sid = np.argsort(ids, kind="stable")
-        ids_sorted = ids[sid]
-        k = np.minimum(np.searchsorted(ids_sorted, tids), ids_sorted.size - 1)
-        ok = (ids_sorted[k] == tids) & (tids >= 0)  # tube ids still in the truth
-        if not ok.any():
+        # every (kept tube, its pedestrian still in the truth) pair: one compiled pass, the
+        # rows (t0, h, id, NEES) in (tube slot, pedestrian) order, as np.nonzero gives them
+        rows, ni = _match_rows(s, h[s], ring.t0, ring.ids, ring.mean, ring.cov, ids[sid], sid, pos)
+        if rows.shape[0] == 0:
             return
-        si, ni = np.nonzero(ok)
-        hh = hs[si] - 1
-        err = ring.mean[s[si], ni, hh] - pos[sid[k[si, ni]]]
-        v = nees(err, ring.cov[s[si], ni, hh])
         # rows ordered by tube age (oldest first), then by the tube's pedestrian order
-        order = np.lexsort((ni, ring.t0[s[si]]))
-        self._pred.append(np.column_stack([ring.t0[s[si]], hs[si], tids[si, ni], v])[order])
+        self._pred.append(rows[np.lexsort((ni, rows[:, 0]))])
 
     # -- results --------------------------------------------------------------------
     def loc_values(self) -> np.ndarray:
