@@ -50,7 +50,7 @@ def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
     return np.einsum("ni,ni->n", err, sol)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0 -> inf / nan, as numpy and torch
 def _match_rows(s, hs, t0, tube_ids, mean, cov, ids_sorted, sid, pos):  # pragma: no cover - compiled
     """For the live ring slots s (S',) at horizon steps hs: each pedestrian of the slot's
     tube (tube_ids (S, Nmax), -1 padded) found among the truth's ids (sorted, with sid the

@@ -192,7 +192,7 @@ def _nanmin(a, b):  # pragma: no cover - compiled
     return a if (a < b or a != a) else b
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0 -> inf / nan, as numpy and torch
 def _ray_ranges(dx, dy, px, py, wa, we, circles, radius, range_min, range_max, r):  # pragma: no cover - compiled
     """``Lidar.true_ranges`` beam by beam into r (B,), the float64 operations of its numpy
     form in the same order (the beam directions dx, dy come from numpy's cos / sin):

@@ -30,7 +30,8 @@ def _rows_reference(acc: ConsistencyAccumulator, t: float, ids: np.ndarray, pos:
         return None
     si, ni = np.nonzero(ok)
     hh = hs[si] - 1
-    v = nees(ring.mean[s[si], ni, hh] - pos[sid[k[si, ni]]], ring.cov[s[si], ni, hh])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = nees(ring.mean[s[si], ni, hh] - pos[sid[k[si, ni]]], ring.cov[s[si], ni, hh])
     order = np.lexsort((ni, ring.t0[s[si]]))
     return np.column_stack([ring.t0[s[si]], hs[si], tids[si, ni], v])[order]
 
@@ -56,6 +57,8 @@ def test_prediction_nees_rows_equal_the_numpy_definition():
         cov = A @ np.swapaxes(A, -1, -2) + 0.01 * np.eye(2)
         if n_tube and step % 9 == 0:
             cov[0, 3, 0, 0] = np.nan  # a non-finite sample is kept (counted later)
+        if n_tube > 1 and step % 5 == 0:
+            cov[1, 2] = 0.0  # singular: x / 0 gives inf / nan, as numpy does (no exception)
         tube = PredictionTube(ids=rng.permutation(10)[:n_tube], current=torch.zeros(n_tube, 2),
                               mean=torch.as_tensor(rng.normal(size=(n_tube, T, 2))), cov=torch.as_tensor(cov))
         acc.add_tube(t, tube)

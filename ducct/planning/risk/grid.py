@@ -204,7 +204,7 @@ def _cumulative_matrix(H: int, up: int, h: torch.Tensor, lam: torch.Tensor) -> t
 _SQRT2, _SQRT_2PI = math.sqrt(2.0), math.sqrt(2.0 * math.pi)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0 -> inf / nan, as numpy and torch
 def _cum_args_cpu(n0, step, ss, x, b, q):  # pragma: no cover - compiled
     """x = n step (n = n0, n0 + 1, ...), u = x / ss and erf's argument b = u / sqrt 2,
     exp's q = (-0.5 u) u, (Ta, M) float32 each; step, ss (Ta, 1)."""
@@ -218,7 +218,7 @@ def _cum_args_cpu(n0, step, ss, x, b, q):  # pragma: no cover - compiled
             q[t, i] = mhalf * u * u
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0 -> inf / nan, as numpy and torch
 def _cum_values_cpu(x, erf_b, exp_q, ss, tiny, up, psi):  # pragma: no cover - compiled
     """Gs = (x 0.5) (1 + erf) + (ss exp) / sqrt(2 pi) (max(x, 0) where tiny, the box limit)
     and psi = Gs[:, up:] - Gs[:, :-up] (Ta, M - up), float32 as the torch ops round them."""
@@ -835,7 +835,7 @@ def _bucket_ped_terms_torch(peds: PedGaussians, rel_a: torch.Tensor, ta: torch.T
     return _ped_terms(g, ctr, cs, sn), pv
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0 -> inf / nan, as numpy and torch
 def _ped_terms_cpu(mean, lam, co, so, norm, ctr, cs, sn, sel, ta, terms, norm_out, pv):  # pragma: no cover - compiled
     """``_gather_peds`` + ``_ped_terms`` (without the log) on float32 arrays: per step t and
     packed slot q, pedestrian o = order[q] at horizon step ta[t]."""
