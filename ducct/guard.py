@@ -107,14 +107,15 @@ def tube_ok(current: torch.Tensor, mean: torch.Tensor, cov: torch.Tensor) -> tor
     (N,T,2,2), every 2x2 step symmetric with a, c >= 0 and ac - b^2 >= 0 (closed form).
     Checked on host copies in one compiled pass (``_tube_ok_cpu``, in the tensors' dtype:
     the arithmetic of the former numpy expression, in the same order)."""
-    return torch.as_tensor(_tube_ok(current, mean, cov), device=current.device)
+    return torch.as_tensor(_tube_ok(current, mean, cov)[0], device=current.device)
 
 
-def _tube_ok(current, mean, cov) -> np.ndarray:
+def _tube_ok(current, mean, cov) -> tuple[np.ndarray, np.ndarray]:
+    """(validity (N,) bool, the host copy of current (N, 2))."""
     cur, m, c = (x.detach().cpu().contiguous().numpy() for x in (current, mean, cov))
     ok = np.empty(cur.shape[0], dtype=np.bool_)
     _tube_ok_cpu(cur, m, c, c.dtype.type(PSD_TOL), ok)
-    return ok
+    return ok, cur
 
 
 @njit(cache=True, nogil=True)
@@ -218,9 +219,8 @@ class StackGuard:
         """Each broken pedestrian's tube -> the wide disc at its last good position."""
         if tube is None or tube.n == 0:
             return tube
-        ok_np = _tube_ok(tube.current, tube.mean, tube.cov)
+        ok_np, cur = _tube_ok(tube.current, tube.mean, tube.cov)
         ids = np.asarray(tube.ids, dtype=int)
-        cur = tube.current.detach().cpu().numpy()
         good = cur.astype(float)
         for i in np.flatnonzero(ok_np).tolist():
             self._ped_pos[int(ids[i])] = good[i]

@@ -48,6 +48,7 @@ import numpy as np
 from numba import njit
 
 from ducct.messages import Detections, LaserScan, Odometry
+from ducct.planning.kernels import tmin  # NaN-propagating, as np.minimum
 
 
 @dataclass
@@ -186,12 +187,6 @@ class Lidar:
         return LaserScan(t=t, angles=self.angles.copy(), ranges=r, range_min=c.range_min, range_max=c.range_max)
 
 
-@njit(cache=True, nogil=True)
-def _nanmin(a, b):  # pragma: no cover - compiled
-    """np.minimum's NaN-propagating minimum."""
-    return a if (a < b or a != a) else b
-
-
 @njit(cache=True, nogil=True, error_model="numpy")  # x / 0 -> inf / nan, as numpy and torch
 def _ray_ranges(dx, dy, px, py, wa, we, circles, radius, range_min, range_max, r):  # pragma: no cover - compiled
     """``Lidar.true_ranges`` beam by beam into r (B,), the float64 operations of its numpy
@@ -211,9 +206,9 @@ def _ray_ranges(dx, dy, px, py, wa, we, circles, radius, range_min, range_max, r
             u = (rx * dy[i] - ry * dx[i]) / safe
             if not (den != 0.0 and u >= 0.0 and u <= 1.0 and t >= 0.0):
                 t = inf
-            best = t if w == 0 else _nanmin(best, t)
+            best = t if w == 0 else tmin(best, t)
         if circles.shape[0]:
-            tmin = inf
+            first = inf
             for j in range(circles.shape[0]):
                 fx, fy = px - circles[j, 0], py - circles[j, 1]
                 b = dx[i] * fx + dy[i] * fy
@@ -222,9 +217,9 @@ def _ray_ranges(dx, dy, px, py, wa, we, circles, radius, range_min, range_max, r
                 tc = -b - math.sqrt(max(disc, 0.0))
                 if not (disc >= 0.0 and tc >= 0.0):
                     tc = inf
-                tmin = tc if j == 0 else _nanmin(tmin, tc)
-            best = _nanmin(best, tmin)
-        best = _nanmin(best, range_max)
+                first = tc if j == 0 else tmin(first, tc)
+            best = tmin(best, first)
+        best = tmin(best, range_max)
         r[i] = range_max if best < range_min else best
 
 

@@ -267,6 +267,7 @@ class World:
         self._phase = np.array([p.phase_s for p in self._peds], dtype=float)
         sf = cfg.social_force  # the speed cap per pedestrian, fixed for the episode
         self._cap = self._speed if sf.speed_cap == "desired" else np.full(len(self._peds), float(sf.max_speed))
+        self._sf_prm, self._sf_mean = force_params(sf), _mean_aggregation(sf)  # the sub-steps' force constants
         self._goal_idx = np.zeros(len(self._peds), dtype=int)
         self._n_wp = np.array([p.waypoints.shape[0] for p in self._peds], dtype=int)
         M = int(self._n_wp.max()) if len(self._peds) else 1
@@ -313,7 +314,7 @@ class World:
         self.robot_contacts = set()
         n = len(self._bodies)
         walls = self._walls64
-        radius, prm, mean = float(cfg.ped_radius), force_params(sf), _mean_aggregation(sf)
+        radius, prm, mean = float(cfg.ped_radius), self._sf_prm, self._sf_mean
         io, r = self._io, self._io.robot_row
         fwd = 0.0
         t0 = self.t
