@@ -18,7 +18,7 @@ import torch
 
 from ducct.messages import CorridorMap, CycleRecord, PlannerInput
 from ducct.planning.critics import CRITICS, RolloutBatch
-from ducct.planning.critics.path import LocalPath, PathConfig, densify
+from ducct.planning.critics.path import LocalPath, PathConfig, PlanHandler, densify
 from ducct.planning.mppi import Mppi, MppiConfig
 from ducct.planning.risk import RiskConfig
 from ducct.planning.tube import unscented_tube
@@ -76,9 +76,8 @@ class Controller:
         self.mppi = Mppi(cfg.mppi, self.device, generator)
         self.goal = torch.as_tensor(np.asarray(goal, dtype=np.float32)[:2], device=self.device)
         # (M, 2) a Nav2-like plan: a point every cfg.path.resolution metres
-        self.plan = densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
-                            cfg.path.resolution)
-        self.blocked_radius = cfg.risk.l_robot + cfg.risk.l_person
+        self.plan = PlanHandler(densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
+                                        cfg.path.resolution), cfg.path, cfg.risk.l_robot + cfg.risk.l_person)
         walls = torch.as_tensor(np.asarray(corridor.walls, dtype=np.float32), device=self.device)
         self.critics = []
         for name, params in cfg.critics.items():
@@ -144,9 +143,8 @@ class Controller:
         x0 = torch.as_tensor(np.asarray(inp.belief.mean, dtype=np.float32), device=self.device)
         P0 = torch.as_tensor(np.asarray(inp.belief.cov, dtype=np.float32), device=self.device)
         tube_mean, tube_cov, robot_cov = self.robot_cov(x0, P0)
-        path = LocalPath.from_plan(self.plan, x0[:2], self.cfg.path.prune_distance,
-                                   torch.as_tensor(inp.obstacles_now, dtype=x0.dtype, device=self.device).reshape(-1, 2),
-                                   self.blocked_radius)
+        path = self.plan.local_path(x0[:2], torch.as_tensor(inp.obstacles_now, dtype=x0.dtype,
+                                                            device=self.device).reshape(-1, 2))
         timings["tube_ms"] = (time.perf_counter() - t_start) * 1e3
 
         for retries in range(self.cfg.mppi.retry_attempt_limit + 1):

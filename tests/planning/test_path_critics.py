@@ -10,7 +10,8 @@ import torch
 from ducct.messages import PlannerInput, PoseBelief
 from ducct.planning import dynamics
 from ducct.planning.critics import CRITICS, RolloutBatch
-from ducct.planning.critics.path import LocalPath, align_cost, closest_by_arclength, densify
+from ducct.planning.critics.path import (LocalPath, PathConfig, PlanHandler, _cumulative, align_cost,
+                                         closest_by_arclength, densify)
 
 
 def _path(n=6, invalid=()):
@@ -47,9 +48,59 @@ def test_local_path_prunes_and_marks_blocked_points():
     # 0.25, 0.5, 0.75. Detection at (0.75, 0.5), radius 0.6: distances 0.707 (valid),
     # sqrt(0.25^2 + 0.5^2) = 0.559 and 0.5 (blocked)
     plan = densify(torch.tensor([[0.0, 0.0], [1.0, 0.0]]), 0.25)
-    lp = LocalPath.from_plan(plan, torch.tensor([0.3, 0.1]), 0.5, torch.tensor([[0.75, 0.5]]), 0.6)
+    lp = PlanHandler(plan, PathConfig(prune_distance=0.5), 0.6).local_path(torch.tensor([0.3, 0.1]),
+                                                                           torch.tensor([[0.75, 0.5]]))
     torch.testing.assert_close(lp.points[:, 0], torch.tensor([0.25, 0.5, 0.75]))
     assert lp.valid.tolist() == [True, False, False] and lp.length == pytest.approx(0.5)
+    assert lp.cum.tolist() == [0.0, 0.25, 0.5]
+    # a point exactly blocked_radius from a detection is blocked (valid needs > r): the
+    # detection (0.5, 0.5) is 0.5 from the point (0.5, 0); no detection: all valid
+    lp = PlanHandler(plan, PathConfig(prune_distance=0.5), 0.5).local_path(torch.tensor([0.3, 0.1]),
+                                                                           torch.tensor([[0.5, 0.5]]))
+    assert lp.valid.tolist() == [True, False, True]
+    lp = PlanHandler(plan, PathConfig(prune_distance=10.0), 0.5).local_path(torch.tensor([0.9, 0.0]),
+                                                                            torch.zeros(0, 2))
+    assert lp.points[:, 0].tolist() == [1.0] and lp.valid.tolist() == [True] and lp.length == 0.0
+
+
+def test_local_path_equals_its_torch_formula():
+    # the pass against the torch ops it stands for, bitwise: closest point, torch's
+    # cumsum of the segment lengths from it, the count within prune_distance (a float32
+    # comparison), exact (float64) distances to the detections
+    gen = torch.Generator().manual_seed(3)
+    turns = torch.cumsum(torch.rand(12, 2, generator=gen) * torch.tensor([3.0, 1.0]) - torch.tensor([0.0, 0.5]), 0)
+    plan = densify(turns, 0.05)
+    steps = torch.linalg.norm(plan[1:] - plan[:-1], dim=-1)
+    for trial in range(200):
+        prune, r = float(torch.rand(1, generator=gen)) * 3 + 0.05, float(torch.rand(1, generator=gen)) + 0.1
+        pose = plan[int(torch.randint(plan.shape[0], (1,), generator=gen))] + torch.randn(2, generator=gen) * 0.3
+        obs = pose + torch.randn(int(torch.randint(0, 9, (1,), generator=gen)), 2, generator=gen) * 1.5
+        lp = PlanHandler(plan, PathConfig(prune_distance=prune), r).local_path(pose, obs)
+        i0 = int(torch.linalg.norm(plan - pose, dim=-1).argmin())
+        cum = _cumulative(steps[i0:])
+        n = int((cum <= prune + 1e-6).sum())
+        d2 = ((plan[i0:i0 + n, None].double() - obs[None].double()) ** 2).sum(-1)
+        assert torch.equal(lp.points, plan[i0:i0 + n]) and torch.equal(lp.cum, cum[:n])
+        assert torch.equal(lp.valid, (d2 > r * r).all(1)) and lp.length == float(steps[i0:i0 + n - 1].sum())
+
+
+def test_furthest_reached_searches_on_from_the_furthest_so_far():
+    # Nav2 (Jazzy, Kilted): each rollout's closest path point is searched from the furthest
+    # found so far. A U-turn path (0,0) (1,0) (2,0) (2,1) (1,1) (0,1): end (2.1, 0) -> point 2;
+    # end (0.1, 0.4) is closest to point 0 (0.412), but from point 2 on to point 5 (0.608):
+    # furthest 5, where the largest of the global closest points would be 2
+    pts = torch.tensor([[0.0, 0], [1, 0], [2, 0], [2, 1], [1, 1], [0, 1]])
+    lp = LocalPath(pts, torch.ones(6, dtype=torch.bool), 5.0)
+    states = torch.zeros(2, 3, 3)
+    states[0, -1, :2] = torch.tensor([2.1, 0.0])
+    states[1, -1, :2] = torch.tensor([0.1, 0.4])
+    assert lp.furthest_reached(states) == 5
+    # the other order: (0.1, 0.4) first -> 0, then (2.1, 0) -> 2; ties go to the first
+    lp = LocalPath(pts, torch.ones(6, dtype=torch.bool), 5.0)
+    assert lp.furthest_reached(states.flip(0)) == 2
+    lp = LocalPath(pts, torch.ones(6, dtype=torch.bool), 5.0)
+    states[:, -1, :2] = torch.tensor([0.5, 0.0])  # equidistant from points 0 and 1
+    assert lp.furthest_reached(states) == 0
 
 
 def test_path_follow_targets_the_first_valid_point_past_furthest_plus_offset():

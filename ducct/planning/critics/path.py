@@ -78,33 +78,94 @@ class LocalPath:
         if self.cum is None:
             self.cum = arc_length(self.points)
 
-    @classmethod
-    def from_plan(cls, plan: torch.Tensor, pose_xy: torch.Tensor, prune_distance: float,
-                  obstacles: torch.Tensor, blocked_radius: float) -> "LocalPath":
-        """plan (M, 2) dense; pose_xy (2,); obstacles (N, 2) current detections; a point is
-        invalid within ``blocked_radius`` (l_robot + l_person) of one. The walls are not
-        checked: every scenario's centre-line plan keeps >= 2 m from them, outside the
-        inscribed radius, so Nav2's costmap would not mark those points either."""
-        i0 = int(torch.linalg.norm(plan - pose_xy, dim=-1).argmin())
-        ahead = plan[i0:]
-        step = torch.linalg.norm(ahead[1:] - ahead[:-1], dim=-1)  # segment lengths, once for cum and length
-        cum = _cumulative(step)
-        n = int((cum <= prune_distance + 1e-6).sum())
-        pts = ahead[:n]
-        if obstacles.shape[0]:
-            valid = torch.cdist(pts, obstacles.to(pts)).min(dim=1).values > blocked_radius
-        else:
-            valid = torch.ones(pts.shape[0], dtype=torch.bool, device=pts.device)
-        length = float(step[: n - 1].sum())  # the kept points' segments
-        return cls(pts, valid, length, cum[:n])  # a prefix of a cumulative sum is the prefix's own
-
     def furthest_reached(self, states: torch.Tensor) -> int:
-        """Nav2's furthest_reached_path_point: over the rollouts, the largest index of the
-        path point closest to a rollout's end. states (K, T+1, 3)."""
+        """Nav2's ``findPathFurthestReachedPoint``: over the rollouts in order, each one's
+        closest path point (float32 squared distances, the first of equal ones) searched
+        from the furthest found so far on; the largest. states (K, T+1, 3)."""
         if self._furthest is None:
-            nearest = torch.cdist(states[:, -1, :2], self.points).argmin(dim=1)
-            self._furthest = int(nearest.max())
+            self._furthest = int(_furthest_cpu(_host(states[:, -1, :2]), _host(self.points)))
         return self._furthest
+
+
+class PlanHandler:
+    """The global plan (M, 2) and Nav2's PathHandler step: each cycle the local path runs
+    from the plan point closest to the robot to ``prune_distance`` ahead (the points whose
+    arc length from it is at most that). A point is invalid within ``blocked_radius``
+    (l_robot + l_person) of a current detection.
+
+    - The closest point is searched over the whole plan. Nav2 searches from its pruned
+      plan's start, but it replans every second (nav2_bringup's behaviour tree), and a new
+      plan starts at the robot; on this fixed centre-line plan the global search is that.
+    - The walls are not checked: every scenario's centre-line plan keeps >= 2 m from
+      them, outside the inscribed radius, so Nav2's costmap would not mark those points."""
+
+    def __init__(self, plan: torch.Tensor, cfg: PathConfig, blocked_radius: float):
+        self.plan, self.cfg, self.blocked_radius = plan, cfg, float(blocked_radius)
+        # segment lengths once: a row's norm is the same in any slice of them
+        self.steps = torch.linalg.norm(plan[1:] - plan[:-1], dim=-1)  # (M - 1,)
+        self._steps_host = _host(self.steps)
+        self._plan_host = _host(plan)
+
+    def local_path(self, pose_xy: torch.Tensor, obstacles: torch.Tensor) -> LocalPath:
+        """pose_xy (2,), obstacles (N, 2) current detections -> this cycle's LocalPath."""
+        i0 = int(torch.linalg.norm(self.plan - pose_xy, dim=-1).argmin())
+        cum = np.empty(self.plan.shape[0] - i0, dtype=np.float32)
+        valid = np.empty_like(cum, dtype=np.bool_)
+        n = _prune_cpu(self._steps_host, i0, np.float32(self.cfg.prune_distance + 1e-6), self._plan_host,
+                       _host(obstacles).reshape(-1, 2), self.blocked_radius ** 2, cum, valid)
+        dev = self.plan.device
+        return LocalPath(self.plan[i0:i0 + n], torch.from_numpy(valid[:n]).to(dev),
+                         float(self.steps[i0:i0 + n - 1].sum()), torch.from_numpy(cum[:n]).to(dev))
+
+
+def _host(x: torch.Tensor) -> np.ndarray:
+    return x.detach().cpu().numpy()
+
+
+@njit(cache=True, nogil=True)
+def _prune_cpu(steps, i0, limit, plan, obstacles, r2, cum, valid):  # pragma: no cover - compiled
+    """From point i0: cum[i] the arc length of point i0 + i (torch's cumsum of the
+    float32 segment lengths: float64 accumulation rounded per point, 0 first), counted
+    while cum <= limit (float32, as torch compares with a Python float); valid[i] whether
+    the point is farther than sqrt(r2) from every obstacle (float64 squared distances).
+    Returns the count n (>= 1)."""
+    acc = 0.0
+    n = 0
+    while True:
+        c = np.float32(acc)
+        if not (c <= limit):
+            break
+        cum[n] = c
+        p = i0 + n
+        ok = True
+        for o in range(obstacles.shape[0]):
+            dx = np.float64(plan[p, 0]) - np.float64(obstacles[o, 0])
+            dy = np.float64(plan[p, 1]) - np.float64(obstacles[o, 1])
+            if not (dx * dx + dy * dy > r2):
+                ok = False
+        valid[n] = ok
+        n += 1
+        if p >= steps.shape[0]:
+            break
+        acc += np.float64(steps[p])
+    return n
+
+
+@njit(cache=True, nogil=True)
+def _furthest_cpu(ends, pts):  # pragma: no cover - compiled
+    """``LocalPath.furthest_reached`` on the rollouts' ends (K, 2) and pts (P, 2), as
+    Nav2's loop (a NaN distance is never the closest)."""
+    furthest = 0
+    for k in range(ends.shape[0]):
+        best, arg = np.float32(3.4028234663852886e38), 0
+        for j in range(furthest, pts.shape[0]):
+            dx = pts[j, 0] - ends[k, 0]
+            dy = pts[j, 1] - ends[k, 1]
+            d = dx * dx + dy * dy
+            if d < best:
+                best, arg = d, j
+        furthest = max(furthest, arg)
+    return furthest
 
 
 def _within(pose_xy: torch.Tensor, point: torch.Tensor, tol: float) -> bool:
