@@ -6,8 +6,9 @@ each cycle it is pruned to the part from the point closest to the robot to
 ``prune_distance`` ahead (Nav2's PathHandler), its points are marked valid unless they lie
 in the lethal zone of a current detection (Nav2's ``path_pts_valid`` from the costmap),
 and the furthest path point any rollout's end reaches (Nav2's
-``furthest_reached_path_point``) is shared by the critics. Everything is batched over the
-K rollouts.
+``furthest_reached_path_point``) is shared by the critics. The critics are batched over
+the K rollouts; the path's own bookkeeping (pruning, validity, the furthest point) is a
+few small numba loops on the host, on any device.
 """
 
 from __future__ import annotations
