@@ -67,17 +67,25 @@ def arc_length(points: torch.Tensor) -> torch.Tensor:
 class LocalPath:
     """One cycle's pruned path: points (P, 2), valid (P,) bool (False in the lethal zone of
     a detection), length [m] (Nav2's ``local_path_length``), cum (P,) the arc length of each
-    point from the first (computed when not given)."""
+    point from the first (computed when not given). ``valid_host`` and ``cum_host`` are
+    their host copies, for the critics' scalar gating (a few numpy ops instead of a dozen
+    small torch ones)."""
 
     points: torch.Tensor
     valid: torch.Tensor
     length: float
     cum: torch.Tensor | None = None
     _furthest: int | None = None
+    valid_host: np.ndarray | None = None
+    cum_host: np.ndarray | None = None
 
     def __post_init__(self):
         if self.cum is None:
             self.cum = arc_length(self.points)
+        if self.valid_host is None:
+            self.valid_host = _host(self.valid)
+        if self.cum_host is None:
+            self.cum_host = _host(self.cum)
 
     def furthest_reached(self, states: torch.Tensor) -> int:
         """Nav2's ``findPathFurthestReachedPoint``: over the rollouts in order, each one's
@@ -116,7 +124,8 @@ class PlanHandler:
                        _host(obstacles).reshape(-1, 2), self.blocked_radius ** 2, cum, valid)
         dev = self.plan.device
         return LocalPath(self.plan[i0:i0 + n], torch.from_numpy(valid[:n]).to(dev),
-                         float(self.steps[i0:i0 + n - 1].sum()), torch.from_numpy(cum[:n]).to(dev))
+                         float(self.steps[i0:i0 + n - 1].sum()), torch.from_numpy(cum[:n]).to(dev),
+                         valid_host=valid[:n], cum_host=cum[:n])
 
 
 def _host(x: torch.Tensor) -> np.ndarray:
@@ -204,7 +213,7 @@ class PathFollowCritic(Critic):
             return zero
         last = lp.points.shape[0] - 1
         idx = min(lp.furthest_reached(batch.states) + p.offset_from_furthest, last)
-        while idx < last - 1 and not bool(lp.valid[idx]):
+        while idx < last - 1 and not lp.valid_host[idx]:
             idx += 1
         return p.weight * torch.linalg.norm(batch.states[:, -1, :2] - lp.points[idx], dim=-1)
 
@@ -261,14 +270,15 @@ class PathAlignCritic(Critic):
             return zero
         pts = lp.points[:-1]  # Nav2's path_segments_count points
         n = pts.shape[0]
-        cum = lp.cum[:n]
-        idx = torch.arange(n, device=pts.device)
-        beyond = (cum > p.occupancy_check_min_distance) & (idx >= furthest) & (idx >= 1)
-        check = int(idx[beyond][0]) if bool(beyond.any()) else n
-        invalid = int((~lp.valid[:check]).sum())
+        # the occupancy check on the host copies (cum is float32: compared as float32, as torch does)
+        idx = np.arange(n)
+        beyond = np.flatnonzero((lp.cum_host[:n] > np.float32(p.occupancy_check_min_distance))
+                                & (idx >= furthest) & (idx >= 1))
+        check = int(beyond[0]) if beyond.size else n
+        invalid = int(np.count_nonzero(~lp.valid_host[:check]))
         if invalid > 2 and invalid / check > p.max_path_occupancy_ratio:
             return zero
-        return p.weight * align_cost(batch.states, pts, cum, lp.valid[:n], p.trajectory_point_step,
+        return p.weight * align_cost(batch.states, pts, lp.cum[:n], lp.valid[:n], p.trajectory_point_step,
                                      compiled=self.compile)
 
 
