@@ -129,7 +129,7 @@ class PedestrianTracker:
             if tr is None:
                 self._tracks[pid] = self._new_track(pid, z, t, R)
             else:
-                tr.kf.update(z, R=R)
+                tr.kf.update(z, R=R, H=self._H)  # H given: filterpy skips reshaping z (already (2,))
                 tr.last_seen = t
                 tr.hits += 1
         # track death

@@ -87,7 +87,7 @@ class Episode:
         self.n_failing = 0  # consecutive failed cycles
         self.done = False
         self.step_index = 0
-        self._truth = None  # the last step's post-step truth, reused while the world has not moved
+        self._truth = truth  # the last post-step (here: the reset's) truth, reused while the world has not moved
 
     def belief(self, frame=None) -> PoseBelief:
         frame = self.frame if frame is None else frame

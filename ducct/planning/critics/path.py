@@ -67,21 +67,25 @@ def arc_length(points: torch.Tensor) -> torch.Tensor:
 class LocalPath:
     """One cycle's pruned path: points (P, 2), valid (P,) bool (False in the lethal zone of
     a detection), length [m] (Nav2's ``local_path_length``), cum (P,) the arc length of each
-    point from the first (computed when not given). ``valid_host`` and ``cum_host`` are
-    their host copies, for the critics' scalar gating (a few numpy ops instead of a dozen
-    small torch ones)."""
+    point from the first (computed when not given). ``points_host``, ``valid_host`` and
+    ``cum_host`` are their host copies, for the furthest-point search and the critics'
+    scalar gating (a few numpy ops instead of a dozen small torch ones; no device copy
+    per cycle on CUDA)."""
 
     points: torch.Tensor
     valid: torch.Tensor
     length: float
     cum: torch.Tensor | None = None
     _furthest: int | None = None
+    points_host: np.ndarray | None = None
     valid_host: np.ndarray | None = None
     cum_host: np.ndarray | None = None
 
     def __post_init__(self):
         if self.cum is None:
             self.cum = arc_length(self.points)
+        if self.points_host is None:
+            self.points_host = _host(self.points)
         if self.valid_host is None:
             self.valid_host = _host(self.valid)
         if self.cum_host is None:
@@ -92,7 +96,7 @@ class LocalPath:
         closest path point (float32 squared distances, the first of equal ones) searched
         from the furthest found so far on; the largest. states (K, T+1, 3)."""
         if self._furthest is None:
-            self._furthest = int(_furthest_cpu(_host(states[:, -1, :2]), _host(self.points)))
+            self._furthest = int(_furthest_cpu(_host(states[:, -1, :2]), self.points_host))
         return self._furthest
 
 
@@ -125,7 +129,7 @@ class PlanHandler:
         dev = self.plan.device
         return LocalPath(self.plan[i0:i0 + n], torch.from_numpy(valid[:n]).to(dev),
                          float(self.steps[i0:i0 + n - 1].sum()), torch.from_numpy(cum[:n]).to(dev),
-                         valid_host=valid[:n], cum_host=cum[:n])
+                         points_host=self._plan_host[i0:i0 + n], valid_host=valid[:n], cum_host=cum[:n])
 
 
 def _host(x: torch.Tensor) -> np.ndarray:
