@@ -269,6 +269,51 @@ def test_cpu_obstacle_distance_pass_equals_the_torch_ops(n_obstacles):
     assert hand.flatten().tolist() == pytest.approx([0.5, 0.5])
 
 
+def test_costmap_skips_obstacles_beyond_reach_without_changing_its_cost():
+    """The costmap's CPU pass leaves out the detections whose surface is farther than the
+    inflation radius from the rollouts' bounding box. Its cost and collision flags are then
+    bitwise those of the exact distances (reach = inf), NaN and inf points included, on
+    scenes with detections just inside, just outside and far beyond the cut; the distances
+    up to the reach are exact, and one beyond it grows (a far detection left out)."""
+    from ducct.planning.critics.nav import cell_cost_and_collide, obstacle_distance
+
+    walls = [(0.0, 0.0, 40.0, 0.0, 1.0 / 1600.0), (0.0, 6.0, 40.0, 0.0, 1.0 / 1600.0)]
+    inscribed, inflation, r = 0.3, 0.7, 0.5
+    n_skipped_any = 0
+    for seed in range(40):
+        g = torch.Generator().manual_seed(seed)
+        states = torch.rand(60, 11, 3, generator=g) * torch.tensor([2.0, 2.0, 3.0]) + torch.tensor([9.0, 2.0, 0.0])
+        if seed % 4 == 0:
+            states[1, 2, 0], states[2, 3, 1] = float("nan"), float("inf") if seed % 8 == 0 else float("nan")
+        pts = states[:, 1:, :2]
+        lo = torch.nan_to_num(pts, nan=1e9).amin(dim=(0, 1))  # the box of the finite points
+        # detections around the box at gaps 0 .. 3 m from it, some within 1e-3 m of the cut
+        gap = torch.rand(12, generator=g) * 3.0
+        gap[:3] = inflation + r + torch.tensor([-1e-3, 1e-3, 0.011])
+        obs = torch.stack((lo[0] - gap, 2.0 + torch.rand(12, generator=g) * 2.0), dim=1)
+        exact = obstacle_distance(pts, walls, obs, r)
+        cut = obstacle_distance(pts, walls, obs, r, reach=inflation)
+        near = exact <= inflation
+        assert torch.equal(cut[near], exact[near]) and bool((cut[~near & ~exact.isnan()] > inflation).all())
+        # the detections beyond the cut alone: all left out (the walls' distances remain),
+        # where their exact distances are often nearer than the walls
+        beyond = obs[gap > inflation + r + 0.0105]
+        walls_only = obstacle_distance(pts, walls, obs[:0], r)
+        assert torch.equal(obstacle_distance(pts, walls, beyond, r, reach=inflation).nan_to_num(),
+                           walls_only.nan_to_num())
+        n_skipped_any += int(not torch.equal(obstacle_distance(pts, walls, beyond, r).nan_to_num(),
+                                             walls_only.nan_to_num()))
+        for a, b in zip(cell_cost_and_collide(cut, inscribed, inflation, 3.0),
+                        cell_cost_and_collide(exact, inscribed, inflation, 3.0)):
+            assert torch.equal(a, b)
+    assert n_skipped_any > 30  # ... so leaving them out is visible beyond the reach
+    # by hand: a detection 5 m beyond the box is left out, one 0.6 m from a point is kept
+    pts = torch.tensor([[[10.0, 3.0], [10.5, 3.0]]])
+    far, kept = torch.tensor([[16.0, 3.0]]), torch.tensor([[11.6, 3.0]])
+    assert obstacle_distance(pts, walls, far, r, reach=inflation).flatten().tolist() == pytest.approx([3.0, 3.0])
+    assert obstacle_distance(pts, walls, kept, r, reach=inflation).flatten().tolist() == pytest.approx([1.1, 0.6])
+
+
 def test_every_rollout_in_collision_retries_then_brakes():
     # a detection 0.4 m ahead of the robot: every rollout point lies within the 0.8 m lethal
     # zone (inscribed 0.3 + obstacle 0.5), so the costmap critic sets batch.failed; the

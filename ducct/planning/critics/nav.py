@@ -8,6 +8,7 @@ in a ``CriticParams`` dataclass with Nav2's defaults.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,9 +174,12 @@ PAD_FAR = 1.0e4  # [m] where padding obstacle rows sit: never the nearest surfac
 
 
 def obstacle_distance(points: torch.Tensor, walls: list[tuple[float, float, float, float, float]],
-                      obstacles: torch.Tensor, obstacle_radius: float) -> torch.Tensor:
+                      obstacles: torch.Tensor, obstacle_radius: float, reach: float = math.inf) -> torch.Tensor:
     """points (K, T, 2); walls [(a_x, a_y, d_x, d_y, 1 / |d|^2)] per segment a -> a + d;
     obstacles (N, 2) disk centres (N may be 0) -> (K, T) distance to the nearest surface.
+    A caller that only reads distances up to ``reach`` (the costmap: its inflation radius)
+    may let the CPU pass skip the obstacles whose surface is farther than that from the
+    points' bounding box: every distance up to ``reach`` stays exact, larger ones may grow.
 
     One wall segment (and one obstacle) at a time on (K, T) component tensors: eagerly on
     a CPU several times faster than broadcasting to (K, T, W, 2) and reducing over the
@@ -189,8 +193,9 @@ def obstacle_distance(points: torch.Tensor, walls: list[tuple[float, float, floa
         obstacles = obstacles.detach().to(points).reshape(-1, 2)
         d2 = points.new_empty(points.shape[:-1])
         dp2 = points.new_empty(points.shape[:-1] if obstacles.shape[0] else (0, 0))
-        _squared_distances_cpu(points.detach().numpy(), _wall_array(tuple(walls)), obstacles.numpy(), d2.numpy(),
-                               dp2.numpy())
+        skip2 = (reach + obstacle_radius + _REACH_MARGIN) ** 2  # float64: inf when reach is
+        _squared_distances_cpu(points.detach().numpy(), _wall_array(tuple(walls)), obstacles.numpy(), skip2,
+                               d2.numpy(), dp2.numpy())
         dist = d2.sqrt_()
         return torch.minimum(dist, dp2.sqrt_() - obstacle_radius) if obstacles.shape[0] else dist
     return _obstacle_distance_torch(points, walls, obstacles, obstacle_radius)
@@ -225,19 +230,28 @@ def _wall_array(walls: tuple) -> np.ndarray:
     return a
 
 
+_REACH_MARGIN = 0.01  # [m] beyond float32 rounding of the distances near ``reach``
+
+
 @njit(cache=True, nogil=True)
-def _squared_distances_cpu(p, walls, obs, d2, dp2):  # pragma: no cover - compiled
+def _squared_distances_cpu(p, walls, obs, skip2, d2, dp2):  # pragma: no cover - compiled
     """Squared distances of the points p (K, T, 2) (float32, any strides) to the nearest
     wall segment (walls (W, 5)) into d2 (K, T), and to the nearest obstacle centre
-    (obs (N, 2)) into dp2 (K, T) when N > 0. The coordinates are first copied to
-    contiguous rows, so that the loops over the points (innermost) vectorise."""
+    (obs (N, 2)) into dp2 (K, T) when N > 0, leaving out the obstacles whose squared
+    distance to the points' bounding box exceeds skip2 (float64; NaN points are not in the
+    box, an infinite one stretches it). The coordinates are first copied to contiguous
+    rows, so that the loops over the points (innermost) vectorise."""
     zero, one, inf = np.float32(0.0), np.float32(1.0), np.float32(np.inf)
     K, T = p.shape[0], p.shape[1]
     n = K * T
     px, py = np.empty(n, np.float32), np.empty(n, np.float32)
+    lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
     for k in range(K):
         for t in range(T):
-            px[k * T + t], py[k * T + t] = p[k, t, 0], p[k, t, 1]
+            x, y = p[k, t, 0], p[k, t, 1]
+            px[k * T + t], py[k * T + t] = x, y
+            lo_x, hi_x = min(lo_x, x) if x == x else lo_x, max(hi_x, x) if x == x else hi_x
+            lo_y, hi_y = min(lo_y, y) if y == y else lo_y, max(hi_y, y) if y == y else hi_y
     m = d2.reshape(n)
     m[:] = inf
     for w in range(walls.shape[0]):
@@ -252,6 +266,10 @@ def _squared_distances_cpu(p, walls, obs, d2, dp2):  # pragma: no cover - compil
         m[:] = inf
         for j in range(obs.shape[0]):
             ox, oy = obs[j, 0], obs[j, 1]
+            gx = max(max(lo_x - np.float64(ox), np.float64(ox) - hi_x), 0.0)
+            gy = max(max(lo_y - np.float64(oy), np.float64(oy) - hi_y), 0.0)
+            if gx * gx + gy * gy > skip2:  # no point within reach of this obstacle's surface
+                continue
             for i in range(n):
                 ex, ey = px[i] - ox, py[i] - oy
                 m[i] = tmin(m[i], ex * ex + ey * ey)
@@ -304,7 +322,8 @@ def costmap_cost(points: torch.Tensor, walls: list, obstacles: torch.Tensor, obs
                  collision_cost: float) -> tuple[torch.Tensor, torch.Tensor]:
     """-> (cost (K,), collide (K,) bool): weight * mean_t(cell cost / 254), or
     ``collision_cost`` for a rollout touching a lethal cell."""
-    c, collide = cell_cost_and_collide(obstacle_distance(points, walls, obstacles, obstacle_radius), inscribed,
-                                       inflation, scaling)
+    # the cell costs read distances up to the inflation radius only (0 beyond)
+    c, collide = cell_cost_and_collide(obstacle_distance(points, walls, obstacles, obstacle_radius, reach=inflation),
+                                       inscribed, inflation, scaling)
     cost = weight * (c / 254.0).mean(dim=1)
     return torch.where(collide, torch.full_like(cost, collision_cost), cost), collide
