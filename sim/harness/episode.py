@@ -98,7 +98,7 @@ class Episode:
     def step(self) -> dict:
         """Advance one control cycle; returns the logged row (plus the cycle record)."""
         cfg, world = self.cfg, self.world
-        truth_now = self._truth if self._truth is not None and self._truth.t == world.t else world.truth
+        truth_now = self._truth if self._truth.t == world.t else world.truth
         t_est = time.perf_counter()
         self.guard.reset_counts()  # every message the stack consumes passes the guard (ducct/guard.py)
         frame = self.guard.frame(self.frame)
