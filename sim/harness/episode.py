@@ -87,7 +87,6 @@ class Episode:
         self.n_failing = 0  # consecutive failed cycles
         self.done = False
         self.step_index = 0
-        self._truth = truth  # the last post-step (here: the reset's) truth, reused while the world has not moved
 
     def belief(self, frame=None) -> PoseBelief:
         frame = self.frame if frame is None else frame
@@ -98,7 +97,7 @@ class Episode:
     def step(self) -> dict:
         """Advance one control cycle; returns the logged row (plus the cycle record)."""
         cfg, world = self.cfg, self.world
-        truth_now = self._truth if self._truth.t == world.t else world.truth
+        truth_now = world.truth
         t_est = time.perf_counter()
         self.guard.reset_counts()  # every message the stack consumes passes the guard (ducct/guard.py)
         frame = self.guard.frame(self.frame)
@@ -186,7 +185,7 @@ class Episode:
             self.n_failing = 0
         self.aborted = self.n_aborts >= cfg.episode.follow_path_attempts
         self.done = self.success or self.aborted or truth.t >= cfg.episode.time_limit_s - 1e-9
-        self.last_record, self.last_tube, self._truth = record, tube, truth
+        self.last_record, self.last_tube = record, tube
         return row
 
     def summary(self) -> dict:

@@ -215,16 +215,26 @@ class World:
 
     @property
     def truth(self) -> Truth:
-        pos, vel = self._ped_state()
-        return Truth(
-            t=self.t,
-            robot_pose=self.robot.pose,
-            robot_twist=self.robot.twist,
-            ped_ids=self._ids.copy(),
-            ped_pos=pos,
-            ped_vel=vel,
-            ped_goal_idx=self._goal_idx.copy(),
-        )
+        """The true state now. One object per state: built on the first read after
+        ``step()`` / ``reset()`` and shared by every later reader until the next one (the
+        episode, the viewer and the metrics read it several times a step). Its arrays are
+        read-only, so no reader can change what another sees; copy to modify."""
+        if self._truth is None:
+            pos, vel = self._ped_state()
+            truth = Truth(
+                t=self.t,
+                robot_pose=self.robot.pose,
+                robot_twist=self.robot.twist,
+                ped_ids=self._ids.copy(),
+                ped_pos=pos,
+                ped_vel=vel,
+                ped_goal_idx=self._goal_idx.copy(),
+            )
+            for a in (truth.robot_pose, truth.robot_twist, truth.ped_ids, truth.ped_pos, truth.ped_vel,
+                      truth.ped_goal_idx):
+                a.flags.writeable = False
+            self._truth = truth
+        return self._truth
 
     # ------------------------------------------------------------------ building
     def _build(self) -> None:
@@ -285,6 +295,7 @@ class World:
         self.lidar = Lidar(cfg.lidar, self._map.walls, s_lid)
         self.detector = PedestrianDetector(cfg.detection, s_det)
         self._step_idx = 0
+        self._truth: Truth | None = None  # World.truth of this state, built on its first read
         self.robot_contacts: set = set()  # what the robot body touched during the last step
         self.robot_contact_steps = 0  # control steps with any robot contact so far
         self.last_true_twist = np.zeros(2)  # wheel-true (v, w) of the last step
@@ -310,6 +321,7 @@ class World:
         cfg = self.cfg
         sf = cfg.social_force
         h = self.dt / cfg.physics_substeps
+        self._truth = None  # the state moves on
         self.robot.set_command(cmd)
         self.robot_contacts = set()
         n = len(self._bodies)

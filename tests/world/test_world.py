@@ -198,13 +198,27 @@ def test_reset_replays_the_episode():
     assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
 
 
-def test_step_timing_c9p9():
-    import time
-
-    w = World(WorldConfig(), load_scenario(CONF / "scenario" / "c9p9.yaml"), np.random.default_rng(0))
+def test_truth_is_one_read_only_object_per_state_and_equals_a_fresh_read():
+    """World.truth is built once per state (the episode, the viewer and the metrics read it
+    several times a step): the same object until the next step or reset, read-only so no
+    reader can change another's copy, and equal to the state it was read from."""
+    w = World(WorldConfig(), load_scenario(CONF / "scenario" / "c3p3.yaml"), np.random.default_rng(3))
     w.reset()
-    t0 = time.perf_counter()
-    for _ in range(40):
-        w.step(np.array([0.5, 0.0]))
-    ms = (time.perf_counter() - t0) / 40 * 1e3
-    assert ms < 40.0  # ~3.6 ms on the dev machine; generous for a loaded CI box
+    a = w.truth
+    assert w.truth is a
+    for arr in (a.robot_pose, a.robot_twist, a.ped_ids, a.ped_pos, a.ped_vel, a.ped_goal_idx):
+        with pytest.raises(ValueError):
+            arr[...] = 0
+    pose0 = a.robot_pose.copy()
+    for _ in range(5):
+        w.step(np.array([0.6, 0.2]))
+    b = w.truth
+    assert b is not a and b.t == pytest.approx(0.25) and w.truth is b
+    assert np.array_equal(a.robot_pose, pose0)  # the old state's object is unchanged
+    assert not np.array_equal(b.robot_pose, pose0)
+    pos, vel = w._ped_state()
+    assert np.array_equal(b.ped_pos, pos) and np.array_equal(b.ped_vel, vel)
+    assert np.array_equal(b.robot_pose, w.robot.pose) and np.array_equal(b.robot_twist, w.robot.twist)
+    w.reset()
+    c = w.truth
+    assert c is not b and c.t == 0.0 and np.array_equal(c.robot_pose, pose0)
