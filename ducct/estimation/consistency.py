@@ -36,16 +36,32 @@ from numba import njit
 from scipy import stats
 
 
+@njit(inline="always")
+def _nees2(e0, e1, p00, p01, p10, p11):  # pragma: no cover - compiled
+    """The 2-D NEES by the closed-form inverse of the 2x2 covariance (off-diagonal
+    symmetrised): the one formula of ``nees`` and of the NEES matching below."""
+    a, b, c = p00, 0.5 * (p01 + p10), p11
+    return (c * e0 * e0 - 2.0 * b * e0 * e1 + a * e1 * e1) / (a * c - b * b)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0 -> inf / nan, as numpy
+def _nees2_rows(err, cov):  # pragma: no cover - compiled
+    """``_nees2`` of each row of err (n, 2) under cov (n, 2, 2): (n,)."""
+    out = np.empty(err.shape[0])
+    for i in range(err.shape[0]):
+        out[i] = _nees2(err[i, 0], err[i, 1], cov[i, 0, 0], cov[i, 0, 1], cov[i, 1, 0], cov[i, 1, 1])
+    return out
+
+
 def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
-    """NEES (n,) of errors (n, d) under covariances (n, d, d)."""
+    """NEES (n,) of errors (n, d) under covariances (n, d, d) (leading dims broadcast)."""
     err = np.asarray(err, dtype=float)
     cov = np.asarray(cov, dtype=float)
     if err.ndim == 1:
         err, cov = err[None], cov[None]
     if err.shape[-1] == 2:  # closed-form 2x2 inverse (the hot path: every tube step, every cycle)
-        a, b, c = cov[:, 0, 0], 0.5 * (cov[:, 0, 1] + cov[:, 1, 0]), cov[:, 1, 1]
-        e0, e1 = err[:, 0], err[:, 1]
-        return (c * e0 * e0 - 2.0 * b * e0 * e1 + a * e1 * e1) / (a * c - b * b)
+        n = max(err.shape[0], cov.shape[0])
+        return _nees2_rows(np.broadcast_to(err, (n, 2)), np.broadcast_to(cov, (n, 2, 2)))
     sol = np.linalg.solve(cov, err[..., None])[..., 0]
     return np.einsum("ni,ni->n", err, sol)
 
@@ -55,7 +71,7 @@ def _match_rows(s, hs, t0, tube_ids, mean, cov, ids_sorted, sid, pos):  # pragma
     """For the live ring slots s (S',) at horizon steps hs: each pedestrian of the slot's
     tube (tube_ids (S, Nmax), -1 padded) found among the truth's ids (sorted, with sid the
     sort order into pos (N, 2)) gives a row (t0, h, id, NEES of mean[slot, n, h - 1] -
-    pos under cov[slot, n, h - 1]) by ``nees``'s closed form, the same float64 operations.
+    pos under cov[slot, n, h - 1]) by ``_nees2``, ``nees``'s own formula.
     Returns (rows (M, 4), n (M,) the pedestrian's index in its tube)."""
     Nmax = tube_ids.shape[1]
     rows = np.empty((s.shape[0] * Nmax, 4))
@@ -73,9 +89,8 @@ def _match_rows(s, hs, t0, tube_ids, mean, cov, ids_sorted, sid, pos):  # pragma
             e0 = mean[slot, n, h - 1, 0] - pos[j, 0]
             e1 = mean[slot, n, h - 1, 1] - pos[j, 1]
             P = cov[slot, n, h - 1]
-            ca, cb, cc = P[0, 0], 0.5 * (P[0, 1] + P[1, 0]), P[1, 1]
             rows[m, 0], rows[m, 1], rows[m, 2] = t0[slot], h, tid
-            rows[m, 3] = (cc * e0 * e0 - 2.0 * cb * e0 * e1 + ca * e1 * e1) / (ca * cc - cb * cb)
+            rows[m, 3] = _nees2(e0, e1, P[0, 0], P[0, 1], P[1, 0], P[1, 1])
             nis[m] = n
             m += 1
     return rows[:m], nis[:m]

@@ -23,6 +23,7 @@ import functools
 import warnings
 from typing import Callable
 
+import numpy as np
 import torch
 from numba import njit
 
@@ -78,7 +79,8 @@ def cpu_pass(x: torch.Tensor) -> bool:
     return x.device.type == "cpu" and x.dtype == torch.float32 and not torch.compiler.is_compiling()
 
 
-# Scalar helpers of the CPU passes compiled by numba (costmap distances, grid coverage):
+# Scalar helpers of the CPU passes compiled by numba (costmap distances, grid coverage,
+# the constraint overshoot); tmin / tmax:
 # torch.minimum / torch.maximum semantics, NaN in either argument giving NaN (Python's
 # min / max would drop it), so a pass reproduces the torch ops on non-finite input too.
 @njit(inline="always")
@@ -89,3 +91,9 @@ def tmin(a, b):  # pragma: no cover - compiled
 @njit(inline="always")
 def tmax(a, b):  # pragma: no cover - compiled
     return a if (a > b or a != a) else b
+
+
+@njit(inline="always")
+def relu32(x):  # pragma: no cover - compiled
+    """torch.relu's clamp_min(x, 0) on a float32: NaN and -0 pass through."""
+    return np.float32(0.0) if x < np.float32(0.0) else x

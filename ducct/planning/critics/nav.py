@@ -16,7 +16,7 @@ import torch
 from numba import njit
 
 from ducct.planning.critics.base import Critic, CriticParams, RolloutBatch, register
-from ducct.planning.kernels import cpu_pass, kernel, pad_rows, tmax, tmin
+from ducct.planning.kernels import cpu_pass, kernel, pad_rows, relu32, tmax, tmin
 
 
 @dataclass
@@ -112,12 +112,6 @@ def overshoot(nominal: torch.Tensor, noise: torch.Tensor, p: ConstraintParams) -
     return torch.relu(v - p.v_max) + torch.relu(p.v_min - v) + torch.relu(w.abs() - p.w_max)
 
 
-@njit(inline="always")
-def _relu(x):  # pragma: no cover - compiled
-    """torch.relu's clamp_min(x, 0): NaN and -0 pass through."""
-    return np.float32(0.0) if x < np.float32(0.0) else x
-
-
 @njit(cache=True, nogil=True)
 def _overshoot_cpu(nominal, noise, lim, out):  # pragma: no cover - compiled
     """``overshoot`` on float32 arrays nominal (T, 2), noise (K, T, 2), lim (v_max, v_min,
@@ -127,7 +121,7 @@ def _overshoot_cpu(nominal, noise, lim, out):  # pragma: no cover - compiled
         for t in range(noise.shape[1]):
             v = nominal[t, 0] + noise[k, t, 0]
             w = nominal[t, 1] + noise[k, t, 1]
-            out[k, t] = _relu(v - v_max) + _relu(v_min - v) + _relu(abs(w) - w_max)
+            out[k, t] = relu32(v - v_max) + relu32(v_min - v) + relu32(abs(w) - w_max)
 
 
 @register
