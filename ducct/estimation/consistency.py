@@ -60,8 +60,10 @@ def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
     if err.ndim == 1:
         err, cov = err[None], cov[None]
     if err.shape[-1] == 2:  # closed-form 2x2 inverse (the hot path: every tube step, every cycle)
-        n = max(err.shape[0], cov.shape[0])
-        return _nees2_rows(np.broadcast_to(err, (n, 2)), np.broadcast_to(cov, (n, 2, 2)))
+        if err.shape[0] != cov.shape[0]:  # broadcast a single row of either
+            n = max(err.shape[0], cov.shape[0])
+            err, cov = np.broadcast_to(err, (n, 2)), np.broadcast_to(cov, (n, 2, 2))
+        return _nees2_rows(err, cov)
     sol = np.linalg.solve(cov, err[..., None])[..., 0]
     return np.einsum("ni,ni->n", err, sol)
 
