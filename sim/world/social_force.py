@@ -412,7 +412,9 @@ def social_force_on_agents(
     """
     ap = np.asarray(agent_pos, float).reshape(-1, 2)
     av = np.asarray(agent_vel, float).reshape(-1, 2)
-    sp = np.broadcast_to(np.asarray(src_pos, float).reshape(1, 2), ap.shape)
-    sv = np.broadcast_to(np.asarray(src_vel, float).reshape(1, 2), ap.shape)
-    F = social_force_pair(ap, av, sp, sv, factor, lambda_, gamma, n, n_prime, evaluator_atan2_swap)
+    # social_force_pair's d = other - me and rv = v_me - v_other, the source row broadcast
+    d = np.asarray(src_pos, float).reshape(1, 2) - ap
+    rv = av - np.asarray(src_vel, float).reshape(1, 2)
+    F = _social_flat(d, rv, float(factor), float(lambda_), float(gamma), float(n), float(n_prime),
+                     bool(evaluator_atan2_swap))
     return np.sqrt(F[:, 0] ** 2 + F[:, 1] ** 2)
