@@ -28,6 +28,7 @@ id, -1 for 'loc'), ``value`` (the NEES, dof 2).
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -51,6 +52,21 @@ def _nees2_rows(err, cov):  # pragma: no cover - compiled
     for i in range(err.shape[0]):
         out[i] = _nees2(err[i, 0], err[i, 1], cov[i, 0, 0], cov[i, 0, 1], cov[i, 1, 0], cov[i, 1, 1])
     return out
+
+
+def _singular_2x2(P: np.ndarray) -> bool:
+    """P (2, 2) non-finite, or det P <= 1e-18 max(1, tr P)^2 (e.g. a ground-truth
+    localizer's zero covariance): its NEES is skipped. The closed-form determinant decides
+    unless it lies within rounding of the threshold; there LAPACK's (np.linalg.det)
+    decides, so the decisions are np.linalg.det's."""
+    a, b, c, d = P[0, 0], P[0, 1], P[1, 0], P[1, 1]
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c) and math.isfinite(d)):
+        return True
+    tol = 1e-18 * max(1.0, float(a + d) ** 2)
+    det = a * d - b * c
+    if abs(det - tol) <= 1e-12 * (abs(a * d) + abs(b * c)):
+        det = np.linalg.det(P)
+    return bool(det <= tol)
 
 
 def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
@@ -218,7 +234,7 @@ class ConsistencyAccumulator:
     def add_localization(self, t: float, belief, true_pose) -> float:
         P = np.asarray(belief.cov, dtype=float)[:2, :2]
         e = np.asarray(belief.mean, dtype=float)[:2] - np.asarray(true_pose, dtype=float)[:2]
-        if not np.all(np.isfinite(P)) or np.linalg.det(P) <= 1e-18 * max(1.0, float(np.trace(P)) ** 2):
+        if _singular_2x2(P):
             return float("nan")
         val = float(nees(e, P)[0])
         if not np.isfinite(val):  # counted, never averaged

@@ -35,6 +35,7 @@ from numba import njit
 from ducct.estimation.calibration import PredictionCalibration
 from ducct.estimation.tracking import PedestrianTracker, cv_process_noise, cv_transition
 from ducct.messages import PedestrianPrior, PredictionTube
+from ducct.tensors import float32_tensor
 
 
 @dataclass
@@ -222,12 +223,11 @@ class GoalDirectedPredictor:
         if ids.size == 0:
             return PredictionTube.empty(T, dev)
         mean, cov = self.predict_arrays(ids, x, P)
-        f32 = torch.float32
         return PredictionTube(
             ids=ids.copy(),
-            current=torch.as_tensor(x[:, :2], dtype=f32).to(dev),
-            mean=torch.as_tensor(mean, dtype=f32).to(dev),
-            cov=torch.as_tensor(np.ascontiguousarray(cov), dtype=f32).to(dev),
+            current=float32_tensor(x[:, :2], dev),
+            mean=float32_tensor(mean, dev),
+            cov=float32_tensor(cov, dev),
         )
 
 

@@ -149,8 +149,10 @@ class PedestrianTracker:
         trs = sorted(self.tracks(confirmed_only).values(), key=lambda tr: tr.id)
         if not trs:
             return np.zeros(0, dtype=int), np.zeros((0, 4)), np.zeros((0, 4, 4))
+        # one array per field from the filters' own (4,) / (4, 4) arrays (Track.x / .P per
+        # track cost a conversion each); np.array makes the float64 copies
         return (
             np.array([tr.id for tr in trs], dtype=int),
-            np.stack([tr.x for tr in trs]),
-            np.stack([tr.P for tr in trs]),
+            np.array([tr.kf.x for tr in trs], dtype=float).reshape(-1, 4),
+            np.array([tr.kf.P for tr in trs], dtype=float),
         )

@@ -22,6 +22,7 @@ from ducct.planning.critics.path import LocalPath, PathConfig, PlanHandler, dens
 from ducct.planning.mppi import Mppi, MppiConfig
 from ducct.planning.risk import RiskConfig
 from ducct.planning.tube import unscented_tube
+from ducct.tensors import float32_tensor
 
 
 @dataclass
@@ -140,8 +141,8 @@ class Controller:
         only inside inference mode (``Mppi.set_warm_start`` sets a warm start from outside)."""
         timings: dict[str, float] = {}
         t_start = time.perf_counter()
-        x0 = torch.as_tensor(np.asarray(inp.belief.mean, dtype=np.float32), device=self.device)
-        P0 = torch.as_tensor(np.asarray(inp.belief.cov, dtype=np.float32), device=self.device)
+        x0 = float32_tensor(inp.belief.mean, self.device)
+        P0 = float32_tensor(inp.belief.cov, self.device)
         tube_mean, tube_cov, robot_cov = self.robot_cov(x0, P0)
         path = self.plan.local_path(x0[:2], torch.as_tensor(inp.obstacles_now, dtype=x0.dtype,
                                                             device=self.device).reshape(-1, 2))

@@ -27,6 +27,7 @@ from ducct.estimation.tracking import PedestrianTracker
 from ducct.guard import StackGuard
 from ducct.messages import PlannerInput, PoseBelief
 from ducct.planning.controller import Controller
+from ducct.tensors import float32_tensor
 from sim.harness import metrics
 from sim.harness.log import CycleLog, write_json, write_parquet
 from sim.harness.schema import Config
@@ -120,7 +121,7 @@ class Episode:
         t_pred = time.perf_counter()
         self.consistency.add(truth_now, belief, tube)
         det = frame.detections
-        obstacles = torch.as_tensor(np.asarray(det.positions, np.float32).reshape(-1, 2), device=self.device)
+        obstacles = float32_tensor(np.reshape(det.positions, (-1, 2)), self.device)
         u, record = self.controller.step(PlannerInput(belief, obstacles, tube if cfg.controller.use_risk else None))
         self.frame = world.step(u)
         truth = world.truth
