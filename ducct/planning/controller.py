@@ -8,7 +8,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -117,7 +116,7 @@ class Controller:
         batch = RolloutBatch(states=states, controls=u, noise=eps, nominal=self.mppi.u_nominal,
                              noise_std=self.noise_std, dt=self.cfg.mppi.dt, inp=inp, goal=self.goal,
                              robot_cov=robot_cov, reject=torch.zeros(u.shape[0], dtype=torch.bool, device=self.device),
-                             path=dataclasses.replace(path, _furthest=None))
+                             path=path.for_batch())
         timings["rollout_ms"] = timings.get("rollout_ms", 0.0) + (time.perf_counter() - t1) * 1e3
         costs: dict[str, torch.Tensor] = {"control": self.mppi.control_cost(eps)}
         for critic in self.critics:

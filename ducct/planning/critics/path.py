@@ -91,6 +91,12 @@ class LocalPath:
         if self.cum_host is None:
             self.cum_host = _host(self.cum)
 
+    def for_batch(self) -> "LocalPath":
+        """The same path with its furthest-point cache cleared: one per rollout batch
+        (a direct construction; ``dataclasses.replace`` costs several times more)."""
+        return LocalPath(self.points, self.valid, self.length, self.cum, None, self.points_host, self.valid_host,
+                         self.cum_host)
+
     def furthest_reached(self, states: torch.Tensor) -> int:
         """Nav2's ``findPathFurthestReachedPoint``: over the rollouts in order, each one's
         closest path point (float32 squared distances, the first of equal ones) searched
