@@ -305,7 +305,8 @@ def social_force_pair(
     """
     d = np.asarray(other_pos, float) - np.asarray(me_pos, float)
     rv = np.asarray(me_vel, float) - np.asarray(other_vel, float)
-    d, rv = np.broadcast_arrays(d, rv)
+    if d.shape != rv.shape:
+        d, rv = np.broadcast_arrays(d, rv)
     out = _social_flat(_rows(d), _rows(rv), float(factor), float(lambda_), float(gamma), float(n), float(n_prime),
                        bool(evaluator_atan2_swap))
     return out.reshape(d.shape)
@@ -412,9 +413,7 @@ def social_force_on_agents(
     """
     ap = np.asarray(agent_pos, float).reshape(-1, 2)
     av = np.asarray(agent_vel, float).reshape(-1, 2)
-    # social_force_pair's d = other - me and rv = v_me - v_other, the source row broadcast
-    d = np.asarray(src_pos, float).reshape(1, 2) - ap
-    rv = av - np.asarray(src_vel, float).reshape(1, 2)
-    F = _social_flat(d, rv, float(factor), float(lambda_), float(gamma), float(n), float(n_prime),
-                     bool(evaluator_atan2_swap))
+    # the source as one (1, 2) row: the differences broadcast it over the agents
+    F = social_force_pair(ap, av, np.asarray(src_pos, float).reshape(1, 2), np.asarray(src_vel, float).reshape(1, 2),
+                          factor, lambda_, gamma, n, n_prime, evaluator_atan2_swap)
     return np.sqrt(F[:, 0] ** 2 + F[:, 1] ** 2)
