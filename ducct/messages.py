@@ -187,3 +187,14 @@ class CycleRecord:
     timings_ms: dict[str, float] = field(default_factory=dict)
     n_nonfinite_rollouts: int = 0
     warm_start_reset: bool = False
+
+    @staticmethod
+    def plan_only(nominal: torch.Tensor, u_star: torch.Tensor, **fields) -> "CycleRecord":
+        """The record of a controller without sampled rollouts (K = 0), risk or tube:
+        nominal (T+1, 3) the planned trajectory from the belief mean, u_star (T, 2) its
+        controls; ``fields`` sets any other field (e.g. timings_ms, failed)."""
+        T1 = int(nominal.shape[0])
+        nominal = torch.as_tensor(nominal, dtype=torch.float32).cpu()
+        return CycleRecord(rollouts=torch.zeros(0, T1, 3), weights=torch.zeros(0), rejected=torch.zeros(0, dtype=torch.bool),
+                           critic_costs={}, nominal=nominal, u_star=torch.as_tensor(u_star, dtype=torch.float32).cpu(),
+                           **fields)

@@ -1,10 +1,11 @@
 """Reading a run folder for the viewer, and the per-step snapshot both modes draw.
 
-A run folder (sim/harness/log.py) holds ``episode.json`` (written last: its presence
-marks a complete run), ``steps.parquet`` (one row per control step), ``record.npz``
-(:class:`sim.harness.log.CycleLog`: truth every step, subsampled controller cycles) and
-``.hydra/config.yaml``. :func:`load_run` checks all of it and raises
-:class:`RunFolderError` with one line naming what is missing or inconsistent.
+A run folder (its files, their schema and the checks: :mod:`sim.harness.runfolder`)
+holds ``episode.json`` (written last: its presence marks a complete run),
+``steps.parquet`` (one row per control step), ``record.npz`` (truth every step,
+subsampled controller cycles) and ``.hydra/config.yaml``. :func:`load_run` reads and
+checks it there and raises :class:`RunFolderError` with one line naming what is missing
+or inconsistent.
 
 :class:`Snapshot` is what one frame shows, independent of where it came from: a
 replayed step (:meth:`RunData.snapshot`) or the live episode
@@ -14,28 +15,22 @@ replayed step (:meth:`RunData.snapshot`) or the live episode
 
 from __future__ import annotations
 
-import json
 import math
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from sim.harness import runfolder
+from sim.harness.runfolder import (CYCLE_ARRAYS, OPTIONAL_CYCLE_ARRAYS, RUN_ID_KEY, STEP_ARRAYS,  # noqa: F401
+                                   RunFolderError)
+
 DEFAULT_LENGTH, DEFAULT_WIDTH = 40.0, 6.0
 DEFAULT_L_ROBOT, DEFAULT_L_PERSON = 0.3, 0.5
 DEFAULT_DT = 0.05
 
-STEP_ARRAYS = ("step_t", "robot_pose", "est_pose", "est_cov", "ped_ids", "ped_pos")
-CYCLE_ARRAYS = ("cycle_step", "rollouts", "weights", "rejected", "risk", "nominal", "robot_tube_mean",
-                "robot_tube_cov", "tube_ids", "tube_mean", "tube_cov", "p_exec", "all_rejected")
-OPTIONAL_CYCLE_ARRAYS = ("critic_names", "critic_costs")
-STEP_COLUMNS = ("t", "x", "y", "yaw", "x_est", "y_est", "yaw_est", "cov_xx", "cov_xy", "cov_yy")
-
-
-class RunFolderError(ValueError):
-    """A folder that is not a (complete, readable) run; ``str()`` is one line."""
+STEP_COLUMNS = runfolder.REQUIRED_STEP_COLUMNS
 
 
 # ----------------------------------------------------------------------------- snapshot
@@ -158,24 +153,11 @@ def world_info_from_config(cfg: Any) -> WorldInfo:
 
 
 def read_hydra_config(run_dir: Path) -> dict | None:
-    path = Path(run_dir) / ".hydra" / "config.yaml"
-    if not path.exists():
-        return None
+    """The run's config (None when absent or unreadable: the config only decorates the view)."""
     try:
-        from omegaconf import OmegaConf
-
-        raw = OmegaConf.load(path)
-        try:  # dt and prediction.T are interpolations (${world.dt}, ${controller.mppi.T})
-            return OmegaConf.to_container(raw, resolve=True)
-        except Exception:  # noqa: BLE001 - an unresolvable value: keep the raw strings
-            return OmegaConf.to_container(raw, resolve=False)
-    except Exception:  # noqa: BLE001 - the config only decorates the view
-        try:
-            import yaml  # type: ignore
-
-            return yaml.safe_load(path.read_text())
-        except Exception:  # noqa: BLE001
-            return None
+        return runfolder.read_config(run_dir)
+    except RunFolderError:
+        return None
 
 
 # ----------------------------------------------------------------------------- run data
@@ -291,129 +273,10 @@ def _cov_from_steps(steps) -> np.ndarray:
 
 
 def load_run(run_dir: str | Path) -> RunData:
-    """Load and check a run folder; :class:`RunFolderError` (one line) if it is not one."""
-    import pandas as pd
-
-    run_dir = Path(run_dir)
-    if not run_dir.exists():
-        raise RunFolderError(f"{run_dir}: no such folder")
-    if not run_dir.is_dir():
-        raise RunFolderError(f"{run_dir}: not a folder")
-    present = {p.name for p in run_dir.iterdir()}
-    missing = [n for n in ("episode.json", "steps.parquet", "record.npz") if n not in present]
-    if "episode.json" in missing and "steps.parquet" in missing:
-        runs = sorted(p.parent for p in run_dir.glob("*/episode.json"))
-        hint = f"; it holds {len(runs)} run folders, e.g. {runs[0]}" if runs else ""
-        raise RunFolderError(f"{run_dir}: not a run folder (no episode.json, steps.parquet, record.npz){hint}")
-    if "episode.json" not in missing and "steps.parquet" in missing:
-        failed = _failed_run(run_dir)
-        if failed:
-            raise RunFolderError(f"{run_dir}: the run failed, nothing to replay ({failed})")
-    config = read_hydra_config(run_dir)
-    cycles_logged = bool(_get(config, "log", "cycles", default=True))
-    if not cycles_logged and "record.npz" in missing:
-        missing.remove("record.npz")
-    if missing:
-        hint = " (incomplete run: episode.json is written last)" if "episode.json" in missing else ""
-        raise RunFolderError(f"{run_dir}: missing {', '.join(missing)}{hint}")
-
-    try:
-        episode = json.loads((run_dir / "episode.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise RunFolderError(f"{run_dir}/episode.json: unreadable ({_short(exc)})") from None
-    if not isinstance(episode, dict):
-        raise RunFolderError(f"{run_dir}/episode.json: not a JSON object")
-    try:
-        steps = pd.read_parquet(run_dir / "steps.parquet")
-    except Exception as exc:  # noqa: BLE001 - pyarrow raises many types
-        raise RunFolderError(f"{run_dir}/steps.parquet: unreadable or truncated ({_short(exc)})") from None
-    lacking = [c for c in STEP_COLUMNS if c not in steps.columns]
-    if lacking:
-        raise RunFolderError(f"{run_dir}/steps.parquet: missing columns {', '.join(lacking)}")
-    if len(steps) == 0:
-        raise RunFolderError(f"{run_dir}/steps.parquet: no steps")
-
-    record = None
-    if (run_dir / "record.npz").exists():
-        record = _load_record(run_dir / "record.npz")
-        S = len(record["step_t"])
-        if S != len(steps):
-            raise RunFolderError(f"{run_dir}/record.npz: truncated log ({S} steps in record.npz, "
-                                 f"{len(steps)} in steps.parquet)")
-        C = len(record["cycle_step"])
-        bad = [k for k in CYCLE_ARRAYS if len(record[k]) != C]
-        if bad:
-            raise RunFolderError(f"{run_dir}/record.npz: truncated log (cycle arrays {', '.join(bad)} "
-                                 f"do not have {C} cycles)")
-        if C and (record["cycle_step"].max() >= S or np.any(np.diff(record["cycle_step"]) <= 0)):
-            raise RunFolderError(f"{run_dir}/record.npz: cycle_step out of range or not increasing")
-        shapes = _check_shapes(record)
-        if shapes:
-            raise RunFolderError(f"{run_dir}/record.npz: {shapes}")
-    _check_run_id(run_dir, episode, steps, record)
-    return RunData(run_dir, episode, steps, record, config)
-
-
-RUN_ID_KEY = "ducct_run_id"  # = sim.harness.log.RUN_ID_KEY (steps.parquet metadata)
-
-
-def _check_run_id(run_dir: Path, episode: dict, steps, record: dict | None) -> None:
-    """The run id the episode wrote into episode.json, steps.parquet and record.npz must
-    agree (files copied in from another run do not); files from before run ids are let be."""
-    ids = {"episode.json": episode.get("run_id"), "steps.parquet": steps.attrs.get(RUN_ID_KEY),
-           "record.npz": None if record is None or "run_id" not in record else str(record["run_id"])}
-    ref = ids["episode.json"]
-    for name, rid in ids.items():
-        if ref is not None and rid is not None and rid != ref:
-            raise RunFolderError(f"{run_dir}/{name}: belongs to another run (run id {rid}, episode.json has {ref})")
-
-
-def _failed_run(run_dir: Path) -> str | None:
-    """The error of a run the harness recorded as failed (episode.json outcome "failed")."""
-    try:
-        ep = json.loads((run_dir / "episode.json").read_text())
-    except (OSError, ValueError):
-        return None
-    if not isinstance(ep, dict) or ep.get("outcome") != "failed":
-        return None
-    return _short(RuntimeError(str(ep.get("error") or "no error recorded")))
-
-
-def _load_record(path: Path) -> dict[str, np.ndarray]:
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            names = set(z.files)
-            missing = [k for k in STEP_ARRAYS + CYCLE_ARRAYS if k not in names]
-            if missing:
-                raise RunFolderError(f"{path}: missing arrays {', '.join(missing)}")
-            return {k: z[k] for k in z.files}
-    except RunFolderError:
-        raise
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise RunFolderError(f"{path}: unreadable or truncated ({_short(exc)})") from None
-
-
-def _check_shapes(r: dict[str, np.ndarray]) -> str | None:
-    S, P = len(r["step_t"]), len(r["ped_ids"])
-    C = len(r["cycle_step"])
-    want = {"robot_pose": (S, 3), "est_pose": (S, 3), "est_cov": (S, 3, 3), "ped_pos": (S, P, 2)}
-    if C:
-        R, T1 = r["rollouts"].shape[1], r["rollouts"].shape[2]
-        T = T1 - 1
-        want.update({"rollouts": (C, R, T1, 3), "weights": (C, R), "rejected": (C, R), "risk": (C, R, T),
-                     "nominal": (C, T1, 3), "robot_tube_mean": (C, T1, 3), "robot_tube_cov": (C, T1, 3, 3),
-                     "tube_ids": (C, P), "tube_mean": (C, P, T, 2), "tube_cov": (C, P, T, 2, 2)})
-    for k, shape in want.items():
-        if r[k].shape != shape:
-            if k == "ped_pos" and P == 0 and r[k].size == 0:
-                continue
-            return f"array {k} has shape {r[k].shape}, expected {shape}"
-    return None
-
-
-def _short(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return (text[0] if text else type(exc).__name__)[:160]
+    """Load and check a run folder (:func:`sim.harness.runfolder.load`);
+    :class:`RunFolderError` (one line) if it is not one."""
+    episode, steps, record, config = runfolder.load(run_dir)
+    return RunData(Path(run_dir), episode, steps, record, config)
 
 
 def finite_or(x: float, default: float) -> float:

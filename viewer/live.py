@@ -1,6 +1,8 @@
 """Live mode: watch the running episode in the browser (``ducct-run viewer.live=true``).
 
-The episode loop calls the viewer once per step through its ``on_step`` hook::
+The viewer is an episode hook (``ducct.interfaces.EpisodeHook``): ``ducct-run`` builds it
+from ``viewer._target_`` (``sim.harness.stack.build_live_hook``, no import of this module
+in the harness), and the episode loop calls it once per step::
 
     from viewer.live import make_live_callback
     live = make_live_callback(cfg)          # starts the server, prints the URL
@@ -31,42 +33,25 @@ import numpy as np
 
 from viewer.app import (SceneNodes, add_risk_uplot, follow_camera, risk_uplot_data, set_initial_camera, start_server,
                         status_markdown, stop_server)
+from sim.harness.runfolder import cycle_arrays
 from viewer.data import CycleData, Snapshot, WorldInfo, world_info_from_config
 from viewer.hud import risk_plot
 from viewer.scene import LAYERS, ROLLOUT_COLOURINGS, SceneFrame, ViewOptions, build_frame
 
 
-def _np(x):
-    if x is None:
-        return None
-    if hasattr(x, "detach"):
-        x = x.detach().cpu().numpy()
-    return np.asarray(x)
-
-
 def cycle_from_record(record, tube, n_rollouts: int, step: int, T: int) -> CycleData:
-    """A live CycleRecord (+ PredictionTube) -> CycleData, rollouts strided as CycleLog does."""
-    K = int(record.weights.shape[0])
-    idx = np.linspace(0, K - 1, min(n_rollouts, K)).round().astype(int)
-    rollouts = _np(record.rollouts)[idx]
-    nan_tube = np.full((rollouts.shape[1], 3), np.nan, np.float32)
-    if tube is not None and int(tube.mean.shape[0]) > 0:
-        ids, tm, tc = np.asarray(tube.ids, dtype=int), _np(tube.mean), _np(tube.cov)
-    else:
-        ids, tm, tc = np.zeros(0, int), np.zeros((0, T, 2), np.float32), np.zeros((0, T, 2, 2), np.float32)
-    risk = _np(record.risk)
+    """A live CycleRecord (+ PredictionTube) -> CycleData: the arrays record.npz would keep
+    for this cycle (``runfolder.cycle_arrays``: the same rollout striding and float16
+    rounding as the replay), the tube's pedestrians in its own order."""
+    a = cycle_arrays(record, tube, n_rollouts, T)
+    names = list(record.critic_costs)
     return CycleData(
         step=step,
-        rollouts=rollouts.astype(np.float32),
-        weights=_np(record.weights)[idx].astype(np.float32),
-        rejected=_np(record.rejected)[idx].astype(bool),
-        risk=np.full((len(idx), T), np.nan, np.float32) if risk is None else risk[idx].astype(np.float32),
-        nominal=_np(record.nominal).astype(np.float32),
-        robot_tube_mean=nan_tube if record.robot_tube_mean is None else _np(record.robot_tube_mean).astype(np.float32),
-        robot_tube_cov=(np.full((rollouts.shape[1], 3, 3), np.nan, np.float32) if record.robot_tube_cov is None
-                        else _np(record.robot_tube_cov).astype(np.float32)),
-        tube_ids=ids, tube_mean=tm.astype(np.float32), tube_cov=tc.astype(np.float32),
-        p_exec=float(record.p_exec), all_rejected=bool(record.all_rejected),
+        rollouts=a["rollouts"].astype(np.float32), weights=a["weights"], rejected=a["rejected"].astype(bool),
+        risk=a["risk"], nominal=a["nominal"], robot_tube_mean=a["robot_tube_mean"], robot_tube_cov=a["robot_tube_cov"],
+        tube_ids=a["tube_ids"], tube_mean=a["tube_mean"], tube_cov=a["tube_cov"],
+        p_exec=float(a["p_exec"]), all_rejected=bool(a["all_rejected"]),
+        critic_costs={n: a["critic_costs"][j].astype(float) for j, n in enumerate(names)},
     )
 
 

@@ -157,6 +157,7 @@ class AmclLocalizer:
         initial_pose: np.ndarray,
         rng: np.random.Generator,
     ) -> None:
+        cfg = getattr(cfg, "amcl", cfg)  # the localization group's config (built by the stack) holds it
         self.cfg = cfg
         self.calib = calib
         # effective motion-model coefficients: calibration alpha times the units mapping

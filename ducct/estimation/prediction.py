@@ -26,7 +26,7 @@ The tube carries the position block of Sigma_1..Sigma_T.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -49,6 +49,7 @@ class PredictorConfig:
     min_speed: float = 0.1  # [m/s] below it the heading does not inform the waypoint choice
     align_weight: float = 2.0  # [m] weight of the heading misalignment in the waypoint choice
     confirmed_only: bool = True  # predict confirmed tracks only (TrackerConfig.min_hits)
+    _target_: str = field(default="ducct.estimation.prediction.GoalDirectedPredictor", repr=False)  # the class built (sim/harness/stack.py)
 
     def __post_init__(self) -> None:
         if int(self.T) < 1:

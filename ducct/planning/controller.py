@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from ducct.messages import CorridorMap, CycleRecord, PlannerInput
-from ducct.planning.critics import CRITICS, RolloutBatch
+from ducct.planning.critics import CRITICS, RolloutBatch, critic_class
 from ducct.planning.critics.path import LocalPath, PathConfig, PlanHandler, densify
 from ducct.planning.mppi import Mppi, MppiConfig
 from ducct.planning.risk import RiskConfig
@@ -48,6 +48,7 @@ class ControllerConfig:
     path: PathConfig = field(default_factory=PathConfig)
     failure_tolerance_s: float = 0.3
     compile: bool = False
+    _target_: str = field(default="ducct.planning.controller.Controller", repr=False)  # the class built (sim/harness/stack.py)
 
     def __post_init__(self):
         if "risk" in self.critics:
@@ -55,17 +56,22 @@ class ControllerConfig:
                              "enabled by controller.use_risk, not listed in controller.critics")
         if not (self.failure_tolerance_s >= 0 or self.failure_tolerance_s == -1):
             raise ValueError(f"controller.failure_tolerance_s must be >= 0 or -1, got {self.failure_tolerance_s}")
-        known = sorted(set(CRITICS) - {"risk"})
         for name, params in self.critics.items():
-            if name not in known:
-                raise ValueError(f"controller.critics: unknown critic {name!r} (known: {', '.join(known)})")
-            CRITICS[name](**dict(params or {}))  # validates the keys and types (one-line ValueError)
+            cls, kwargs = critic_class(name, params)
+            _named(cls(**kwargs), name)  # validates the keys and types (one-line ValueError)
         if self.robot_uncertainty not in ("none", "tube"):
             raise ValueError(f"controller.robot_uncertainty must be none or tube, got {self.robot_uncertainty!r}")
 
 
+def _named(critic, name: str):
+    """A critic under its config key: the key names its cost (``cost_<name>``, ``<name>_ms``)."""
+    critic.name = name
+    return critic
+
+
 class Controller:
-    """One MPPI controller: ``step(PlannerInput) -> (command (2,), CycleRecord)``."""
+    """One MPPI controller: ``step(PlannerInput) -> (command (2,), CycleRecord)``
+    (the interface: ``ducct.interfaces.Controller``)."""
 
     def __init__(self, cfg: ControllerConfig, corridor: CorridorMap, goal, path,
                  device: str | torch.device = "cpu", generator: torch.Generator | None = None):
@@ -81,7 +87,8 @@ class Controller:
         walls = torch.as_tensor(np.asarray(corridor.walls, dtype=np.float32), device=self.device)
         self.critics = []
         for name, params in cfg.critics.items():
-            critic = CRITICS[name](**dict(params or {}))
+            cls, kwargs = critic_class(name, params)
+            critic = _named(cls(**kwargs), name)
             critic.walls = walls
             self.critics.append(critic)
         if cfg.use_risk:

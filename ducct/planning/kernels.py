@@ -27,6 +27,8 @@ import numpy as np
 import torch
 from numba import njit
 
+from ducct.nanops import tmax, tmin  # noqa: F401  (the passes' NaN-propagating min / max)
+
 _BROKEN: list[str] = []  # the first compile failure's message: eager from then on
 
 
@@ -80,17 +82,7 @@ def cpu_pass(x: torch.Tensor) -> bool:
 
 
 # Scalar helpers of the CPU passes compiled by numba (costmap distances, grid coverage,
-# the constraint overshoot); tmin / tmax:
-# torch.minimum / torch.maximum semantics, NaN in either argument giving NaN (Python's
-# min / max would drop it), so a pass reproduces the torch ops on non-finite input too.
-@njit(inline="always")
-def tmin(a, b):  # pragma: no cover - compiled
-    return a if (a < b or a != a) else b
-
-
-@njit(inline="always")
-def tmax(a, b):  # pragma: no cover - compiled
-    return a if (a > b or a != a) else b
+# the constraint overshoot): tmin / tmax (ducct/nanops.py, imported above) and the ones below.
 
 
 @njit(inline="always")

@@ -22,13 +22,13 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from sim.harness.schema import register_configs, to_config
+from sim.harness import runfolder
+from sim.harness.runfolder import RUN_FILES  # noqa: F401  (the run folder's files: sim/harness/runfolder.py)
+from sim.harness.schema import register_configs, strip_default_targets, to_config
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 SUMMARY_KEYS = ("outcome", "td_s", "av_mps", "cr_pct", "sf", "apr", "brier", "log_loss",
                 "nees_loc_mean", "nees_pred_mean", "cycle_ms_median")
-
-RUN_FILES = ("episode.json", "steps.parquet", "nees.parquet", "record.npz", "error.txt")
 
 register_configs()
 
@@ -64,12 +64,14 @@ def print_summary(summary: dict, out_dir: Path) -> None:
 
 
 def config_hash(dcfg: DictConfig) -> str:
-    """sha256 of the resolved job config (without hydra's own node): what a run's
-    episode.json must carry for a resume to count it as this job's."""
+    """sha256 of the resolved job config (without hydra's own node, and without the
+    ``_target_`` keys that name our default classes, so runs from before targets resume):
+    what a run's episode.json must carry for a resume to count it as this job's."""
     from omegaconf import OmegaConf
 
     cont = OmegaConf.to_container(dcfg, resolve=True)
     cont.pop("hydra", None)
+    cont = strip_default_targets(cont)
     return hashlib.sha256(json.dumps(cont, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -78,12 +80,8 @@ def completed_summary(out_dir: Path, job_hash: str | None = None) -> dict | None
     abort, a navigation outcome like the others) run in out_dir whose stored
     ``config_hash`` equals job_hash, else None (a run of another setup, one written before
     hashes, or a crashed one is never taken as complete)."""
-    path = out_dir / "episode.json"
-    try:
-        summary = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    if summary.get("outcome") not in ("success", "timeout", "aborted"):
+    summary = runfolder.completed_episode(out_dir)
+    if summary is None:
         return None
     return summary if job_hash is not None and summary.get("config_hash") == job_hash else None
 
@@ -116,8 +114,8 @@ def report_sweep_progress(sweep_dir: Path, outcome: str) -> None:
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def _task(dcfg: DictConfig) -> bool:
     from sim.harness.episode import run_episode
-    from sim.harness.log import write_json
     from sim.harness.process import configure_worker
+    from sim.harness.stack import build_live_hook
 
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
@@ -129,18 +127,13 @@ def _task(dcfg: DictConfig) -> bool:
         if not single:
             report_sweep_progress(Path(hc.sweep.dir), "skipped")
         return bool(done["success"])
-    if (out_dir / "episode.json").exists():  # never leave the old run's files next to the new ones
+    if (out_dir / runfolder.EPISODE).exists():  # never leave the old run's files next to the new ones
         print(f"rerun (stored run is failed or of another config): {out_dir}")
-        for name in RUN_FILES:
-            (out_dir / name).unlink(missing_ok=True)
+        runfolder.clear(out_dir)
     cfg = to_config(dcfg)
     configure_worker(cfg.torch_threads, cfg.keep_freed_memory)
     extra = {**provenance(), "torch_threads": cfg.torch_threads, "seed": cfg.seed, "config_hash": job_hash}
-    on_step = None
-    if cfg.viewer.live:
-        from viewer.live import make_live_callback
-
-        on_step = make_live_callback(cfg)
+    on_step = build_live_hook(cfg)  # the live viewer, an episode hook (None unless viewer.live)
     try:
         progress = ("bar" if sys.stderr.isatty() else "lines") if single else False
         summary = run_episode(cfg, out_dir, on_step=on_step, progress=progress, extra=extra)
@@ -149,11 +142,8 @@ def _task(dcfg: DictConfig) -> bool:
             on_step.close()
         if not isinstance(exc, Exception):
             raise
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "error.txt").write_text(traceback.format_exc())
-        write_json(out_dir / "episode.json", {"outcome": "failed", "success": False,
-                                              "error": f"{type(exc).__name__}: {exc}", **extra})
-        print(f"ducct-run: run failed: {type(exc).__name__}: {exc} (traceback in {out_dir / 'error.txt'})",
+        runfolder.write_failure(out_dir, traceback.format_exc(), {"error": f"{type(exc).__name__}: {exc}", **extra})
+        print(f"ducct-run: run failed: {type(exc).__name__}: {exc} (traceback in {out_dir / runfolder.ERROR})",
               file=sys.stderr)
         if single:
             sys.exit(1)

@@ -29,11 +29,11 @@ from hydra import compose, initialize_config_dir
 
 from ducct.estimation.tracking import cv_process_noise, cv_transition
 from ducct.messages import CorridorMap, PlannerInput, PoseBelief, PredictionTube
-from ducct.planning.controller import Controller
 from ducct.planning.risk import RiskConfig, estimate_risk
 from sim.harness.app import CONF_DIR
 from sim.harness.process import keep_freed_memory
 from sim.harness.schema import Config, register_configs, to_config
+from sim.harness.stack import build_controller
 
 
 def synthetic_tube(n_peds: int, T: int, dt: float, sigma_init: float, q: float, device,
@@ -93,8 +93,8 @@ def bench_row(controller: str, estimator: str, model: str, K: int, n_peds: int, 
     tube = synthetic_tube(n_peds, T, dt, cfg.calibration.prediction.sigma_init, cfg.prediction.process_noise,
                           device, rng)
     gen = torch.Generator(device=device).manual_seed(0)
-    ctrl = Controller(cfg.controller, CorridorMap.rectangle(40, 6), [38.0, 3.0], [[2.0, 3.0], [38.0, 3.0]],
-                      device=device, generator=gen)
+    ctrl = build_controller(cfg, CorridorMap.rectangle(40, 6), [38.0, 3.0], np.array([[2.0, 3.0], [38.0, 3.0]]),
+                            device, gen)  # the episode's builder: controller._target_ is honoured
     cruise = torch.tensor([0.8, 0.0], device=device)  # the warm start every cycle begins from
     belief = PoseBelief(np.array([12.0, 3.0, 0.0]), np.diag([0.05, 0.01, 0.003]))
     inp = PlannerInput(belief, tube.current, tube if cfg.controller.use_risk else None)

@@ -1,17 +1,17 @@
-"""The closed loop of DESIGN.md §3: world -> sensors -> estimation -> controller -> world.
+"""The closed loop (docs/design.md, "Data flow"): world -> sensors -> estimation -> controller -> world.
 
 ``run_episode`` is the only place where the truth (``sim``) and the autonomy stack
 (``ducct``) meet; the stack sees sensor messages only (ground-truth localization is the
-one deliberate exception, and it is chosen by config).
+one deliberate exception, and it is chosen by config). The stack's components are built
+by ``sim.harness.stack.build_stack`` from the config's ``_target_``s; the run folder is
+written through ``sim.harness.runfolder``.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
 import sys
 import time
-from dataclasses import asdict
 from pathlib import Path
 from typing import Callable
 
@@ -20,31 +20,18 @@ import pandas as pd
 import torch
 
 from ducct.estimation.consistency import ConsistencyAccumulator
-from ducct.estimation.localization import AmclLocalizer
-from ducct.estimation.online_calibration import OnlineCalibration
-from ducct.estimation.prediction import GoalDirectedPredictor
-from ducct.estimation.tracking import PedestrianTracker
 from ducct.guard import StackGuard
 from ducct.messages import PlannerInput, PoseBelief
-from ducct.planning.controller import Controller
 from ducct.tensors import float32_tensor
-from sim.harness import metrics
-from sim.harness.log import CycleLog, write_json, write_parquet
+from sim.harness import metrics, runfolder
+from sim.harness.log import CycleLog
+from sim.harness.runfolder import HORIZON_STEPS, horizon_labels  # noqa: F401  (their home is the run folder's)
 from sim.harness.schema import Config
+from sim.harness.stack import Stack, build_stack, corridor_path  # noqa: F401
 from sim.world.social_force import social_force_on_agents
 from sim.world.world import World
 
-# Per-horizon calibration (issue 7): p_hat_h{h} = sum_k w_k P_hat_{k,h}, the cycle's
-# weighted risk h steps ahead (h = 1 is p_hat); its label c_t_h{h} (collision h steps
-# after the cycle's start) is c_t shifted by h - 1 rows, added when the episode is saved.
-HORIZON_STEPS = (1, 2, 5, 10, 20, 40)
-
 StepCallback = Callable[[dict], None]
-
-
-def corridor_path(start, goal, n: int = 2) -> np.ndarray:
-    """The global plan: the straight centre line from start to goal, (n, 2)."""
-    return np.linspace(np.asarray(start[:2], float), np.asarray(goal[:2], float), n)
 
 
 class Episode:
@@ -59,24 +46,14 @@ class Episode:
         truth = self.world.truth
         self.device = torch.device(cfg.device)
         gen = torch.Generator(device=self.device).manual_seed(int(cfg.seed))
-        start, goal = np.asarray(cfg.world.robot_start, float), np.asarray(cfg.world.goal, float)
-        self.goal = goal[:2]
-        if cfg.localization.kind == "amcl":
-            self.localizer = AmclLocalizer(cfg.localization.amcl, cfg.calibration.localization, self.world.map,
-                                           truth.robot_pose.copy(), np.random.default_rng(seeds[1]))
-        else:
-            self.localizer = None
-        self.tracker = PedestrianTracker(cfg.tracking)
-        self.predictor = GoalDirectedPredictor(cfg.prediction, cfg.calibration.prediction, self.world.priors,
-                                               device=self.device)
-        self.controller = Controller(cfg.controller, self.world.map, goal, corridor_path(start, goal),
-                                     device=self.device, generator=gen)
+        self.goal = np.asarray(cfg.world.goal, float)[:2]
+        # the components, from the config's _target_s (online: issue 14's tube ACI + CDT, or None)
+        self.stack: Stack = build_stack(cfg, self.world, self.device, np.random.default_rng(seeds[1]), gen)
+        self.localizer, self.tracker, self.predictor = self.stack.localizer, self.stack.tracker, self.stack.predictor
+        self.controller, self.online = self.stack.controller, self.stack.online
         self.consistency = ConsistencyAccumulator(cfg.prediction.T, cfg.prediction.dt)
         self.guard = StackGuard(cfg.prediction.T, cfg.prediction.dt, cfg.prediction.max_speed)
         self.l_combined = cfg.controller.risk.l_robot + cfg.controller.risk.l_person
-        oc = cfg.calibration.online  # issue 14: tube ACI (+ CDT of 1 - sigma), from tracks/detections only
-        self.online = None if oc.mode == "none" else OnlineCalibration(
-            oc, cfg.prediction.T, cfg.prediction.dt, cfg.controller.risk.threshold, self.l_combined)
         self.rows: list[dict] = []
         self.cycles = CycleLog(cfg.log.record_every, cfg.log.n_rollouts, truth.ped_ids, cfg.controller.mppi.T) \
             if cfg.log.cycles else None
@@ -91,8 +68,6 @@ class Episode:
 
     def belief(self, frame=None) -> PoseBelief:
         frame = self.frame if frame is None else frame
-        if self.localizer is None:
-            return PoseBelief(self.world.truth.robot_pose.copy(), np.zeros((3, 3)))
         return self.localizer.update(frame.odometry, frame.scan)
 
     def step(self) -> dict:
@@ -122,7 +97,9 @@ class Episode:
         self.consistency.add(truth_now, belief, tube)
         det = frame.detections
         obstacles = float32_tensor(np.reshape(det.positions, (-1, 2)), self.device)
+        t_ctrl = time.perf_counter()
         u, record = self.controller.step(PlannerInput(belief, obstacles, tube if cfg.controller.use_risk else None))
+        ctrl_ms = (time.perf_counter() - t_ctrl) * 1e3
         self.frame = world.step(u)
         truth = world.truth
 
@@ -155,7 +132,8 @@ class Episode:
         # weighted per-horizon executed risk (NaN without risk or beyond T) and critic costs:
         # one (rows, K) product summed along K (each row's sum is bitwise the 1-D sum's)
         hs = [h for h in HORIZON_STEPS if record.risk is not None and h <= record.risk.shape[1] and not record.failed]
-        per_rollout = torch.stack(list(record.critic_costs.values()))  # (C, K)
+        per_rollout = torch.stack(list(record.critic_costs.values())) if record.critic_costs \
+            else record.weights.new_zeros((0, record.weights.shape[0]))  # (C, K); C = 0: a controller without critics
         if hs:
             cols = torch.tensor([h - 1 for h in hs], device=per_rollout.device)
             per_rollout = torch.cat((record.risk.T.index_select(0, cols), per_rollout))  # (len(hs) + C, K)
@@ -165,6 +143,7 @@ class Episode:
         for name in record.critic_costs:
             row[f"cost_{name}"] = next(sums)
         row.update(record.timings_ms)
+        row.setdefault("cycle_ms", ctrl_ms)  # a controller that does not time itself
         row["localization_ms"] = (t_loc - t_est) * 1e3
         row["prediction_ms"] = (t_pred - t_loc) * 1e3
         if self.online is not None:
@@ -223,32 +202,21 @@ class Episode:
         return out
 
     def save(self, extra: dict | None = None) -> dict:
-        # in each file, so the viewer can check they belong together; from the typed config,
-        # so a rerun of the same config and seed writes identical logs, id included
-        run_id = hashlib.sha256(repr(self.cfg).encode()).hexdigest()[:32]
+        # in each file, so the viewer can check they belong together (runfolder.run_id)
+        run_id = runfolder.run_id(self.cfg)
         if self.out_dir is not None:  # the logs first: they survive a failing summary
             self.out_dir.mkdir(parents=True, exist_ok=True)
-            write_parquet(self.out_dir / "steps.parquet", horizon_labels(pd.DataFrame(self.rows)), run_id)
-            self.consistency.save(self.out_dir)
+            runfolder.write_steps(self.out_dir, self.rows, run_id)
+            runfolder.write_nees(self.out_dir, self.consistency.samples())
             if self.cycles is not None:
-                self.cycles.save(self.out_dir / "record.npz", run_id)
+                runfolder.write_record(self.out_dir, self.cycles.arrays(), run_id)
         summary = self.summary()
         if extra:
             summary.update(extra)
         summary["run_id"] = run_id
         if self.out_dir is not None:
-            write_json(self.out_dir / "episode.json", summary)  # last: marks the run complete
+            runfolder.write_episode(self.out_dir, summary)  # last: marks the run complete
         return summary
-
-
-def horizon_labels(steps: pd.DataFrame) -> pd.DataFrame:
-    """Add c_t_h{h} (float: 1/0, NaN past the episode's end) next to each p_hat_h{h}:
-    row t's label h steps ahead is c_t of row t + h - 1."""
-    c = steps["c_t"].astype(float) if "c_t" in steps else None
-    for h in HORIZON_STEPS:
-        if c is not None and f"p_hat_h{h}" in steps:
-            steps[f"c_t_h{h}"] = c.shift(-(h - 1))
-    return steps
 
 
 def run_episode(cfg: Config, out_dir: Path | None = None, on_step: StepCallback | None = None,

@@ -1,17 +1,38 @@
 """The structured-config schema of ``ducct-run``: every config group is typed.
 
 Registered in Hydra's ConfigStore as ``base_config``; conf/config.yaml lists it first
-in its defaults, so a misspelt key or a wrong type fails at composition with the key's
-name, and value checks run in each dataclass's ``__post_init__`` when the composed
-config is turned into objects (:func:`to_config`).
+in its defaults, so a misspelt key or a wrong type fails with the key's name, and value
+checks run in each dataclass's ``__post_init__`` when the composed config is turned into
+objects (:func:`to_config`).
+
+Components (:data:`COMPONENTS`: localization, tracking, prediction, controller,
+calibration.online) carry a ``_target_``, the class to build. Which keys such a group
+may hold depends on that class, so the schema checks them in two stages:
+
+1. composition (Hydra): the component groups are open mappings that start from our
+   dataclass's defaults (:func:`composition_schema`), so a user's class may bring keys
+   of its own; every other group is typed as before;
+2. :func:`to_config`: each component's ``_target_`` is imported and checked against its
+   role (``ducct/interfaces.py``), and the group is merged onto the class's ``Config``
+   dataclass (ours when it has none; a user's must subclass ours): a misspelt key, a wrong
+   type or an out-of-range value is the same one-line error as for any other group.
+
+``validate_overrides`` (sim/harness/app.py) and the Hydra task both call to_config, so
+a bad ``_target_`` or key is refused before anything is written (docs/design.md).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import copy
+import inspect
+import typing
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass, make_dataclass
+from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
+
+from ducct import interfaces
 
 from ducct.estimation.calibration import LocalizationCalibration, PredictionCalibration
 from ducct.estimation.localization import AmclConfig
@@ -30,6 +51,7 @@ class LocalizationConfig:
 
     kind: str = "amcl"
     amcl: AmclConfig = field(default_factory=AmclConfig)
+    _target_: str = field(default="ducct.estimation.localization.AmclLocalizer", repr=False)
 
     def __post_init__(self):
         if self.kind not in ("ground_truth", "amcl"):
@@ -83,6 +105,7 @@ class ViewerConfig:
     port: int = 8080
     host: str = "127.0.0.1"
     keep_serving: bool = False
+    _target_: str = field(default="viewer.live.make_live_callback", repr=False)  # the episode hook it builds
 
     def __post_init__(self):
         if not 1 <= self.port <= 65535:
@@ -124,8 +147,176 @@ def _run_dirname(override_dirname: str) -> str:
     return override_dirname.replace("/", ".") or "default"
 
 
+# ----------------------------------------------------------------------------- components
+
+
+@dataclass(frozen=True)
+class Component:
+    """A config group that names the class to build (``_target_``).
+
+    config: our config dataclass of the group (a user's class's ``Config`` subclasses
+    it: the platform reads its keys, e.g. ``controller.mppi.T``); protocol: the role
+    (ducct/interfaces.py); offered: the keyword arguments the stack passes
+    (sim/harness/stack.py), of which the constructor takes the ones it names."""
+
+    path: str
+    config: type
+    protocol: type
+    offered: tuple[str, ...]
+
+    @property
+    def default(self) -> str:
+        return self.config.__dataclass_fields__["_target_"].default
+
+    def resolve(self, target: str) -> type:
+        """The class ``target`` names, checked for the role: importable, a class with
+        the role's methods, a Config subclassing ours, a constructor the stack can call.
+        ValueError (one line, naming ``<path>._target_``) otherwise."""
+        where = f"{self.path}._target_"
+        cls = interfaces.locate(target, where)
+        role = self.protocol.__name__
+        if not inspect.isclass(cls):
+            raise ValueError(f"{where}: {target!r} is not a class (a {role} class is built as Target(cfg, ...))")
+        lacking = [m for m in interfaces.ROLE_METHODS[self.protocol] if not callable(getattr(cls, m, None))]
+        if lacking:
+            raise ValueError(f"{where}: {target} is not a {role}: it lacks {', '.join(lacking)} "
+                             f"(the interface: ducct/interfaces.py {role})")
+        schema = self.schema(cls)
+        if not (is_dataclass(schema) and isinstance(schema, type) and issubclass(schema, self.config)):
+            raise ValueError(f"{where}: {target}.Config must be a dataclass subclassing "
+                             f"{self.config.__module__}.{self.config.__name__} (whose keys the platform reads)")
+        needs = missing_arguments(cls, self.offered)
+        if needs:
+            raise ValueError(f"{where}: {target}(cfg, ...) needs {', '.join(needs)}, which a {role} is not given "
+                             f"(offered: {', '.join(self.offered) or 'nothing'})")
+        return cls
+
+    def schema(self, cls: type) -> type:
+        """The dataclass the group is checked against: the class's ``Config``, else ours."""
+        return getattr(cls, "Config", self.config)
+
+
+def missing_arguments(cls, offered: tuple[str, ...]) -> list[str]:
+    """Constructor parameters after ``cfg`` without a default that are not ``offered``."""
+    try:
+        params = list(inspect.signature(cls).parameters.values())
+    except (TypeError, ValueError):  # no signature to read: the call will say
+        return []
+    if not params or params[0].kind not in (params[0].POSITIONAL_ONLY, params[0].POSITIONAL_OR_KEYWORD,
+                                            params[0].VAR_POSITIONAL):
+        return ["cfg (a first, positional parameter)"]
+    return [p.name for p in params[1:] if p.default is p.empty and p.name not in offered
+            and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+
+
+def constructor_kwargs(cls, context: dict[str, Any]) -> dict[str, Any]:
+    """The part of ``context`` that ``cls(cfg, ...)`` names (all of it for ``**kwargs``)."""
+    params = list(inspect.signature(cls).parameters.values())[1:]
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return dict(context)
+    return {p.name: context[p.name] for p in params if p.name in context}
+
+
+COMPONENTS: dict[str, Component] = {c.path: c for c in (
+    Component("localization", LocalizationConfig, interfaces.Localizer,
+              ("calib", "corridor", "initial_pose", "rng", "world")),
+    Component("tracking", TrackerConfig, interfaces.Tracker, ()),
+    Component("prediction", PredictorConfig, interfaces.Predictor, ("calib", "priors", "device")),
+    Component("controller", ControllerConfig, interfaces.Controller,
+              ("corridor", "goal", "path", "device", "generator")),
+    Component("calibration.online", OnlineCalibrationConfig, interfaces.OnlineCalibrator,
+              ("T", "dt", "threshold0", "l_combined")),
+)}
+
+
+def component_cfg(cfg: Config, path: str):
+    """The config object of component group ``path`` (dotted) in a Config."""
+    node = cfg
+    for part in path.split("."):
+        node = getattr(node, part)
+    return node
+
+
+def default_targets() -> dict[str, str]:
+    """Dotted path of every ``_target_`` key of the schema -> its default."""
+    out: dict[str, str] = {}
+
+    def walk(cls, prefix):
+        hints = typing.get_type_hints(cls)
+        for f in fields(cls):
+            if f.name == "_target_":
+                out[prefix + f.name] = f.default
+            elif isinstance(hints[f.name], type) and is_dataclass(hints[f.name]):
+                walk(hints[f.name], f"{prefix}{f.name}.")
+
+    walk(Config, "")
+    return out
+
+
+def chosen_targets(cfg: Config) -> dict[str, str]:
+    """The ``_target_`` values of a Config that differ from the defaults (a run of our
+    components has none: its run id and config hash are what they were before targets)."""
+    out = {}
+    for key, default in default_targets().items():
+        node = cfg
+        for part in key.split(".")[:-1]:
+            node = getattr(node, part)
+        if node._target_ != default:
+            out[key] = node._target_
+    return out
+
+
+def strip_default_targets(cont: dict) -> dict:
+    """A config container without the ``_target_`` keys that hold their default."""
+    cont = copy.deepcopy(cont)
+    for key, default in default_targets().items():
+        *parents, leaf = key.split(".")
+        node = cont
+        for part in parents:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict) and node.get(leaf) == default:
+            del node[leaf]
+    return cont
+
+
+def composition_schema(cls: type = None, prefix: str = ""):
+    """The schema Hydra composes over: :class:`Config` with each component group an open
+    mapping holding our dataclass's defaults (``_target_`` included), so a user's class
+    can bring its own keys; they are checked in :func:`to_config`."""
+    cls = Config if cls is None else cls
+    hints = typing.get_type_hints(cls)
+    out = []
+    for f in fields(cls):
+        path = prefix + f.name
+        tp = hints[f.name]
+        if path in COMPONENTS:
+            defaults = OmegaConf.to_container(OmegaConf.structured(COMPONENTS[path].config))
+            out.append((f.name, Any, field(default_factory=lambda d=defaults: copy.deepcopy(d))))
+        elif any(c.startswith(path + ".") for c in COMPONENTS):
+            sub = composition_schema(tp, path + ".")
+            out.append((f.name, sub, field(default_factory=sub)))
+        elif f.default_factory is not MISSING:
+            out.append((f.name, tp, field(default_factory=f.default_factory)))
+        else:
+            out.append((f.name, tp, field(default=f.default)))
+    return make_dataclass(f"{cls.__name__}Composition", out)
+
+
+def typed_schema(dcfg: DictConfig) -> DictConfig:
+    """The typed schema of a composed config: :class:`Config` with each component group
+    typed by its ``_target_``'s Config (ValueError for a bad ``_target_``)."""
+    schema = OmegaConf.structured(Config)
+    for path, comp in COMPONENTS.items():
+        node = OmegaConf.select(dcfg, path, default=None)
+        target = node.get("_target_", comp.default) if OmegaConf.is_dict(node) else comp.default
+        cls = comp.resolve(target)
+        if comp.schema(cls) is not comp.config:
+            OmegaConf.update(schema, path, OmegaConf.structured(comp.schema(cls)), merge=False)
+    return schema
+
+
 def register_configs() -> None:
-    ConfigStore.instance().store(name="base_config", node=Config)
+    ConfigStore.instance().store(name="base_config", node=composition_schema())
     if not OmegaConf.has_resolver("ducct_dirname"):
         OmegaConf.register_new_resolver("ducct_dirname", _run_dirname)
 
@@ -133,9 +324,9 @@ def register_configs() -> None:
 def to_config(cfg: DictConfig) -> Config:
     """Composed DictConfig -> validated Config objects (runs every __post_init__).
 
-    A config that was not composed over the schema (a run folder's saved
-    ``.hydra/config.yaml``, replayed with ``--config-path``) is merged onto it first,
-    so it gets the same type checks."""
-    if OmegaConf.get_type(cfg) is not Config:
-        cfg = OmegaConf.merge(OmegaConf.structured(Config), cfg)
-    return OmegaConf.to_object(cfg)
+    The config is merged onto its typed schema (:func:`typed_schema`: each component
+    group typed by its ``_target_``), so unknown keys and wrong types fail with the key's
+    name, then turned into objects. A run folder's saved ``.hydra/config.yaml`` (replayed
+    with ``--config-path``) gets the same checks."""
+    plain = OmegaConf.to_container(cfg, resolve=False)  # composed over composition_schema: retype it
+    return OmegaConf.to_object(OmegaConf.merge(typed_schema(cfg), plain))

@@ -48,7 +48,7 @@ import numpy as np
 from numba import njit
 
 from ducct.messages import Detections, LaserScan, Odometry
-from ducct.planning.kernels import tmin  # NaN-propagating, as np.minimum
+from ducct.nanops import tmin  # NaN-propagating, as np.minimum
 
 
 @dataclass

@@ -132,3 +132,28 @@ def register(cls: type[Critic]) -> type[Critic]:
     """Class decorator: make a critic available by its ``name`` in configs."""
     CRITICS[cls.name] = cls
     return cls
+
+
+def critic_class(name: str, params: Mapping | None) -> tuple[type[Critic], dict]:
+    """The class of ``controller.critics.<name>`` and its parameters without ``_target_``.
+
+    A critic with a ``_target_`` (a dotted class name: one of the user's, from outside the
+    package; nothing to register or import here) is that class, which must subclass
+    :class:`Critic`; otherwise the registered critic ``name``. One-line ValueError for an
+    unknown name, an import failure or a class that is not a Critic."""
+    params = dict(params or {})
+    target = params.pop("_target_", None)
+    where = f"controller.critics.{name}"
+    if target is None:
+        if name == "risk" or name not in CRITICS:
+            known = sorted(set(CRITICS) - {"risk"})
+            raise ValueError(f"controller.critics: unknown critic {name!r} (known: {', '.join(known)}; "
+                             f"or give its class as {where}._target_)")
+        return CRITICS[name], params
+    from ducct.interfaces import locate
+
+    cls = locate(target, f"{where}._target_")
+    if not (isinstance(cls, type) and issubclass(cls, Critic)):
+        raise ValueError(f"{where}._target_: {target} is not a critic (subclass "
+                         "ducct.planning.critics.Critic and implement score(batch) -> (K,))")
+    return cls, params

@@ -43,10 +43,9 @@ from typing import Any, Iterable
 import pandas as pd
 import yaml
 
+from sim.harness import runfolder
 from sim.harness.reference import PAPER_SETUP
-
-OUTCOMES = ("success", "timeout", "aborted", "failed")
-COMPLETE = ("success", "timeout", "aborted")  # statuses that count for SR (aborted: Nav2's FollowPath abort)
+from sim.harness.runfolder import COMPLETE, OUTCOMES  # noqa: F401  (COMPLETE: the statuses that count for SR)
 COUNTED = (*COMPLETE, "failed")  # statuses a table looks at (failed: counted as crashed, nowhere else)
 
 # summary column -> dotted key in .hydra/config.yaml
@@ -196,17 +195,6 @@ def _load_yaml(path: Path):
         return yaml.load(fh, Loader=_YAML_LOADER)
 
 
-def _resolved(cfg: dict) -> dict:
-    """A saved run config with its interpolations (``${world.dt}``) resolved; as written
-    when one does not resolve (a config from an older schema)."""
-    from omegaconf import OmegaConf
-
-    try:
-        return OmegaConf.to_container(OmegaConf.create(cfg), resolve=True)
-    except Exception:  # omegaconf's InterpolationResolutionError and kin
-        return cfg
-
-
 def parse_overrides(overrides) -> dict[str, str]:
     """["controller=dra", "+a.b=1"] -> {"controller": "dra", "a.b": "1"} (prefix +/~/++ dropped)."""
     out = {}
@@ -256,26 +244,9 @@ def _short(v) -> str:
 
 
 def check_files(run_dir: Path) -> list[tuple[str, str]]:
-    """(file, reason) for each data file of the run that exists but cannot be read:
-    parquet files whose footer does not parse, a record.npz whose zip directory does not."""
-    import zipfile
-
-    import pyarrow.parquet as pq
-
-    bad = []
-    for f in sorted(run_dir.glob("*.parquet")):
-        try:
-            pq.read_metadata(f)
-        except Exception as exc:  # ArrowInvalid, OSError
-            bad.append((str(f), _reason(exc)))
-    rec = run_dir / "record.npz"
-    if rec.exists():
-        try:
-            with zipfile.ZipFile(rec) as z:
-                z.namelist()
-        except Exception as exc:  # BadZipFile, OSError
-            bad.append((str(rec), _reason(exc)))
-    return bad
+    """(file, reason) for each data file of the run that exists but cannot be read
+    (:func:`sim.harness.runfolder.unreadable_files`)."""
+    return runfolder.unreadable_files(run_dir)
 
 
 def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[str, str]]]:
@@ -284,14 +255,13 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
     corrupt: list[tuple[str, str]] = []
     row: dict[str, Any] = {"run_dir": str(run_dir), "sweep_dir": str(root) if root is not None else "",
                            "status": "incomplete", "error": ""}
-    hyd = run_dir / ".hydra"
+    hyd = (run_dir / runfolder.HYDRA_CONFIG).parent
     try:
-        cfg = _load_yaml(hyd / "config.yaml")
-        if not isinstance(cfg, dict):
-            raise ValueError("not a mapping")
-        cfg = _resolved(cfg)
-    except Exception as exc:  # yaml.YAMLError, OSError, ValueError
-        corrupt.append((str(hyd / "config.yaml"), _reason(exc)))
+        cfg = runfolder.read_config(run_dir)
+        if cfg is None:
+            raise runfolder.RunFolderError("no such file")
+    except runfolder.RunFolderError as exc:
+        corrupt.append((str(run_dir / runfolder.HYDRA_CONFIG), _reason(exc)))
         row["status"] = "corrupt"
         return row, corrupt
     row["paper_diff"] = setup_diff(cfg)
@@ -336,18 +306,15 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
         row[f"ov:{k}"] = v
 
     corrupt.extend(check_files(run_dir))
-    ep_path = run_dir / "episode.json"
+    ep_path = run_dir / runfolder.EPISODE
     if not ep_path.exists():
         return row, corrupt
     try:
-        with open(ep_path, encoding="utf-8") as fh:
-            ep = json.load(fh)
-        if not isinstance(ep, dict):
-            raise ValueError(f"top level is {type(ep).__name__}, not an object")
+        ep = runfolder.read_episode(run_dir)
         outcome = ep.get("outcome")
         if outcome not in OUTCOMES:
             raise ValueError(f"outcome {outcome!r} not one of {', '.join(OUTCOMES)}")
-    except Exception as exc:  # JSONDecodeError, UnicodeDecodeError, OSError, ValueError
+    except ValueError as exc:  # RunFolderError (unreadable, not an object) or a bad outcome
         corrupt.append((str(ep_path), _reason(exc)))
         row["status"] = "corrupt"
         return row, corrupt

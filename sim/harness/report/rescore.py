@@ -35,7 +35,8 @@ import torch
 
 from ducct.messages import PredictionTube
 from ducct.planning.risk import RiskConfig, estimate_risk
-from sim.harness.episode import HORIZON_STEPS
+from sim.harness import runfolder
+from sim.harness.runfolder import HORIZON_STEPS
 
 MODELS = {
     "exact_disk": RiskConfig(model="exact", region="disk"),
@@ -50,17 +51,14 @@ def run_record_every(run_dir: Path) -> int:
     recorded cycle steps (1 when neither says)."""
     import math
 
-    import yaml
-
     try:
-        cfg = yaml.safe_load((Path(run_dir) / ".hydra" / "config.yaml").read_text()) or {}
-        return int(cfg["log"]["record_every"])
-    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+        return int(runfolder.read_config(run_dir, resolve=False)["log"]["record_every"])
+    except (runfolder.RunFolderError, KeyError, TypeError, ValueError):
         pass
     try:
-        steps = np.load(Path(run_dir) / "record.npz")["cycle_step"].astype(int)
+        steps = runfolder.read_record(run_dir, ("cycle_step",))["cycle_step"].astype(int)
         return max(1, math.gcd(*steps.tolist())) if len(steps) > 1 else 1
-    except (OSError, KeyError, ValueError):
+    except runfolder.RunFolderError:
         return 1
 
 
@@ -92,8 +90,8 @@ def rescore_run(run_dir: Path, models: dict[str, RiskConfig] | None = None, ever
     models = MODELS if models is None else models
     run_dir = Path(run_dir)
     every, _ = check_every(run_dir, every)
-    rec = np.load(run_dir / "record.npz")
-    steps = pd.read_parquet(run_dir / "steps.parquet")
+    rec = runfolder.read_record(run_dir)
+    steps = runfolder.read_steps(run_dir)
     T = rec["nominal"].shape[1] - 1
     hs = [h for h in HORIZON_STEPS if h <= T and f"c_t_h{h}" in steps]
     rows = []
@@ -145,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     frames = []
     for rd in args.runs:
-        if not (rd / "record.npz").is_file():
+        if not (rd / runfolder.RECORD).is_file():
             print(f"rescore: error: {rd}: no record.npz (run with log.cycles=true)", file=sys.stderr)
             return 2
         try:
