@@ -155,7 +155,7 @@ class SceneNodes:
         walls = static_walls(info)
         scene.add_line_segments("/world/walls", walls.points, walls.colors, thickness=walls.thickness,
                                 thickness_units="screen")
-        # Start and goal region (radius 2 m, DESIGN.md section 5).
+        # Start and goal region (radius 2 m, docs/design.md §5).
         circ = g.ellipse_polylines(np.array([info.goal]), np.eye(2)[None] * 4.0, 1.0, 64)
         scene.add_line_segments("/world/goal", g.lift(g.closed_polyline_segments(circ), 0.001),
                                 (40, 160, 40), thickness=2.0, thickness_units="screen")

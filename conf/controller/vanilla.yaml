@@ -16,7 +16,7 @@ mppi:
   a_max: 2.5
   alpha_max: 3.2
   gamma: 0.015       # Nav2's default and bringup value (issue 11; 0.005 gave AV 0.80 vs the paper's 0.69)
-  all_rejected: least_risk   # least_risk | brake (DESIGN.md §4)
+  all_rejected: least_risk   # least_risk | brake (docs/design.md §4)
   fallback_keep: 10
   retry_attempt_limit: 1    # Nav2's: reset + resample once when every rollout collides
 path:                # the plan (a point every 0.05 m) pruned to 2.5 m ahead (Nav2 PathHandler)

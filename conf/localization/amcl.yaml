@@ -1,5 +1,6 @@
 # AMCL-like particle filter (ducct/estimation/localization.py, AmclConfig). Nav2 AMCL names.
 kind: amcl
+_target_: ducct.estimation.localization.AmclLocalizer   # the class built (ducct/interfaces.py Localizer)
 amcl:
   n_particles: 1000            # fixed count (no KLD): the along-corridor spread reaches decimetres
   model_type: differential     # Nav2 "nav2_amcl::DifferentialMotionModel" (omni uses alpha5)

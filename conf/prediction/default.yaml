@@ -11,7 +11,7 @@ r_goal: 0.3                  # [m] waypoint switch radius (the simulated pedestr
 # q = 0.02 gives a pooled NEES of ~1.8 (h = 1..40; early steps underconfident because Sigma_init
 # exceeds the tracker's error, late steps near 2). q = 0.5 would give 0.4.
 process_noise: 0.02
-tube_start: sigma_init       # sigma_init (DESIGN.md Sec. 4) | posterior (the Kalman posterior)
+tube_start: sigma_init       # sigma_init (docs/design.md §4) | posterior (the Kalman posterior)
 max_speed: 1.5               # [m/s] cap on the observed speed (the pedestrians' known cap)
 min_speed: 0.1               # [m/s] below it the heading does not inform the waypoint choice
 align_weight: 2.0            # [m] weight of heading misalignment in choosing the current waypoint

@@ -18,7 +18,7 @@ simulator's true odometry noise never changes with the setup. ``sigma_init`` is 
 of each prediction tube (position block in m^2, velocity block in (m/s)^2; a scalar
 means sigma_init * I_4, a list of 4 the diagonal, a 4x4 nested list the full matrix).
 ``kappa_pred`` inflates each propagated tube covariance,
-Sigma_{t+1} = kappa_pred (F Sigma_t F^T + Q) (DESIGN.md Sec. 4).
+Sigma_{t+1} = kappa_pred (F Sigma_t F^T + Q) (docs/design.md §4).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 NEES of a Gaussian estimate N(mu, Sigma) against the truth x: e^T Sigma^-1 e, e = mu - x,
 chi^2(d)-distributed when the estimate is consistent (mean d).
 
-L2 divergence (DESIGN.md Sec. 10, Tsuei et al.): on the grid x = 0, 0.01, ...,
+L2 divergence (docs/design.md §10, Tsuei et al.): on the grid x = 0, 0.01, ...,
 max(max NEES, chi2_dof.ppf(0.9999)), compare the chi^2_dof pdf with the histogram
 density p_hat of the NEES samples,
 

@@ -1,4 +1,4 @@
-"""AMCL-like particle-filter localization (paper Sec. III-A, DESIGN.md Sec. 6).
+"""AMCL-like particle-filter localization (paper Sec. III-A, docs/design.md §6).
 
 A fixed-size particle filter in the style of Nav2 AMCL:
 

@@ -1,4 +1,4 @@
-"""Goal-directed pedestrian predictor (paper Sec. IV-E, DESIGN.md Secs. 4 and 6).
+"""Goal-directed pedestrian predictor (paper Sec. IV-E, docs/design.md §4 and §6).
 
 Mean: from the tracked position the mean walks the pedestrian's waypoint route at the
 observed speed |v| (capped at ``max_speed``), heading straight for the current

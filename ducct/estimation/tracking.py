@@ -5,7 +5,7 @@ z = [px, py] with R = measurement_std^2 I (the detector's ``Detections.std`` unl
 overridden), continuous white-noise-acceleration process noise of spectral density
 ``process_noise`` [m^2/s^3] (filterpy ``Q_continuous_white_noise``).
 
-Association is by detection id (the detector provides ids, DESIGN.md Sec. 5). A track
+Association is by detection id (the detector provides ids, docs/design.md §5). A track
 starts at the first detection of an id (velocity 0 with std ``init_velocity_std``),
 is *confirmed* after ``min_hits`` updates, coasts (predict only) while its pedestrian
 is not detected, and is dropped ``drop_timeout`` seconds after its last detection --

@@ -160,15 +160,28 @@ def _task(dcfg: DictConfig) -> bool:
 # ----------------------------------------------------------------------------- validation
 
 
-def _group_dirs() -> dict[str, list[str]]:
-    """Config groups under conf/ (``calibration/prediction``, ...) and their options."""
-    groups = {}
-    for d in CONF_DIR.rglob("*"):
-        if d.is_dir() and "hydra" not in d.relative_to(CONF_DIR).parts:
-            opts = sorted(p.stem for p in d.glob("*.yaml"))
-            if opts:
-                groups[str(d.relative_to(CONF_DIR))] = opts
-    return groups
+def _group_dirs(extra_dirs: tuple[str, ...] = ()) -> dict[str, list[str]]:
+    """Config groups under conf/ (``calibration/prediction``, ...) and their options, plus
+    the options a user's config folders (``--config-dir``, ``hydra.searchpath``) add."""
+    groups: dict[str, set[str]] = {}
+    for root in (CONF_DIR, *map(Path, extra_dirs)):
+        for d in root.rglob("*"):
+            if d.is_dir() and "hydra" not in d.relative_to(root).parts:
+                opts = {p.stem for p in d.glob("*.yaml")}
+                if opts:
+                    groups.setdefault(str(d.relative_to(root)), set()).update(opts)
+    return {g: sorted(o) for g, o in groups.items()}
+
+
+def _search_dirs(parsed: list[tuple[str, list[str]]], config_dirs: tuple[str, ...]) -> tuple[str, ...]:
+    """The user's config folders: ``--config-dir`` ones and ``file://`` entries of a
+    ``hydra.searchpath=[...]`` override."""
+    dirs = list(config_dirs)
+    for key, vals in parsed:
+        if key.lstrip("+~") == "hydra.searchpath":
+            dirs += [e.strip().removeprefix("file://") for e in vals[0].strip("[]").split(",")
+                     if e.strip().startswith("file://")]
+    return tuple(str(Path(d).resolve()) for d in dirs)
 
 
 def expand_overrides(overrides: list[str]) -> list[tuple[str, list[str]]]:
@@ -184,11 +197,13 @@ def expand_overrides(overrides: list[str]) -> list[tuple[str, list[str]]]:
     return out
 
 
-def validate_overrides(overrides: list[str]) -> str | None:
+def validate_overrides(overrides: list[str], config_dirs: tuple[str, ...] = ()) -> str | None:
     """Return a one-line error for the first bad override, or None.
 
     Every value of every swept key is composed once (with the other keys at their
-    first value) and turned into the typed objects, so value checks run too.
+    first value) and turned into the typed objects, so value checks run too (a component's
+    ``_target_`` included: importable, of its role). ``config_dirs``: a user's config
+    folders (``--config-dir``), searched after conf/ as Hydra does.
     """
     from hydra import compose, initialize_config_dir
 
@@ -196,7 +211,8 @@ def validate_overrides(overrides: list[str]) -> str | None:
         parsed = expand_overrides(overrides)
     except Exception as exc:
         return _one_line(exc)
-    groups = _group_dirs()
+    dirs = _search_dirs(parsed, config_dirs)
+    groups = _group_dirs(dirs)
     for key, vals in parsed:
         group = key.lstrip("+~")
         if group in groups:
@@ -204,10 +220,13 @@ def validate_overrides(overrides: list[str]) -> str | None:
                 if v not in groups[group]:
                     return f"unknown {group} {v!r} (choose from: {', '.join(groups[group])})"
     plain = [(k, v) for k, v in parsed if not k.lstrip("+~").startswith("hydra")]
-    base = [f"{k}={v[0]}" for k, v in plain]
-    variants = [base] + [base[:i] + [f"{k}={alt}"] + base[i + 1:]
+    search = [f"hydra.searchpath=[{','.join('file://' + d for d in dirs)}]"] if dirs else []
+    firsts = [f"{k}={v[0]}" for k, v in plain]
+    base = search + firsts
+    variants = [base] + [search + firsts[:i] + [f"{k}={alt}"] + firsts[i + 1:]
                          for i, (k, v) in enumerate(plain) for alt in v[1:]]
-    hydra_ovs = [f"{k}={v[0]}" for k, v in parsed if k.lstrip("+~").startswith("hydra")]
+    hydra_ovs = [f"{k}={v[0]}" for k, v in parsed if k.lstrip("+~").startswith("hydra")
+                 and k.lstrip("+~") != "hydra.searchpath"]
     launcher = any(k.lstrip("+~").startswith(("hydra.launcher", "hydra/launcher")) for k, _ in parsed)
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         for ovs in variants:
@@ -266,17 +285,18 @@ def _with_suggestion(msg: str, keys: list[str], dcfg=None) -> str:
 
 
 def _appended_key_error(keys: list[str], dcfg) -> str | None:
-    """A ``+key`` appended where the schema declares its fields is a typo: an error with
-    the closest field. Under a free-form dict (a critic's parameters) the typed critic
+    """A ``+key`` appended where the schema declares its fields is a typo unless it is a
+    field (of a user's component ``Config``, typed by its ``_target_``): an error with the
+    closest field. Under a free-form dict (a critic's parameters) the typed critic
     parameters (``ducct/planning/critics/base.py``) refuse unknown keys when the config is
     built, with the critic's valid keys."""
     import difflib
 
     from omegaconf import OmegaConf
 
-    from sim.harness.schema import Config
+    from sim.harness.schema import typed_schema
 
-    schema = OmegaConf.structured(Config)
+    schema = typed_schema(dcfg)  # each component group typed by its _target_'s Config
     for key in keys:
         key = key.lstrip("+")
         parent, _, leaf = key.rpartition(".")
@@ -284,6 +304,8 @@ def _appended_key_error(keys: list[str], dcfg) -> str | None:
         if node is None or not OmegaConf.is_config(node) or OmegaConf.get_type(node) in (dict, None):
             continue
         names = list(node.keys())
+        if leaf in names:  # a key of a user's component Config that our defaults lack: appended, as it must be
+            continue
         close = difflib.get_close_matches(leaf, names, n=1, cutoff=0.0)
         hint = f"did you mean {close[0]}?" if close else f"valid: {', '.join(names)}"
         return f"unknown key +{key} ({hint})"
@@ -319,13 +341,31 @@ def _one_line(exc: Exception) -> str:
     return f"{first} ({key})" if key and key not in first else first
 
 
+def _split_config_dirs(args: list[str]) -> tuple[list[str], tuple[str, ...]]:
+    """(the arguments without ``--config-dir DIR`` / ``-cd DIR`` / ``--config-dir=DIR``, the DIRs)."""
+    rest, dirs, i = [], [], 0
+    while i < len(args):
+        a = args[i]
+        if a in ("--config-dir", "-cd") and i + 1 < len(args):
+            dirs.append(args[i + 1])
+            i += 2
+            continue
+        if a.startswith("--config-dir="):
+            dirs.append(a.split("=", 1)[1])
+        else:
+            rest.append(a)
+        i += 1
+    return rest, tuple(dirs)
+
+
 def main() -> None:
-    args = sys.argv[1:]
+    args, config_dirs = _split_config_dirs(sys.argv[1:])
     hydra_flags = [a for a in args if a.startswith("-")]
     overrides = [a for a in args if not a.startswith("-")]
-    # Only plain runs and -m sweeps are pre-validated; --help, --cfg, ... go straight to Hydra.
+    # Only plain runs and -m sweeps (with a user's --config-dir) are pre-validated; --help, --cfg, ... go
+    # straight to Hydra.
     if all(f in ("-m", "--multirun") for f in hydra_flags):
-        err = validate_overrides(overrides)
+        err = validate_overrides(overrides, config_dirs)
         if err:
             print(f"ducct-run: error: {err}", file=sys.stderr)
             sys.exit(2)

@@ -1,4 +1,4 @@
-"""Ground-truth episode metrics of paper Sec. V-B-3 / V-C-1 and DESIGN.md §9.
+"""Ground-truth episode metrics of paper Sec. V-B-3 / V-C-1 and docs/design.md §9.
 
 All functions take plain numpy arrays of the logged steps so the report can recompute
 them from steps.parquet.

@@ -45,17 +45,26 @@ from sim.world.scenario import ScenarioConfig
 from sim.world.world import WorldConfig
 
 
+# our localizers by kind: their _target_ must match localization.kind (the label reports use)
+LOCALIZERS = {"amcl": "ducct.estimation.localization.AmclLocalizer",
+              "ground_truth": "sim.harness.stack.GroundTruthLocalizer"}
+
+
 @dataclass
 class LocalizationConfig:
-    """kind: ground_truth (true pose, zero covariance) or amcl (the particle filter)."""
+    """kind: ground_truth (true pose, zero covariance) or amcl (the particle filter); the
+    label of the setup. ``_target_``: the class built (ours by kind, or one of the user's)."""
 
     kind: str = "amcl"
     amcl: AmclConfig = field(default_factory=AmclConfig)
     _target_: str = field(default="ducct.estimation.localization.AmclLocalizer", repr=False)
 
     def __post_init__(self):
-        if self.kind not in ("ground_truth", "amcl"):
+        if self.kind not in LOCALIZERS:
             raise ValueError(f"localization.kind must be ground_truth or amcl, got {self.kind!r}")
+        if self._target_ in LOCALIZERS.values() and self._target_ != LOCALIZERS[self.kind]:
+            raise ValueError(f"localization._target_ {self._target_} is not the {self.kind} localizer "
+                             f"({LOCALIZERS[self.kind]}): set localization=<option> instead")
 
 
 @dataclass
@@ -253,28 +262,36 @@ def default_targets() -> dict[str, str]:
     return out
 
 
+def builtin_targets() -> dict[str, set[str]]:
+    """Dotted path of every ``_target_`` key -> the classes of ours it may name (the
+    default; for localization, the one of each kind, which kind pins)."""
+    out = {k: {v} for k, v in default_targets().items()}
+    out["localization._target_"] |= set(LOCALIZERS.values())
+    return out
+
+
 def chosen_targets(cfg: Config) -> dict[str, str]:
-    """The ``_target_`` values of a Config that differ from the defaults (a run of our
+    """The ``_target_`` values of a Config that name a class not of ours (a run of our
     components has none: its run id and config hash are what they were before targets)."""
     out = {}
-    for key, default in default_targets().items():
+    for key, ours in builtin_targets().items():
         node = cfg
         for part in key.split(".")[:-1]:
             node = getattr(node, part)
-        if node._target_ != default:
+        if node._target_ not in ours:
             out[key] = node._target_
     return out
 
 
 def strip_default_targets(cont: dict) -> dict:
-    """A config container without the ``_target_`` keys that hold their default."""
+    """A config container without the ``_target_`` keys that name our classes."""
     cont = copy.deepcopy(cont)
-    for key, default in default_targets().items():
+    for key, ours in builtin_targets().items():
         *parents, leaf = key.split(".")
         node = cont
         for part in parents:
             node = node.get(part) if isinstance(node, dict) else None
-        if isinstance(node, dict) and node.get(leaf) == default:
+        if isinstance(node, dict) and node.get(leaf) in ours:
             del node[leaf]
     return cont
 

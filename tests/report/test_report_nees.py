@@ -11,7 +11,7 @@ from sim.harness.report.nees import NeesPool, SparseHistogram, l2_divergence, re
 
 
 def dense_l2(x, bin_width=0.25, step=0.01, dof=2):
-    """DESIGN.md §10 / consistency.py's definition, written out densely."""
+    """docs/design.md §10 / consistency.py's definition, written out densely."""
     xmax = max(x.max(), stats.chi2.ppf(0.9999, dof))
     grid = np.arange(0.0, xmax + step, step)
     edges = np.arange(0.0, grid[-1] + bin_width + 1e-12, bin_width)

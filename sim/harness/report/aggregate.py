@@ -1,6 +1,6 @@
 """Aggregation of per-run metrics into the paper's table cells (pure functions).
 
-Paper §V-B-4 / DESIGN.md §9: each metric's mean and standard deviation are over the
+Paper §V-B-4 / docs/design.md §9: each metric's mean and standard deviation are over the
 **successful** runs of a group only (``over="success"``, the default; ``over="all"``
 averages over every finished run); SR is over **all non-failed** runs of the group
 (outcome success, timeout or aborted). Runs whose outcome is ``failed`` (crashed) and runs

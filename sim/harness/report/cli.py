@@ -1,5 +1,5 @@
 """``ducct-report DIR... [--out OUT]``: tables and figures of one or more Hydra
-multirun folders (DESIGN.md §8). See :mod:`sim.harness.report` for what is written.
+multirun folders (docs/design.md §8). See :mod:`sim.harness.report` for what is written.
 ``ducct-report RUN`` (one run folder): the one-run report of :mod:`.run`;
 ``ducct-report A B --by sweep``: the sweeps side by side.
 

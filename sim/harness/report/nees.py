@@ -1,5 +1,5 @@
 """NEES samples of the run folders, pooled per calibration setup, against χ²(2)
-(paper fig:L2_verification; DESIGN.md §6 and §10).
+(paper fig:L2_verification; docs/design.md §6 and §10).
 
 The reader is tolerant of the file's layout, because it is written by
 ``ducct.estimation.consistency``: ``nees.parquet`` in long format (a ``kind`` column —

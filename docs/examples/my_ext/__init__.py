@@ -1,0 +1,1 @@
+"""A user's extensions of the DUCCT platform, outside its package (docs/extending.md)."""
