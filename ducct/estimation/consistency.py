@@ -20,7 +20,8 @@ fixed width so D is comparable across runs; bins start at 0 and cover the grid).
   realised position of each pedestrian still in the truth is compared, by id, with the
   tube's step h (h = 1..T); the samples are pooled over h and also kept per h.
 
-Per-sample file ``nees.parquet`` (``save``): one row per NEES sample with columns
+Per-sample frame (``samples``, written by the harness as the run folder's
+``nees.parquet``, sim/harness/runfolder.py): one row per NEES sample with columns
 ``kind`` ('loc' | 'pred'), ``t`` (time of the estimate: the belief's time for 'loc', the
 time the tube was made for 'pred'), ``h`` (horizon step, 0 for 'loc'), ``id`` (pedestrian
 id, -1 for 'loc'), ``value`` (the NEES, dof 2).
@@ -29,8 +30,6 @@ id, -1 for 'loc'), ``value`` (the NEES, dof 2).
 from __future__ import annotations
 
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -316,13 +315,3 @@ class ConsistencyAccumulator:
                                 "id": rows[:, 2].astype(int), "value": rows[:, 3]})
         df = pd.concat([df_loc, df_pred], ignore_index=True)
         return df.astype({"kind": str, "t": float, "h": int, "id": int, "value": float})
-
-    def save(self, out_dir) -> Path:
-        """Write ``nees.parquet`` into out_dir, atomically (a temporary file, then
-        ``os.replace``: a reader or a crash never sees half a file); returns its path."""
-        path = Path(out_dir) / "nees.parquet"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp")
-        self.samples().to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-        return path

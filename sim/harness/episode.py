@@ -1,4 +1,4 @@
-"""The closed loop (docs/design.md, "Data flow"): world -> sensors -> estimation -> controller -> world.
+"""The closed loop (docs/design.md §3): world -> sensors -> estimation -> controller -> world.
 
 ``run_episode`` is the only place where the truth (``sim``) and the autonomy stack
 (``ducct``) meet; the stack sees sensor messages only (ground-truth localization is the

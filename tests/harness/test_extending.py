@@ -135,20 +135,32 @@ def test_user_critic_is_scored_and_logged(runs, name):
     ("controller._target_=my_ext.nowhere.Planner", "controller._target_: cannot import 'my_ext.nowhere.Planner'"),
     ("prediction._target_=my_ext.straight.StraightToGoal", "prediction._target_: my_ext.straight.StraightToGoal "
                                                              "is not a Predictor: it lacks predict, set_cov_scale"),
-    ("+controller.critics.c={_target_: my_ext.cv_predictor.CvConfig}", "controller.critics.c._target_: "
-                                                                        "my_ext.cv_predictor.CvConfig is not a critic"),
-    ("+controller.sped=1", "unknown key +controller.sped"),
 ])
 def test_bad_target_is_one_line_and_exit_2_before_anything_is_written(tmp_path, override, needle):
     user = tmp_path / "user"
     shutil.copytree(EXAMPLES, user)
-    extra = ["controller._target_=my_ext.straight.StraightToGoal"] if "sped" in override else []
-    res = _run(["-m", "sim.harness.app", *extra, override, f"hydra.run.dir={tmp_path}/run"], user, tmp_path,
-               timeout=120)
+    res = _run(["-m", "sim.harness.app", override, f"hydra.run.dir={tmp_path}/run"], user, tmp_path, timeout=120)
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert res.returncode == 2 and len(lines) == 1, res.stderr
     assert lines[0].startswith("ducct-run: error:") and needle in lines[0]
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("overrides,needle", [
+    (["+controller.critics.c={_target_: my_ext.cv_predictor.CvConfig}"],
+     "controller.critics.c._target_: my_ext.cv_predictor.CvConfig is not a critic"),
+    (["controller._target_=my_ext.straight.StraightToGoal", "+controller.sped=1"],
+     "unknown key +controller.sped (did you mean speed?)"),  # a user's keys are checked as ours are
+    (["controller._target_=my_ext.straight.StraightToGoal", "+controller.speed=-1"], "controller.speed must be > 0"),
+    (["prediction._target_=my_ext.cv_predictor.ConstantVelocityPredictor", "+prediction.sigma0=abc"],
+     "could not be converted to Float"),
+])
+def test_a_users_component_gets_our_validation(monkeypatch, overrides, needle):
+    from sim.harness.app import validate_overrides
+
+    monkeypatch.syspath_prepend(str(EXAMPLES))
+    err = validate_overrides(overrides)
+    assert err is not None and needle in err and "\n" not in err
 
 
 def test_extending_md_shows_the_files_and_the_commands_this_test_runs():

@@ -8,6 +8,7 @@ from scipy import stats
 
 from ducct.estimation.consistency import ConsistencyAccumulator, l2_divergence
 from ducct.messages import PredictionTube
+from sim.harness import runfolder
 
 
 def l2_reference(x, dof=2, bin_width=0.25, grid_step=0.01):
@@ -52,7 +53,7 @@ def test_nonfinite_nees_are_counted_not_averaged(tmp_path):
     s = acc.summary()
     assert s["n_nonfinite_nees_pred"] == 1
     assert s["nees_pred_mean"] == pytest.approx(0.2**2 / 0.04)  # ped 7 only: e^T S^-1 e = 1
-    acc.save(tmp_path)
+    runfolder.write_nees(tmp_path, acc.samples())
     import pandas as pd
 
     assert np.isfinite(pd.read_parquet(tmp_path / "nees.parquet")["value"]).all()
@@ -67,7 +68,7 @@ def test_nees_file_is_written_atomically(tmp_path, monkeypatch):
     acc.add_tube(0.0, PredictionTube(np.array([7]), torch.zeros(1, 2), torch.zeros(1, 2, 2),
                                      0.04 * torch.eye(2).expand(1, 2, 2, 2).clone()))
     acc.add_truth(0.1, np.array([7]), np.array([[0.1, 0.0]]))
-    acc.save(tmp_path)
+    runfolder.write_nees(tmp_path, acc.samples())
     before = (tmp_path / "nees.parquet").read_bytes()
 
     def half_written(self, path, *a, **kw):
@@ -76,7 +77,7 @@ def test_nees_file_is_written_atomically(tmp_path, monkeypatch):
 
     monkeypatch.setattr(pd.DataFrame, "to_parquet", half_written)
     with pytest.raises(OSError, match="disk full"):
-        acc.save(tmp_path)
+        runfolder.write_nees(tmp_path, acc.samples())
     assert (tmp_path / "nees.parquet").read_bytes() == before
     assert [p.name for p in tmp_path.glob("*.parquet")] == ["nees.parquet"]
 
