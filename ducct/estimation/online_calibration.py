@@ -85,7 +85,7 @@ class OnlineCalibrationConfig:
     cdt_step_size: float = 0.2  # eta of the CDT update of log(1 - sigma)
     threshold_min: float = 1e-9  # bounds of the rejection threshold 1 - sigma
     threshold_max: float = 0.5  # upper bound of the rejection threshold 1 - sigma
-    _target_: str = field(default="ducct.estimation.online_calibration.OnlineCalibration", repr=False)  # the class built (sim/harness/stack.py)
+    _target_: str = field(default="ducct.estimation.online_calibration.OnlineCalibration", repr=False)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:

@@ -49,7 +49,7 @@ class PredictorConfig:
     min_speed: float = 0.1  # [m/s] below it the heading does not inform the waypoint choice
     align_weight: float = 2.0  # [m] weight of the heading misalignment in the waypoint choice
     confirmed_only: bool = True  # predict confirmed tracks only (TrackerConfig.min_hits)
-    _target_: str = field(default="ducct.estimation.prediction.GoalDirectedPredictor", repr=False)  # the class built (sim/harness/stack.py)
+    _target_: str = field(default="ducct.estimation.prediction.GoalDirectedPredictor", repr=False)
 
     def __post_init__(self) -> None:
         if int(self.T) < 1:

@@ -30,7 +30,7 @@ class TrackerConfig:
     init_velocity_std: float = 1.0  # [m/s] velocity std of a new track
     drop_timeout: float = 0.5  # [s] drop a track this long after its last detection
     min_hits: int = 3  # updates before a track counts as confirmed
-    _target_: str = field(default="ducct.estimation.tracking.PedestrianTracker", repr=False)  # the class built (sim/harness/stack.py)
+    _target_: str = field(default="ducct.estimation.tracking.PedestrianTracker", repr=False)
 
     def __post_init__(self) -> None:
         if not float(self.process_noise) >= 0:

@@ -48,7 +48,7 @@ class ControllerConfig:
     path: PathConfig = field(default_factory=PathConfig)
     failure_tolerance_s: float = 0.3
     compile: bool = False
-    _target_: str = field(default="ducct.planning.controller.Controller", repr=False)  # the class built (sim/harness/stack.py)
+    _target_: str = field(default="ducct.planning.controller.Controller", repr=False)
 
     def __post_init__(self):
         if "risk" in self.critics:

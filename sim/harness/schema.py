@@ -52,8 +52,9 @@ LOCALIZERS = {"amcl": "ducct.estimation.localization.AmclLocalizer",
 
 @dataclass
 class LocalizationConfig:
-    """kind: ground_truth (true pose, zero covariance) or amcl (the particle filter); the
-    label of the setup. ``_target_``: the class built (ours by kind, or one of the user's)."""
+    """kind: ground_truth (true pose, zero covariance) or amcl (the particle filter), the
+    setup's label. ``_target_``: the class built, ours of that kind or a Localizer of yours
+    (docs/extending.md)."""
 
     kind: str = "amcl"
     amcl: AmclConfig = field(default_factory=AmclConfig)
@@ -114,7 +115,7 @@ class ViewerConfig:
     port: int = 8080
     host: str = "127.0.0.1"
     keep_serving: bool = False
-    _target_: str = field(default="viewer.live.make_live_callback", repr=False)  # the episode hook it builds
+    _target_: str = field(default="viewer.live.make_live_callback", repr=False)  # the live viewer's episode hook (viewer.live=true)
 
     def __post_init__(self):
         if not 1 <= self.port <= 65535:

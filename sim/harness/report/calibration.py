@@ -32,6 +32,8 @@ from typing import Iterable
 import numpy as np
 import pandas as pd
 
+from sim.harness import runfolder
+
 P_MIN = 1e-6
 BIN_SCHEMES = ("log", "quantile", "unique")
 _H_COL = re.compile(r"^p_hat_h(\d+)$")
@@ -165,7 +167,7 @@ def read_step_predictions(run_dir: Path, corrupt: list | None = None
     also appended to ``corrupt`` as (path, reason)."""
     import pyarrow.parquet as pq
 
-    path = Path(run_dir) / "steps.parquet"
+    path = Path(run_dir) / runfolder.STEPS
     if not path.is_file():
         return None, None, "no steps.parquet"
     try:

@@ -26,6 +26,7 @@ import pandas as pd
 from scipy import stats
 
 from ducct.estimation.consistency import l2_from_bin_counts
+from sim.harness import runfolder
 
 BIN_W = 0.25  # histogram bin width, as ducct.estimation.consistency.l2_divergence
 GRID_STEP = 0.01
@@ -43,12 +44,12 @@ def read_nees(run_dir: Path, corrupt: list | None = None) -> pd.DataFrame | None
     or None if the run has none or they are unreadable (then (file, reason) is appended
     to ``corrupt``)."""
     run_dir = Path(run_dir)
-    files = [(run_dir / "nees.parquet", None)] if (run_dir / "nees.parquet").is_file() else \
+    files = [(run_dir / runfolder.NEES, None)] if (run_dir / runfolder.NEES).is_file() else \
         [(run_dir / f"nees_{k}.parquet", k) for k in ("loc", "pred") if (run_dir / f"nees_{k}.parquet").is_file()]
     parts = []
     for path, kind in files:
         try:
-            parts.append(_normalise(pd.read_parquet(path), kind))
+            parts.append(_normalise(runfolder.read_parquet(path), kind))
         except Exception as exc:  # unreadable parquet: leave it out, and name it
             if corrupt is not None:
                 corrupt.append((str(path), " ".join(f"{type(exc).__name__}: {exc}".split())[:200]))

@@ -35,7 +35,6 @@ pooled over the complete runs (success + timeout + aborted) of the row
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +43,7 @@ import numpy as np
 import pandas as pd
 
 from ducct.estimation.online_calibration import LOG_HORIZONS
+from sim.harness import runfolder
 from sim.harness.report import compare as cmp
 from sim.harness.report.aggregate import METRICS
 from sim.harness.report.collect import COMPLETE, COUNTED
@@ -114,8 +114,8 @@ def coverage_profile(run_dir: str, alpha: float, corrupt: list | None = None) ->
 def _episode_lists(run_dir: str, keys: tuple[str, ...]) -> dict:
     """The per-h lists of the run's episode.json (absent or unreadable: {})."""
     try:
-        ep = json.loads((Path(run_dir) / "episode.json").read_text())
-    except (OSError, ValueError):
+        ep = runfolder.read_episode(run_dir)
+    except runfolder.RunFolderError:
         return {}
     return {k: np.asarray(ep[k], float) for k in keys if isinstance(ep.get(k), list) and ep[k]}
 

@@ -13,13 +13,13 @@ Files in ``RUN/report/`` (or ``--out``), each only when its data is there:
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from sim.harness import runfolder
 from sim.harness.report import figures
 from sim.harness.report.calibration import brier_decomposition, describe_bins, make_edges, reliability_table
 from sim.harness.report.collect import check_files, get_dotted
@@ -113,18 +113,19 @@ def run_report(run_dir, out=None, bins: str = "log", n_bins: int = 12, make_figu
     l_comb = float(get_dotted(cfg, "controller.risk.l_robot", 0.3)) \
         + float(get_dotted(cfg, "controller.risk.l_person", 0.5))
     ep: dict = {}
-    try:
-        ep = json.loads((run_dir / "episode.json").read_text())
-    except FileNotFoundError:
+    if not (run_dir / runfolder.EPISODE).is_file():
         rep.notes.append("no episode.json (the run did not finish)")
-    except Exception as exc:  # noqa: BLE001 - named, not fatal
-        rep.corrupt.append((str(run_dir / "episode.json"), f"{type(exc).__name__}: {exc}"[:200]))
-    steps = None
-    if (run_dir / "steps.parquet").is_file() and str(run_dir / "steps.parquet") not in dict(rep.corrupt):
+    else:
         try:
-            steps = pd.read_parquet(run_dir / "steps.parquet")
-        except Exception as exc:  # noqa: BLE001
-            rep.corrupt.append((str(run_dir / "steps.parquet"), f"{type(exc).__name__}: {exc}"[:200]))
+            ep = runfolder.read_episode(run_dir)
+        except runfolder.RunFolderError as exc:  # named, not fatal
+            rep.corrupt.append((str(run_dir / runfolder.EPISODE), f"{type(exc).__name__}: {exc}"[:200]))
+    steps = None
+    if (run_dir / runfolder.STEPS).is_file() and str(run_dir / runfolder.STEPS) not in dict(rep.corrupt):
+        try:
+            steps = runfolder.read_steps(run_dir)
+        except runfolder.RunFolderError as exc:
+            rep.corrupt.append((str(run_dir / runfolder.STEPS), f"{type(exc).__name__}: {exc}"[:200]))
     name = f"{get_dotted(cfg, 'controller.name', '?')} / {get_dotted(cfg, 'scenario.name', '?')} / " \
            f"seed {get_dotted(cfg, 'seed', '?')}"
     if steps is None:
@@ -164,10 +165,10 @@ def _rescore(rep: RunReport, record_every: int | None) -> None:
     from sim.harness.report import rescore as rs
 
     run_dir = rep.run_dir
-    if not (run_dir / "record.npz").is_file():
+    if not (run_dir / runfolder.RECORD).is_file():
         rep.skipped["rescore.csv"] = "no record.npz (run with log.cycles=true; log.record_every=1 for every cycle)"
         return
-    if str(run_dir / "record.npz") in dict(rep.corrupt):
+    if str(run_dir / runfolder.RECORD) in dict(rep.corrupt):
         rep.skipped["rescore.csv"] = "record.npz unreadable"
         return
     every, rec_every = rs.check_every(run_dir, record_every)  # ValueError -> the CLI's one-line error

@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sim.harness import runfolder
+
 STEP_COLUMNS = ["t", "x", "y", "v", "min_dist", "all_rejected", "failed"]
 
 
@@ -70,7 +72,7 @@ def streak_table(summary: pd.DataFrame, corrupt: list | None = None) -> pd.DataF
     keys = [c for c in ("scenario", "controller", "loc_setup", "pred_setup", "online_setup", "seed", "outcome",
                         "td_s", "n_controller_aborts", "run_dir") if c in summary]
     for _, r in summary[summary["status"].isin(("success", "timeout", "aborted"))].iterrows():
-        path = Path(r["run_dir"]) / "steps.parquet"
+        path = Path(r["run_dir"]) / runfolder.STEPS
         try:
             names = pq.read_schema(path).names
             if not set(STEP_COLUMNS) <= set(names):
