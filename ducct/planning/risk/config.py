@@ -75,9 +75,10 @@ class RiskConfig:
     relevance_sigmas: a pedestrian counts at step t if its mean is within this many
         (largest) stds of the step's box; others contribute < exp(-sigmas^2/2).
     exact_nodes: Gauss-Legendre nodes per piece of the exact model's quadrature.
-    exact_robot_nodes: exact model, Sigma_p > 0 and >= 2 relevant pedestrians: Gauss-Hermite
-        nodes per axis of the expectation over the robot position that couples the
-        pedestrians (0: treat them as independent, the earlier approximation).
+    exact_tolerance: exact model, Sigma_p > 0 and >= 2 relevant pedestrians: absolute error
+        allowed in the expectation over the robot position that couples the pedestrians
+        (adaptive cubature, as many cells as that takes; 1: no conditioning, the
+        independent product of the pedestrians' probabilities under Sigma_o + Sigma_p).
     exact_couple_tol: a pedestrian enters the conditioned product at (k, t) only if its
         P_o there exceeds this; the others are independent factors (their coupling error
         is below their P_o), and entries with fewer than two above it keep the product.
@@ -106,7 +107,7 @@ class RiskConfig:
     grid_upsample: int = 2
     relevance_sigmas: float = 6.0
     exact_nodes: int = 20
-    exact_robot_nodes: int = 4
+    exact_tolerance: float = 0.002
     exact_couple_tol: float = 1e-4
 
     def __post_init__(self) -> None:
@@ -133,8 +134,8 @@ class RiskConfig:
                 raise ValueError(f"risk.{key} must be >= 1, got {getattr(self, key)}")
         if not 0.0 <= self.exact_couple_tol < 1.0:
             raise ValueError(f"risk.exact_couple_tol must be in [0, 1), got {self.exact_couple_tol}")
-        if int(self.exact_robot_nodes) < 0:
-            raise ValueError(f"risk.exact_robot_nodes must be >= 0, got {self.exact_robot_nodes}")
+        if not 0.0 < self.exact_tolerance <= 1.0:
+            raise ValueError(f"risk.exact_tolerance must be in (0, 1], got {self.exact_tolerance}")
         if not isinstance(self.clip_density, bool):
             raise ValueError(f"risk.clip_density must be true or false, got {self.clip_density!r}")
         if self.constraint_cost < 0:

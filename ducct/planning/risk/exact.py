@@ -286,6 +286,25 @@ def _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes) -> torch
     return out
 
 
+_CELL_N = 3  # Gauss-Legendre nodes per axis of a cell of the adaptive robot rule
+U_MAX = 4.5  # the robot's whitened position is integrated over [-U_MAX, U_MAX]^2 (mass outside < 1.4e-5)
+_EDGE_SIDE = 1.2  # a cell on a boundary band is accepted only once its side (robot stds) is below this
+_MAX_DEPTH = 9  # deepest cell: side 2 U_MAX / 2^9 = 0.018 robot stds
+GH_LADDER = (4, 6, 8, 10, 12, 16, 20, 24)  # Gauss-Hermite orders per axis; sharper entries go adaptive
+_GH_SAFETY = 2.0  # the 1-D step error bound times this times the pedestrians of the entry must be <= tol
+
+
+@lru_cache(maxsize=4)
+def _cell_rule_np(n: int):
+    """n x n Gauss-Legendre rule on the unit square: nodes (n^2, 2), weights (n^2,), sum 1;
+    and the 4 children's offsets (4, 2) in units of the child's side."""
+    x, w = np.polynomial.legendre.leggauss(int(n))
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    X1, X2 = np.meshgrid(x, x, indexing="ij")
+    kids = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])
+    return np.stack((X1.ravel(), X2.ravel()), -1), np.outer(w, w).ravel(), kids
+
+
 @lru_cache(maxsize=16)
 def _gh_np(n: int):
     """Gauss-Hermite tensor rule for N(0, I_2): nodes (n^2, 2), weights (n^2,), sum 1."""
@@ -295,37 +314,204 @@ def _gh_np(n: int):
     return math.sqrt(2.0) * np.stack((X1.ravel(), X2.ravel()), -1), W.ravel()
 
 
-def _conditioned(cfg, positions, robot_cov, mean, cov, probs, lam_p, fcs, fsn, region, L, R, nodes):
+@lru_cache(maxsize=1)
+def gh_step_error():
+    """Worst error of the n-point Gauss-Hermite rule on a smoothed step, the 1-D model of a
+    pedestrian's region edge seen from the robot: e_n(h) = max_a |GH_n[Phi((u - a) / h)] -
+    Phi(-a / sqrt(1 + h^2))|, u ~ N(0, 1) (the closed form), over edge positions a in
+    [-8, 8] (4001 points) -> (h grid (H,), table (H, len(GH_LADDER))). e_n(h) falls with
+    h, so reading it at the grid point below h is conservative."""
+    from scipy.special import ndtr
+
+    h = np.exp(np.linspace(math.log(0.05), math.log(4.0), 64))
+    a = np.linspace(-8.0, 8.0, 4001)
+    tab = np.zeros((h.size, len(GH_LADDER)))
+    for j, n in enumerate(GH_LADDER):
+        x, w = np.polynomial.hermite.hermgauss(n)
+        u, w = math.sqrt(2.0) * x, w / math.sqrt(math.pi)
+        for i, hh in enumerate(h):
+            gh = ndtr((u[None] - a[:, None]) / hh) @ w
+            tab[i, j] = np.abs(gh - ndtr(-a / math.sqrt(1.0 + hh * hh))).max()
+    return h, tab
+
+
+class _Entries:
+    """The conditioned (k, t) entries: robot mean p_hat (E, 2), Sigma_p's stds sd (E, 2)
+    along its principal axes (cos, sin) = c/s (E,) (also the square's axes), the step
+    t (E,), the pedestrians ped_o (E, M) with ped_ok (E, M) marking the real ones."""
+
+    def __init__(self, p_hat, sd, c, s, t, ped_o, ped_ok):
+        self.p_hat, self.sd, self.c, self.s, self.t, self.ped_o, self.ped_ok = p_hat, sd, c, s, t, ped_o, ped_ok
+
+
+def _union_at(en, ce, u, mean, cov, geo, only=None):
+    """g = 1 - prod_o (1 - P_o(p)) at whitened robot offsets u (C, Q, 2) of the entries ce
+    (C,), P_o under Sigma_o alone; only (C, M) restricts the pedestrians evaluated (the
+    others count as P_o = 0) -> (C, Q)."""
+    region, L, R, fcs, fsn, nodes = geo
+    a, b = en.sd[ce, 0:1] * u[..., 0], en.sd[ce, 1:2] * u[..., 1]  # along Sigma_p's axes
+    c, s = en.c[ce].view(-1, 1), en.s[ce].view(-1, 1)
+    p = en.p_hat[ce].unsqueeze(1) + torch.stack((c * a - s * b, s * a + c * b), -1)  # (C, Q, 2)
+    ci, mi = (en.ped_ok[ce] if only is None else only).nonzero(as_tuple=True)
+    o, t = en.ped_o[ce[ci], mi], en.t[ce[ci]]
+    pr = _pairwise(mean[o, t].unsqueeze(1) - p[ci], cov[o, t], region, L, R, fcs[t], fsn[t], nodes)  # (Rw, Q)
+    logs = p.new_zeros(ce.shape[0], en.ped_o.shape[1], u.shape[1])
+    logs[ci, mi] = torch.log1p(-pr.clamp(0.0, 1.0))
+    return joint_from_log(logs.sum(1))
+
+
+def _gh_expectation(en, ce, n, mean, cov, geo):
+    """n x n Gauss-Hermite rule over the robot position for the entries ce -> (C,)."""
+    z_np, w_np = _gh_np(n)
+    z = torch.as_tensor(z_np, dtype=en.p_hat.dtype, device=en.p_hat.device)
+    w = torch.as_tensor(w_np, dtype=en.p_hat.dtype, device=en.p_hat.device)
+    return (_union_at(en, ce, z.expand(ce.shape[0], -1, -1), mean, cov, geo) * w).sum(-1)
+
+
+def _adaptive_expectation(en, ce, tol, mean, cov, band, mu_f, geo, stats):
+    """Adaptive cubature over the whitened robot position u in [-U_MAX, U_MAX]^2 for the
+    entries ce -> (C,). A cell whose rectangle (in Sigma_p's frame) meets no pedestrian's
+    boundary band (band (E, M) half-widths around the region's edge, mu_f (E, M, 2) the
+    pedestrians relative to p_hat in that frame) has g constant to < 1e-8: its value is g
+    at its centre times its exact normal mass. Any other cell carries a 3 x 3
+    Gauss-Legendre value of phi(u) g(u) and is split into 4 until its side is <= _EDGE_SIDE
+    and |Q(cell) - sum Q(children)| <= tol * mass(cell) (or depth _MAX_DEPTH); it then
+    contributes sum Q(children). On a cell only the pedestrians whose band meets it are
+    evaluated; a pedestrian whose region holds the whole cell makes g = 1 there."""
+    region, L, R = geo[0], geo[1], geo[2]
+    dt, dev = en.p_hat.dtype, en.p_hat.device
+    xq_np, wq_np, kids_np = _cell_rule_np(_CELL_N)
+    xq = torch.as_tensor(xq_np, dtype=dt, device=dev)
+    wq = torch.as_tensor(wq_np, dtype=dt, device=dev)
+    kids = torch.as_tensor(kids_np, dtype=dt, device=dev)
+    sq2 = math.sqrt(2.0)
+
+    def mass(lo, side):
+        m = 0.5 * (torch.erf((lo + side.view(-1, 1)) / sq2) - torch.erf(lo / sq2))
+        return m[:, 0] * m[:, 1]
+
+    def classify(ce, lo, side):
+        """(C, M) bools: the pedestrian's band meets the cell; its region holds the cell."""
+        blo = (en.sd[ce] * lo).unsqueeze(1)  # (C, 1, 2) the cell's rectangle relative to p_hat
+        bhi = (en.sd[ce] * (lo + side.view(-1, 1))).unsqueeze(1)
+        mu, w = mu_f[ce], band[ce]
+        gap = torch.maximum(blo - mu, mu - bhi).clamp(min=0.0)  # per-axis distance to the rectangle
+        far = torch.maximum((mu - blo).abs(), (mu - bhi).abs())
+        if region == "disk":
+            near_d, far_d, size = gap.norm(dim=-1), far.norm(dim=-1), R
+        else:  # the square around mu has the rectangle's axes: Chebyshev distances
+            near_d, far_d, size = gap.amax(-1), far.amax(-1), L
+        ok = en.ped_ok[ce]
+        return (near_d <= size + w) & (far_d >= size - w) & ok, (far_d < size - w) & ok
+
+    def value(ce, lo, side, meets, holds):
+        u = lo.unsqueeze(1) + side.view(-1, 1, 1) * xq  # (C, Q, 2)
+        phi = torch.exp(-0.5 * (u * u).sum(-1)) / (2.0 * math.pi)
+        g = _union_at(en, ce, u, mean, cov, geo, only=meets)
+        g = torch.where(holds.any(-1, keepdim=True), torch.ones_like(g), g)
+        return (g * phi * wq).sum(-1) * side * side
+
+    C = int(ce.numel())
+    slot = torch.arange(C, device=dev)  # the output slot of each cell
+    lo = torch.full((C, 2), -U_MAX, dtype=dt, device=dev)
+    side = torch.full((C,), 2.0 * U_MAX, dtype=dt, device=dev)
+    total = en.p_hat.new_zeros(C)
+    q = None
+    n_cells = 0
+    for depth in range(_MAX_DEPTH + 1):
+        meets, holds = classify(ce, lo, side)
+        flat = ~meets.any(-1)  # g is 0 or 1 on the cell
+        if bool(flat.any()):
+            total.index_add_(0, slot[flat], holds[flat].any(-1).to(dt) * mass(lo[flat], side[flat]))
+        keep = ~flat
+        ce, slot, lo, side = ce[keep], slot[keep], lo[keep], side[keep]
+        q = None if q is None else q[keep]
+        if ce.numel() == 0:
+            break
+        half = 0.5 * side
+        c_ce, c_slot = ce.repeat_interleave(4), slot.repeat_interleave(4)
+        c_lo = (lo.unsqueeze(1) + half.view(-1, 1, 1) * kids).reshape(-1, 2)
+        c_side = half.repeat_interleave(4)
+        c_meets, c_holds = classify(c_ce, c_lo, c_side)
+        c_q = value(c_ce, c_lo, c_side, c_meets, c_holds)
+        n_cells += int(c_ce.numel())
+        kid_sum = c_q.view(-1, 4).sum(-1)
+        done = torch.zeros_like(kid_sum, dtype=torch.bool) if q is None else (
+            ((q - kid_sum).abs() <= tol * mass(lo, side)) & (side <= _EDGE_SIDE))
+        done |= depth == _MAX_DEPTH
+        total.index_add_(0, slot[done], kid_sum[done])
+        keep = (~done).repeat_interleave(4)
+        ce, slot, lo, side, q = c_ce[keep], c_slot[keep], c_lo[keep], c_side[keep], c_q[keep]
+        if ce.numel() == 0:
+            break
+    stats["robot_cells"] += n_cells
+    return total
+
+
+def _robot_expectation(tol, en, ped_sd, mean, cov, geo, stats):
+    """E_p[1 - prod_o (1 - P_o(p))], p ~ N(p_hat_e, Sigma_p,t(e)), for the entries en, with
+    absolute error <= tol (the argument: module docstring). ped_sd (N, T, 2) Sigma_o's
+    stds (minor first). Per entry, h = (smallest pedestrian std) / (largest robot std) is
+    the width of the sharpest edge in robot stds: the smallest Gauss-Hermite order n of
+    GH_LADDER with e_n(h) * _GH_SAFETY * (pedestrians) <= tol (``gh_step_error``), else the
+    adaptive cubature. -> (E,)."""
+    E = int(en.p_hat.shape[0])
+    dt, dev = en.p_hat.dtype, en.p_hat.device
+    t_all = en.t.view(-1, 1).expand_as(en.ped_o)
+    sd_o = ped_sd[en.ped_o, t_all]  # (E, M, 2)
+    big = torch.finfo(dt).max
+    h = torch.where(en.ped_ok, sd_o[..., 0], torch.full_like(sd_o[..., 0], big)).amin(-1) / en.sd[:, 0]
+    h_grid, tab = gh_step_error()
+    hg = torch.as_tensor(h_grid, dtype=dt, device=dev)
+    err = torch.as_tensor(tab, dtype=dt, device=dev)
+    row = torch.searchsorted(hg, h.contiguous(), right=True) - 1  # grid point at or below h
+    fits = err[row.clamp(min=0)] * (_GH_SAFETY * en.ped_ok.sum(-1, keepdim=True).to(dt)) <= tol  # (E, len(GH_LADDER))
+    fits &= (row >= 0).view(-1, 1)
+    order = torch.where(fits.any(-1), fits.to(torch.int8).argmax(-1), torch.full_like(row, -1))
+    out = en.p_hat.new_zeros(E)
+    for j, n in enumerate(GH_LADDER):
+        ce = (order == j).nonzero(as_tuple=True)[0]
+        if ce.numel():
+            out[ce] = _gh_expectation(en, ce, n, mean, cov, geo)
+            stats["gh_nodes"] += int(ce.numel()) * n * n
+    ce = (order < 0).nonzero(as_tuple=True)[0]
+    if ce.numel():
+        # rollout-independent parts of the band test, per (entry, pedestrian)
+        rel = mean[en.ped_o, t_all] - en.p_hat.unsqueeze(1)  # (E, M, 2)
+        c, s = en.c.view(-1, 1), en.s.view(-1, 1)
+        mu_f = torch.stack((c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]), -1)
+        band = CLIP_SIGMAS * sd_o[..., 1]
+        out[ce] = _adaptive_expectation(en, ce, tol, mean, cov, band, mu_f, geo, stats)
+        stats["adaptive"] += int(ce.numel())
+    return out.clamp(0.0, 1.0)
+
+
+def _conditioned(cfg, positions, mean, cov, ped_sd, probs, lam_p, fcs, fsn, geo, stats):
     """E_p[1 - prod_o (1 - P_o(p))] over N(p_hat, Sigma_p) for the (t, k) entries where
-    >= 2 pedestrians have P_o > tol (probs (T, N, K) under S) and Sigma_p > 0; the
-    pedestrians below tol enter as independent factors (1 - P_o), an error of at most
-    their P_o times the coupling; entries with < 2 pedestrians above tol keep the
-    independent product. -> (t_e, k_e, P_e) or None."""
-    tol = float(cfg.exact_couple_tol)
-    sig = probs > tol  # (T, N, K)
+    >= 2 pedestrians have P_o > exact_couple_tol (probs (T, N, K) under S) and Sigma_p > 0
+    (``_robot_expectation``); the pedestrians below the tolerance enter as independent
+    factors (1 - P_o), an error of at most their P_o times the coupling; entries with < 2
+    pedestrians above it keep the independent product. -> (t_e, k_e, P_e) or None."""
+    sig = probs > float(cfg.exact_couple_tol)  # (T, N, K)
     multi = (sig.sum(dim=1) >= 2) & (lam_p[:, 0] >= SD_FLOOR**2).view(-1, 1)  # (T, K)
     t_e, k_e = multi.nonzero(as_tuple=True)
     E = int(t_e.numel())
     if E == 0:
         return None
-    z_np, w_np = _gh_np(int(cfg.exact_robot_nodes))
-    z = torch.as_tensor(z_np, dtype=positions.dtype, device=positions.device)  # (Q, 2)
-    w = torch.as_tensor(w_np, dtype=positions.dtype, device=positions.device)
-    sd = lam_p.sqrt()  # (T, 2)
-    a, b = z[:, 0] * sd[:, 0:1], z[:, 1] * sd[:, 1:2]  # (T, Q) along Sigma_p's principal axes
-    c, s = fcs.view(-1, 1), fsn.view(-1, 1)
-    off = torch.stack((c * a - s * b, s * a + c * b), dim=-1)  # (T, Q, 2) map frame
-    e_i, o_i = sig[t_e, :, k_e].nonzero(as_tuple=True)  # (e, o) pairs that enter the product
-    tt = t_e[e_i]
-    p_nodes = positions[k_e[e_i], tt].unsqueeze(1) + off[tt]  # (Pp, Q, 2)
-    m = mean[o_i, tt].unsqueeze(1) - p_nodes
-    pr = _pairwise(m, cov[o_i, tt], region, L, R, fcs[tt], fsn[tt], nodes)  # (Pp, Q), Sigma_o alone
-    logs = positions.new_zeros(E, mean.shape[0], z.shape[0])  # unique (e, o): deterministic
-    logs[e_i, o_i] = torch.log1p(-pr.clamp(0.0, 1.0))
-    p_cond = (joint_from_log(logs.sum(dim=1)) * w).sum(-1)  # (E,)
-    weak = torch.where(sig, torch.zeros_like(probs), probs)[t_e, :, k_e]  # (E, N) below tol
+    sig_e = sig[t_e, :, k_e]  # (E, N)
+    M = int(sig_e.sum(1).max())
+    rank = sig_e.cumsum(1) - 1  # slot of each pedestrian in its entry's padded list
+    e_i, o_i = sig_e.nonzero(as_tuple=True)
+    ped_o = torch.zeros(E, M, dtype=torch.long, device=positions.device)
+    ped_ok = torch.zeros(E, M, dtype=torch.bool, device=positions.device)
+    ped_o[e_i, rank[e_i, o_i]] = o_i
+    ped_ok[e_i, rank[e_i, o_i]] = True
+    en = _Entries(positions[k_e, t_e], lam_p.sqrt()[t_e], fcs[t_e], fsn[t_e], t_e, ped_o, ped_ok)
+    p_cond = _robot_expectation(float(cfg.exact_tolerance), en, ped_sd, mean, cov, geo, stats)
+    weak = torch.where(sig_e, torch.zeros_like(sig_e, dtype=probs.dtype), probs[t_e, :, k_e])  # (E, N) below tol
     log_weak = torch.log1p(-weak).sum(dim=1)
-    return t_e, k_e, joint_from_log(torch.log1p(-p_cond) + log_weak), E, int(e_i.numel())
+    stats.update(conditioned=E, conditioned_pairs=int(e_i.numel()))
+    return t_e, k_e, joint_from_log(torch.log1p(-p_cond) + log_weak)
 
 
 def exact_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, mean: torch.Tensor, cov: torch.Tensor, info: dict | None = None) -> torch.Tensor:
@@ -350,12 +536,15 @@ def exact_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, mean: torc
     lam_p, fcs, fsn = geo.kernel_frame(robot_cov)  # Sigma_p's variances and the square's axes per step
     probs = _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes)  # (T, N, K)
     P = joint_from_log(torch.log1p(-probs).sum(dim=1))  # (T, K)
-    n_cond = n_pairs = 0
-    if int(cfg.exact_robot_nodes) > 0:
-        got = _conditioned(cfg, positions, robot_cov, mean, cov, probs, lam_p, fcs, fsn, region, L, R, nodes)
+    stats = dict(pairs=int(rel.sum()), conditioned=0, conditioned_pairs=0, gh_nodes=0, adaptive=0, robot_cells=0)
+    if float(cfg.exact_tolerance) < 1.0:
+        # rollout-independent: the pedestrians' stds per (o, t), minor first
+        ped_sd = torch.linalg.eigvalsh(cov).clamp(min=0.0).sqrt()
+        geo_args = (region, L, R, fcs, fsn, nodes)
+        got = _conditioned(cfg, positions, mean, cov, ped_sd, probs, lam_p, fcs, fsn, geo_args, stats)
         if got is not None:
-            t_e, k_e, P_e, n_cond, n_pairs = got
+            t_e, k_e, P_e = got
             P[t_e, k_e] = P_e
     if info is not None:
-        info.update(pairs=int(rel.sum()), conditioned=n_cond, conditioned_pairs=n_pairs)
+        info.update(stats)
     return P.transpose(0, 1).contiguous()
