@@ -62,10 +62,16 @@ def issue_scene(rng: np.random.Generator):
     return rc, mus, np.stack(covs)
 
 
-# The issue's worst scene (its parameters were not recorded): 2 pedestrians, robot
-# eigen-stds (0.08, 0.26) m; reconstructed by search over the issue's family for a disk
-# probability of 0.728 with the old 4 x 4 rule far off (see WORST_NOTE in the docs).
-WORST = None  # filled below
+# The issue's worst scene, reconstructed (its parameters were not recorded): 2 pedestrians,
+# robot eigen-stds (0.08, 0.26) m, disk probability 0.728. Found among 400 scenes of the
+# issue's family with the robot stds fixed (numpy seed 2026) as the one the old 4 x 4
+# rule missed most near that probability, its means then scaled by 1.04 to reach 0.728:
+# one wide isotropic pedestrian (0.259 m) 1.03 m away, one sharp (0.033 m) 0.65 m away.
+WORST = (
+    rot_cov(0.26, 0.08, 2.5212),
+    np.array([[0.0212, -1.0277], [0.5374, -0.3578]]),
+    np.stack([rot_cov(0.2591, 0.2591, 0.0), rot_cov(0.03287, 0.03287, 0.0)]),
+)
 
 
 def frame(rc: np.ndarray) -> np.ndarray:
@@ -99,3 +105,44 @@ def model(rc, mus, covs, region: str, **kw) -> float:
     tube = PredictionTube(np.arange(len(mus)), mu, mu[:, None].contiguous(), cov[:, None].contiguous())
     cfg = RiskConfig(model="exact", region=region, **kw)
     return float(estimate_risk(cfg, torch.zeros(1, 1, 2, dtype=torch.float64), torch.tensor(rc).view(1, 2, 2), tube).p[0, 0])
+
+
+def _main(argv: list[str]) -> None:
+    """truth FILE N_SCENES N_SAMPLES | eval FILE OUT JSON_KW | table FILE OUT..."""
+    import json
+
+    cmd = argv[0]
+    if cmd == "truth":
+        path, n_sc, n_s = argv[1], int(argv[2]), int(argv[3])
+        rows = []
+        for fam, gen in (("issue", issue_scene), ("class", class_scene)):
+            rng = np.random.default_rng({"issue": 30, "class": 31}[fam])
+            for i in range(n_sc):
+                rc, mus, covs = gen(rng)
+                for region in ("disk", "square"):
+                    q, se = brute(rc, mus, covs, region, n_s, np.random.default_rng([i, len(rows)]))
+                    rows.append(dict(family=fam, region=region, rc=rc.tolist(), mus=mus.tolist(), covs=covs.tolist(), q=q, se=se))
+        rc, mus, covs = WORST
+        q, se = brute(rc, mus, covs, "disk", n_s, np.random.default_rng(7))
+        rows.append(dict(family="worst", region="disk", rc=rc.tolist(), mus=mus.tolist(), covs=covs.tolist(), q=q, se=se))
+        json.dump(rows, open(path, "w"))
+    elif cmd == "eval":
+        rows, kw = json.load(open(argv[1])), json.loads(argv[3])
+        json.dump([model(np.array(r["rc"]), np.array(r["mus"]), np.array(r["covs"]), r["region"], **kw) for r in rows], open(argv[2], "w"))
+    elif cmd == "table":
+        rows = json.load(open(argv[1]))
+        for out in argv[2:]:
+            vals = json.load(open(out))
+            for fam in ("issue", "class", "worst"):
+                for region in ("disk", "square"):
+                    sel = [(v - r["q"], r) for v, r in zip(vals, rows) if r["family"] == fam and r["region"] == region]
+                    if not sel:
+                        continue
+                    err = np.abs([e for e, _ in sel])
+                    e_w, r_w = max(sel, key=lambda x: abs(x[0]))
+                    print(f"{out} {fam} {region}: n={len(sel)} max {err.max():.4f} mean {err.mean():.4f} "
+                          f"worst: {len(r_w['mus'])} peds, true {r_w['q']:.4f} (se {r_w['se']:.4f}), model {r_w['q'] + e_w:.4f}")
+
+
+if __name__ == "__main__":
+    _main(sys.argv[1:])

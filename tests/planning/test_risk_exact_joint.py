@@ -1,7 +1,8 @@
 """The exact model's joint conditioned on the robot position (issue 11 §3): with a
 robot covariance the pedestrians' collision events are coupled through the shared
-robot position; P = E_p[1 - prod_o (1 - P_o(p))] by Gauss-Hermite quadrature, against
-a float64 brute-force sampler of robot and pedestrian positions."""
+robot position; P = E_p[1 - prod_o (1 - P_o(p))] by the error-controlled rule of issue 30
+(Gauss-Hermite or adaptive cubature), against a float64 brute-force sampler of robot and
+pedestrian positions. The whole accuracy class: test_risk_exact_class.py."""
 
 import math
 
@@ -46,21 +47,19 @@ def exact(region, p_hat, rc, mus, covs, **kw) -> float:
 
 @pytest.mark.parametrize("region", ["disk", "square"])
 def test_conditioned_joint_matches_brute_force(region):
-    """20 scenes with 1-4 pedestrians. Measured (400k samples, 40 scenes of 2-4
-    pedestrians): independent max |err| 0.050 square / 0.044 disk, mean 0.010 / 0.014;
-    conditioned, 4 x 4 nodes: max 0.047 / 0.0038, mean 0.0026 / 0.0007."""
+    """20 scenes with 1-4 pedestrians: within 0.005 + 3 se (the issue-30 bound) for both
+    regions, and far closer than the independent product on average."""
     err_c, err_i = [], []
     for seed in range(20):
         p_hat, rc, mus, covs = scene(seed)
         q, se = brute_joint(p_hat, rc, mus, covs, region, 0.8, 0.8, 200_000, np.random.default_rng(50 + seed))
         c = exact(region, p_hat, rc, mus, covs)
         err_c.append(abs(c - q) - 3 * se)
-        err_i.append(abs(exact(region, p_hat, rc, mus, covs, exact_robot_nodes=0) - q) - 3 * se)
+        err_i.append(abs(exact(region, p_hat, rc, mus, covs, exact_tolerance=1.0) - q) - 3 * se)
         if len(mus) == 1:  # one pedestrian: nothing to condition, the closed form is exact
             assert abs(c - q) <= 3 * se
     err_c, err_i = np.clip(err_c, 0, None), np.clip(err_i, 0, None)
-    bound = 0.005 if region == "disk" else 0.05  # the square's sharp pedestrians (sd 0.08 m) converge slowly
-    assert err_c.max() <= bound, err_c
+    assert err_c.max() <= 0.005, err_c
     # the coupling the independent product misses (excess over 3 se, seeds 0-19: 0.35 square, < 0.1 disk)
     assert err_c.mean() <= (0.25 if region == "disk" else 0.5) * err_i.mean(), (err_c.mean(), err_i.mean())
 
@@ -69,11 +68,11 @@ def test_order_zero_and_deterministic_robot_keep_the_independent_product():
     p_hat, rc, mus, covs = scene(10, 3, 3)
     for region in ("disk", "square"):
         # Sigma_p = 0: conditioning is the identity
-        assert exact(region, p_hat, np.zeros((2, 2)), mus, covs) == exact(region, p_hat, np.zeros((2, 2)), mus, covs, exact_robot_nodes=0)
-        # the quadrature converges: 6 and 8 nodes agree closely, 0 (independent) does not
-        hi = exact(region, p_hat, rc, mus, covs, exact_robot_nodes=8)
-        assert abs(exact(region, p_hat, rc, mus, covs, exact_robot_nodes=6) - hi) < 2e-3
-        assert abs(exact(region, p_hat, rc, mus, covs, exact_robot_nodes=0) - hi) > 1e-2
+        assert exact(region, p_hat, np.zeros((2, 2)), mus, covs) == exact(region, p_hat, np.zeros((2, 2)), mus, covs, exact_tolerance=1.0)
+        # the rule converges: tolerances 2e-3 and 1e-4 agree within 2e-3, tolerance 1 (independent) does not
+        hi = exact(region, p_hat, rc, mus, covs, exact_tolerance=1e-4)
+        assert abs(exact(region, p_hat, rc, mus, covs) - hi) < 2e-3
+        assert abs(exact(region, p_hat, rc, mus, covs, exact_tolerance=1.0) - hi) > 1e-2
 
 
 def test_conditioned_joint_is_batched_and_bounded():
@@ -95,7 +94,7 @@ def test_conditioned_joint_is_batched_and_bounded():
             assert float(one) == pytest.approx(float(P[k, t]), abs=1e-12)
 
 
-@pytest.mark.parametrize("key,value", [("exact_robot_nodes", -1), ("exact_couple_tol", 1.5)])
+@pytest.mark.parametrize("key,value", [("exact_tolerance", 0.0), ("exact_couple_tol", 1.5)])
 def test_bad_values_are_one_line_errors(key, value):
     with pytest.raises(ValueError, match=f"risk.{key}"):
         RiskConfig(**{key: value})

@@ -319,19 +319,18 @@ def gh_step_error():
     """Worst error of the n-point Gauss-Hermite rule on a smoothed step, the 1-D model of a
     pedestrian's region edge seen from the robot: e_n(h) = max_a |GH_n[Phi((u - a) / h)] -
     Phi(-a / sqrt(1 + h^2))|, u ~ N(0, 1) (the closed form), over edge positions a in
-    [-8, 8] (4001 points) -> (h grid (H,), table (H, len(GH_LADDER))). e_n(h) falls with
+    [-8, 8] (801 points) -> (h grid (H,), table (H, len(GH_LADDER))). e_n(h) falls with
     h, so reading it at the grid point below h is conservative."""
     from scipy.special import ndtr
 
-    h = np.exp(np.linspace(math.log(0.05), math.log(4.0), 64))
-    a = np.linspace(-8.0, 8.0, 4001)
+    h = np.exp(np.linspace(math.log(0.05), math.log(4.0), 48))
+    a = np.linspace(-8.0, 8.0, 801)  # spacing 0.02, well below the nodes' (> 0.25)
+    exact = ndtr(-a[None] / np.sqrt(1.0 + h[:, None] ** 2))  # (H, A)
     tab = np.zeros((h.size, len(GH_LADDER)))
     for j, n in enumerate(GH_LADDER):
         x, w = np.polynomial.hermite.hermgauss(n)
-        u, w = math.sqrt(2.0) * x, w / math.sqrt(math.pi)
-        for i, hh in enumerate(h):
-            gh = ndtr((u[None] - a[:, None]) / hh) @ w
-            tab[i, j] = np.abs(gh - ndtr(-a / math.sqrt(1.0 + hh * hh))).max()
+        gh = ndtr((math.sqrt(2.0) * x - a[None, :, None]) / h[:, None, None]) @ (w / math.sqrt(math.pi))  # (H, A)
+        tab[:, j] = np.abs(gh - exact).max(-1)
     return h, tab
 
 
