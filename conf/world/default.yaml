@@ -5,7 +5,7 @@ dt: 0.05                     # control period [s] (20 Hz)
 physics_substeps: 10         # pymunk sub-steps per control period (h = 5 ms)
 robot_start: [2.0, 3.0, 0.0] # x, y, yaw (facing +x)
 goal: [38.0, 3.0]
-ped_radius: 0.25             # physical pedestrian radius [m] (planning/labels use l_person = 0.5)
+ped_radius: 0.25             # physical body radius [m]: pymunk shape, lidar hits, body contact (docs/pedestrians.md)
 ped_mass: 70.0               # [kg]
 wall_thickness: 1.0          # [m] thick static segments outside the corridor (no tunnelling)
 collision_slop: 0.002        # pymunk allowed overlap [m]
@@ -54,5 +54,6 @@ social_force:                # SocialForceConfig: lightsfm / HuNavSim (DESIGN §
   nominal_speed: 1.0         # [m/s]
   max_speed: 1.5             # [m/s] speed cap
   goal_radius: 0.3           # [m] waypoint switching radius
+  agent_radius: 0.35         # [m] r in the obstacle term (lightsfm Agent::radius; not the body)
   speed_cap: max             # max | desired (lightsfm caps at the desired speed)
-  obstacle_aggregation: mean # mean (lightsfm) | sum over obstacle points
+  obstacle_aggregation: sum  # sum (lightsfm since 187f677) | mean (lightsfm before)

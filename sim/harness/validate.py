@@ -22,7 +22,8 @@ POSITIVE = (
     "world.robot.mass", "world.robot.v_max", "world.robot.w_max", "world.robot.*_accel", "world.wall_thickness",
     "world.lidar.range_max", "world.lidar.rate_hz", "world.detection.range", "world.detection.rate_hz",
     "world.social_force.nominal_speed", "world.social_force.max_speed", "world.social_force.relaxation_time",
-    "world.social_force.obstacle_sigma", "world.social_force.goal_radius", "localization.amcl.sigma_hit",
+    "world.social_force.obstacle_sigma", "world.social_force.goal_radius", "world.social_force.agent_radius",
+    "localization.amcl.sigma_hit",
     "localization.amcl.field_resolution", "localization.amcl.laser_likelihood_max_dist",
     "calibration.prediction.kappa_pred", "tracking.drop_timeout", "memory_budget_gib",
 )

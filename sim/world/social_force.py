@@ -9,9 +9,11 @@ Components (DESIGN §5, §10; lightsfm ``sfm.hpp``):
   goal radius, else ``-v / tau`` (stop);
 * obstacle force  ``F_o = k_o exp(-(|p - o| - r) / sigma) (p - o)/|p - o|`` for each
   obstacle point ``o`` (nearest wall point, the robot centre — pedestrians are
-  *impassive*: the robot is just an obstacle point to them), aggregated by the mean over
-  the obstacle points (lightsfm's ``obstacles1`` branch; ``obstacle_aggregation='sum'``
-  to add them instead);
+  *impassive*: the robot is just an obstacle point to them), summed over the obstacle
+  points as lightsfm since 187f677 (April 2025; ``obstacle_aggregation='mean'`` divides by
+  their number as before). r is the SFM agent radius ``agent_radius`` (lightsfm's 0.35),
+  not the physical body radius (``WorldConfig.ped_radius``, what the lidar sees and what
+  collides): docs/pedestrians.md;
 * social force (Moussaïd et al. 2009), the force on agent *me* caused by agent *j*::
 
       d = p_j - p_me,  e = d / |d|
@@ -62,11 +64,12 @@ class SocialForceConfig:
     nominal_speed: float = 1.0  # v0 [m/s] when a pedestrian spec does not set one
     max_speed: float = 1.5  # speed cap [m/s] (paper §V-A: v_max = 1.5 m/s)
     goal_radius: float = 0.3  # waypoint switching radius [m]
+    agent_radius: float = 0.35  # r of the obstacle term [m], lightsfm Agent::radius (not the body)
     # "max": cap |v| at max_speed after each update (paper: nominal 1.0, max 1.5);
     # "desired": cap at the pedestrian's own desired speed, as lightsfm's updatePosition.
     speed_cap: str = "max"
-    # "mean": lightsfm averages the obstacle-point forces; "sum": add them.
-    obstacle_aggregation: str = "mean"
+    # "sum": add the obstacle-point forces (lightsfm since 187f677); "mean": average them (before).
+    obstacle_aggregation: str = "sum"
 
 
 class SFMForces(NamedTuple):
@@ -277,7 +280,7 @@ def obstacle_force(
     and the robot centre); radius: the agent's radius r (the obstacle is a point);
     valid: optional (N, M) bool mask. Each point pushes with
     ``k_o exp(-(|p - o| - r) / sigma)`` along ``(p - o)/|p - o|``; the per-agent result is
-    the mean (lightsfm) or the sum over valid points (``cfg.obstacle_aggregation``).
+    the sum (lightsfm) or the mean over valid points (``cfg.obstacle_aggregation``).
     """
     mean = _mean_aggregation(cfg)
     pos = _rows(pos)

@@ -5,7 +5,8 @@ Each sub-step:
 
 1. social force on every pedestrian from the state after the previous sub-step
    (positions and post-contact velocities read from pymunk), the robot being an obstacle
-   point (impassive pedestrians); ``v <- cap(v + F h)`` is written into the bodies;
+   point (impassive pedestrians), with the SFM agent radius ``social_force.agent_radius``
+   in the obstacle term (the body, ``ped_radius``, is what collides and what the lidar sees); ``v <- cap(v + F h)`` is written into the bodies;
    a pedestrian still waiting (t < phase_s) has desired speed 0 (it stands);
 2. the robot ramps its body velocity towards the command (``robot.DiffDriveRobot``);
 3. ``space.step(h)`` integrates and solves the contacts (walls, pedestrians, robot);
@@ -65,7 +66,7 @@ class WorldConfig:
     physics_substeps: int = 10
     robot_start: List[float] = field(default_factory=lambda: [2.0, 3.0, 0.0])  # x, y, yaw
     goal: List[float] = field(default_factory=lambda: [38.0, 3.0])
-    ped_radius: float = 0.25  # physical pedestrian radius [m] (planning uses l_person = 0.5)
+    ped_radius: float = 0.25  # physical body radius [m]: pymunk shape, lidar, body contact (docs/pedestrians.md)
     ped_mass: float = 70.0  # [kg]
     wall_thickness: float = 1.0  # [m], the static segments' diameter, outside the corridor
     collision_slop: float = 0.002  # pymunk allowed overlap [m] (pymunk's default 0.1 is for pixels)
@@ -326,7 +327,7 @@ class World:
         self.robot_contacts = set()
         n = len(self._bodies)
         walls = self._walls64
-        radius, prm, mean = float(cfg.ped_radius), self._sf_prm, self._sf_mean
+        radius, prm, mean = float(sf.agent_radius), self._sf_prm, self._sf_mean
         io, r = self._io, self._io.robot_row
         fwd = 0.0
         t0 = self.t

@@ -130,18 +130,26 @@ def test_desired_force():
 
 
 def test_obstacle_force_wall_and_robot():
+    """lightsfm since 187f677: the obstacle-point forces summed, r = Agent::radius 0.35."""
     walls = np.array([[0.0, 0.0, 40.0, 0.0], [40.0, 0.0, 40.0, 6.0], [40.0, 6.0, 0.0, 6.0], [0.0, 6.0, 0.0, 0.0]])
     pos = np.array([[5.0, 0.6]])
     assert nearest_wall_point(pos, walls)[0] == pytest.approx((5.0, 0.0))
-    # wall point (5,0): d = 0.6 - 0.25 = 0.35 -> 10 exp(-1.75) = 1.737739 along +y
-    # robot (5.5,0.6): d = 0.5 - 0.25 = 0.25 -> 10 exp(-1.25) = 2.865048 along -x
-    fw, fr = 10 * math.exp(-1.75), 10 * math.exp(-1.25)
-    f = total_force(pos, np.zeros((1, 2)), np.array([[30.0, 0.6]]), 1.0, walls, np.array([5.5, 0.6]), 0.25, CFG)
-    assert f.obstacle[0] == pytest.approx((-fr / 2, fw / 2), abs=1e-12)  # lightsfm mean
+    assert CFG.agent_radius == 0.35 and CFG.obstacle_aggregation == "sum"
+    # wall point (5,0): d = 0.6 - 0.35 = 0.25 -> 10 exp(-0.25 / 0.2) = 2.865048 along +y
+    # robot (5.5,0.6): d = 0.5 - 0.35 = 0.15 -> 10 exp(-0.15 / 0.2) = 4.723666 along -x
+    fw, fr = 2.865048, 4.723666
+    f = total_force(pos, np.zeros((1, 2)), np.array([[30.0, 0.6]]), 1.0, walls, np.array([5.5, 0.6]),
+                    CFG.agent_radius, CFG)
+    assert f.obstacle[0] == pytest.approx((-fr, fw), abs=1e-6)  # lightsfm: summed
     assert f.social[0] == pytest.approx((0.0, 0.0))
     assert f.total[0] == pytest.approx(f.desired[0] + f.obstacle[0])
-    summed = obstacle_force(pos, np.array([[[5.0, 0.0], [5.5, 0.6]]]), 0.25, SocialForceConfig(obstacle_aggregation="sum"))
-    assert summed[0] == pytest.approx((-fr, fw), abs=1e-12)
+    # lightsfm before 187f677 (kept as an option): divided by the number of points (2)
+    mean = total_force(pos, np.zeros((1, 2)), np.array([[30.0, 0.6]]), 1.0, walls, np.array([5.5, 0.6]),
+                       CFG.agent_radius, SocialForceConfig(obstacle_aggregation="mean"))
+    assert mean.obstacle[0] == pytest.approx((-fr / 2, fw / 2), abs=1e-6)
+    # the array API with an explicit radius 0.25 (the body): d = 0.35, 0.25 -> 10 e^-1.75, 10 e^-1.25
+    summed = obstacle_force(pos, np.array([[[5.0, 0.0], [5.5, 0.6]]]), 0.25, CFG)
+    assert summed[0] == pytest.approx((-2.865048, 1.737739), abs=1e-6)
     # corner: nearest of the two walls
     assert nearest_wall_point(np.array([[0.3, 0.5]]), walls)[0] == pytest.approx((0.0, 0.5))
 

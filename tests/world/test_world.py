@@ -150,9 +150,13 @@ def test_robot_stopped_by_wall():
 
 
 def test_robot_pushes_and_is_blocked_by_pedestrian():
-    # a standing pedestrian straight ahead: the robot hits it, the contact is physical
+    # a standing pedestrian straight ahead: the robot hits it, the contact is physical.
+    # Without the obstacle term: with it (r = 0.35, summed) the impassive pedestrian keeps
+    # ~0.53 m ahead of a 1 m/s robot (10 e^{-(d - 0.35)/0.2} = 4 v), never touched.
     sc = ScenarioConfig(name="p", pedestrians=[PedestrianSpec(start=[4.0, 3.0], waypoints=[[4.0, 3.0]], phase_s=1e9)])
-    w = World(WorldConfig(), sc, np.random.default_rng(0))
+    cfg = WorldConfig()
+    cfg.social_force.obstacle_factor = 0.0
+    w = World(cfg, sc, np.random.default_rng(0))
     w.reset()
     for _ in range(60):
         w.step(np.array([1.0, 0.0]))
@@ -222,3 +226,20 @@ def test_truth_is_one_read_only_object_per_state_and_equals_a_fresh_read():
     w.reset()
     c = w.truth
     assert c is not b and c.t == 0.0 and np.array_equal(c.robot_pose, pose0)
+
+
+@pytest.mark.parametrize("agg, factor", [("sum", 1.0), ("mean", 0.5)])
+def test_world_obstacle_term_uses_agent_radius_not_body(agg, factor):
+    """One standing pedestrian (phase 100 s: v0 = 0) at (20, 0.6), the robot at (20.5, 0.6)
+    behind it in x, one sub-step of 0.05 s: its velocity after the step is F_o dt with the
+    SFM agent radius 0.35 (not the 0.25 body): wall (20, 0) d = 0.25 -> 10 e^-1.25 = 2.865048
+    along +y; robot d = 0.15 -> 10 e^-0.75 = 4.723666 along -x; summed (mean: halved)."""
+    sc = ScenarioConfig(name="one", pedestrians=[PedestrianSpec(start=[20.0, 0.6], waypoints=[[30.0, 0.6]],
+                                                                phase_s=100.0)])
+    cfg = WorldConfig(robot_start=[20.5, 0.6, 0.0], physics_substeps=1)
+    cfg.social_force.obstacle_aggregation = agg
+    assert cfg.ped_radius == 0.25 and cfg.social_force.agent_radius == 0.35
+    w = World(cfg, sc, np.random.default_rng(0))
+    w.reset()
+    w.step(np.zeros(2))
+    assert w.truth.ped_vel[0] == pytest.approx((-4.723666 * 0.05 * factor, 2.865048 * 0.05 * factor), abs=1e-6)
