@@ -12,6 +12,7 @@ defaults:
   - world: default
   - tracking: default
   - prediction: default
+  - evaluation: default               # the collision label and arrival check, the same for every controller
   - _self_
   - experiment: null                  # presets: experiment=smoke | baseline | ablation | risk_models
   - override hydra/launcher: joblib

@@ -28,7 +28,7 @@ from ducct.guard import StackGuard
 from ducct.messages import PlannerInput, PoseBelief
 from ducct.planning.controller import Controller
 from ducct.tensors import float32_tensor
-from sim.harness import metrics
+from sim.harness import evaluation, metrics
 from sim.harness.log import CycleLog, write_json, write_parquet
 from sim.harness.schema import Config
 from sim.world.social_force import social_force_on_agents
@@ -73,7 +73,7 @@ class Episode:
                                      device=self.device, generator=gen)
         self.consistency = ConsistencyAccumulator(cfg.prediction.T, cfg.prediction.dt)
         self.guard = StackGuard(cfg.prediction.T, cfg.prediction.dt, cfg.prediction.max_speed)
-        self.l_combined = cfg.controller.risk.l_robot + cfg.controller.risk.l_person
+        self.l_combined = cfg.evaluation.l_combined  # the label: the evaluation's, not the controller's footprint
         oc = cfg.calibration.online  # issue 14: tube ACI (+ CDT of 1 - sigma), from tracks/detections only
         self.online = None if oc.mode == "none" else OnlineCalibration(
             oc, cfg.prediction.T, cfg.prediction.dt, cfg.controller.risk.threshold, self.l_combined)
@@ -83,6 +83,7 @@ class Episode:
         self.sf_samples: list[float] = []
         self.next_sf_t = 0.0
         self.success = False
+        self.false_arrival = False  # believed arrived, truly outside the goal region (evaluation.py)
         self.aborted = False  # the navigation failed: episode.follow_path_attempts controller aborts
         self.n_aborts = 0  # controller aborts (Nav2 FollowPath: failed cycles beyond failure_tolerance_s)
         self.n_failing = 0  # consecutive failed cycles
@@ -146,7 +147,8 @@ class Episode:
             "cov_xx": cov[0, 0], "cov_xy": cov[0, 1], "cov_xyaw": cov[0, 2],
             "cov_yy": cov[1, 1], "cov_yyaw": cov[1, 2], "cov_yawyaw": cov[2, 2],
             "v_cmd": u[0], "w_cmd": u[1],
-            "p_hat": record.p_exec, "c_t": bool(min_dist < self.l_combined), "min_dist": min_dist,
+            "p_hat": record.p_exec, "c_t": evaluation.collision_label(min_dist, cfg.evaluation), "min_dist": min_dist,
+            **evaluation.contact_flags(world.robot_contacts),
             "n_detected": len(det.ids), "n_rejected": int(record.rejected.sum()),
             "all_rejected": record.all_rejected, "failed": record.failed, "retries": record.retries,
             "n_nonfinite_inputs": self.guard.n_flagged, "n_nonfinite_rollouts": record.n_nonfinite_rollouts,
@@ -185,7 +187,8 @@ class Episode:
             self.n_aborts += 1
             self.n_failing = 0
         self.aborted = self.n_aborts >= cfg.episode.follow_path_attempts
-        self.done = self.success or self.aborted or truth.t >= cfg.episode.time_limit_s - 1e-9
+        self.false_arrival = not self.success and evaluation.believed_arrival(belief.mean, self.goal, cfg.evaluation)
+        self.done = self.success or self.false_arrival or self.aborted or truth.t >= cfg.episode.time_limit_s - 1e-9
         self.last_record, self.last_tube = record, tube
         return row
 
@@ -194,11 +197,13 @@ class Episode:
         cfg, steps = self.cfg, pd.DataFrame(self.rows)
         t_end = float(self.world.truth.t)
         out = {
-            "outcome": "success" if self.success else "aborted" if self.aborted else "timeout",
+            "outcome": evaluation.outcome(self.success, self.false_arrival, self.aborted),
             "success": self.success,
             "n_steps": len(steps),
             **metrics.travel_metrics(steps["t"].to_numpy(), steps["v"].to_numpy(), self.success, t_end),
             "cr_pct": metrics.collision_rate(steps["min_dist"].to_numpy(), self.l_combined),
+            **evaluation.contact_summary(steps["wall_contact"].to_numpy(), steps["body_contact"].to_numpy(),
+                                         cfg.world.dt),
             **metrics.motion_metrics(*(steps[c].to_numpy() for c in ("x", "y", "yaw", "v", "w")), self.goal,
                                      cfg.world.dt),
             "sf": float(steps["sf_step"].sum()),

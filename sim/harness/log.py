@@ -26,6 +26,9 @@ cov_xx, cov_xy, cov_xyaw, cov_yy, cov_yyaw, cov_yawyaw  its covariance
 v_cmd, w_cmd            the command u*_0 applied
 p_hat                   executed-step risk eq:executed_step_risk (NaN for vanilla)
 c_t                     label: true robot-pedestrian centre distance after the step < l_combined
+                        (evaluation.l_robot + evaluation.l_person, the same for every controller)
+wall_contact, body_contact  the robot body touched a wall / a pedestrian's body during the step
+                        (pymunk contacts; sim/harness/evaluation.py)
 p_hat_h{h}, c_t_h{h}     the same at horizon step h in episode.HORIZON_STEPS (1, 2, 5, 10, 20, 40):
                         sum_k w_k P_hat_{k,h} of this cycle and the label h steps later (NaN where
                         there is no risk or the episode ended first)

@@ -19,6 +19,7 @@ from ducct.estimation.online_calibration import OnlineCalibrationConfig
 from ducct.estimation.prediction import PredictorConfig
 from ducct.estimation.tracking import TrackerConfig
 from ducct.planning.controller import ControllerConfig
+from sim.harness.evaluation import EvaluationConfig
 from sim.harness.validate import check_config
 from sim.world.scenario import ScenarioConfig
 from sim.world.world import WorldConfig
@@ -103,6 +104,7 @@ class Config:
     tracking: TrackerConfig = field(default_factory=TrackerConfig)
     prediction: PredictorConfig = field(default_factory=PredictorConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)  # the label, for every controller
     log: LogConfig = field(default_factory=LogConfig)
     viewer: ViewerConfig = field(default_factory=ViewerConfig)
     memory_budget_gib: float = 4.0  # refuse a run whose estimated buffers exceed it (sim/harness/validate.py)

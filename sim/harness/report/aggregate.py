@@ -92,7 +92,7 @@ ABLATION_METRICS = ("td", "av", "cr", "sf", "sr", "apr", "brier", "ll")
 
 def aggregate(runs: pd.DataFrame, by: list[str], metrics=ABLATION_METRICS, over: str = "success") -> pd.DataFrame:
     """Per group of ``by``: ``n_runs`` (success + timeout + aborted), ``n_success``,
-    ``n_timeout``, ``n_aborted``,
+    ``n_timeout``, ``n_aborted``, ``n_false_arrival``,
     ``n_failed`` (crashed, excluded), ``sr`` [%] = 100 n_success / n_runs, ``has_risk``
     (some run has ``use_risk``; True when the column is absent), and for every metric
     column present ``<col>_mean`` / ``<col>_std`` (ddof = 1) over the successful runs
@@ -107,7 +107,7 @@ def aggregate(runs: pd.DataFrame, by: list[str], metrics=ABLATION_METRICS, over:
     cols = [METRICS[m].column for m in metrics if m != "sr" and METRICS[m].column in runs.columns]
     out = []
     if runs.empty:
-        return pd.DataFrame(columns=[*by, "n_runs", "n_success", "n_timeout", "n_aborted", "n_failed", "sr", "has_risk",
+        return pd.DataFrame(columns=[*by, "n_runs", "n_success", "n_timeout", "n_aborted", "n_false_arrival", "n_failed", "sr", "has_risk",
                                      *[f"{c}_{s}" for c in cols for s in ("mean", "std")]])
     for key, grp in runs.groupby(by, dropna=False, sort=True):
         key = key if isinstance(key, tuple) else (key,)
@@ -118,6 +118,7 @@ def aggregate(runs: pd.DataFrame, by: list[str], metrics=ABLATION_METRICS, over:
         rec["n_success"] = len(succ)
         rec["n_timeout"] = int((counted["status"] == "timeout").sum())
         rec["n_aborted"] = int((counted["status"] == "aborted").sum())
+        rec["n_false_arrival"] = int((counted["status"] == "false_arrival").sum())
         rec["n_failed"] = int((grp["status"] == "failed").sum())
         rec["sr"] = 100.0 * len(succ) / len(counted) if len(counted) else np.nan
         rec["has_risk"] = bool(grp["use_risk"].map(_truthy).any()) if "use_risk" in grp else True

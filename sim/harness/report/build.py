@@ -252,7 +252,8 @@ def write_index(rep: Report) -> None:
     c = rep.collection.counts()
     lines = ["# ducct-report", "", "Sources: " + ", ".join(str(r) for r in rep.collection.roots), "",
              f"- run folders found: {c['found']}",
-             f"- used: {c['used']} (success {c['success']}, timeout {c['timeout']}, aborted {c['aborted']})",
+             f"- used: {c['used']} (success {c['success']}, timeout {c['timeout']}, aborted {c['aborted']}, "
+             f"false arrival {c['false_arrival']})",
              f"- incomplete/skipped (no episode.json): {c['incomplete']}",
              f"- failed (crashed; excluded from SR and means): {c['failed']}",
              f"- corrupt runs (episode.json or config unreadable; skipped): {c['corrupt']}",

@@ -104,7 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     for w in rep.warnings:
         con.print(f"[bold red]WARNING:[/bold red] {_esc(w)}")
     con.print(f"runs: {c['found']} found, {c['used']} used (success {c['success']}, timeout {c['timeout']}"
-              + (f", aborted {c['aborted']}" if c["aborted"] else "") + "), "
+              + (f", aborted {c['aborted']}" if c["aborted"] else "")
+              + (f", false arrival {c['false_arrival']}" if c["false_arrival"] else "") + "), "
               f"{c['incomplete']} incomplete/skipped, {c['failed']} failed, {c['corrupt']} corrupt; "
               f"{len(rep.corrupt)} unreadable file{'' if len(rep.corrupt) == 1 else 's'}"
               + (" (named below)" if rep.corrupt else ""))

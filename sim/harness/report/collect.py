@@ -43,10 +43,13 @@ from typing import Any, Iterable
 import pandas as pd
 import yaml
 
+from sim.harness.evaluation import OUTCOMES as RUN_OUTCOMES
 from sim.harness.reference import PAPER_SETUP
 
-OUTCOMES = ("success", "timeout", "aborted", "failed")
-COMPLETE = ("success", "timeout", "aborted")  # statuses that count for SR (aborted: Nav2's FollowPath abort)
+# statuses that count for SR (sim/harness/evaluation.py: success, false_arrival — believed
+# arrived while truly outside the goal region —, aborted — Nav2's FollowPath abort —, timeout)
+COMPLETE = RUN_OUTCOMES
+OUTCOMES = (*RUN_OUTCOMES, "failed")
 COUNTED = (*COMPLETE, "failed")  # statuses a table looks at (failed: counted as crashed, nowhere else)
 
 # summary column -> dotted key in .hydra/config.yaml
@@ -102,6 +105,7 @@ class Collection:
             "success": int((s == "success").sum()),
             "timeout": int((s == "timeout").sum()),
             "aborted": int((s == "aborted").sum()),
+            "false_arrival": int((s == "false_arrival").sum()),
             "failed": int((s == "failed").sum()),
             "incomplete": int((s == "incomplete").sum()),
             "corrupt": int((s == "corrupt").sum()),

@@ -110,8 +110,7 @@ def run_report(run_dir, out=None, bins: str = "log", n_bins: int = 12, make_figu
     rep = RunReport(out, run_dir)
     rep.corrupt += check_files(run_dir)
     cfg = _config(run_dir)
-    l_comb = float(get_dotted(cfg, "controller.risk.l_robot", 0.3)) \
-        + float(get_dotted(cfg, "controller.risk.l_person", 0.5))
+    l_comb = float(get_dotted(cfg, "evaluation.l_robot", 0.3)) + float(get_dotted(cfg, "evaluation.l_person", 0.5))
     ep: dict = {}
     try:
         ep = json.loads((run_dir / "episode.json").read_text())
