@@ -133,8 +133,9 @@ def world_info_from_config(cfg: Any) -> WorldInfo:
             if isinstance(val, (int, float)):
                 setattr(info, attr, float(val))
                 break
-    l_robot = _get(cfg, "controller", "risk", "l_robot", default=DEFAULT_L_ROBOT)
-    l_person = _get(cfg, "controller", "risk", "l_person", default=DEFAULT_L_PERSON)
+    # the collision label's radius: the evaluation's (sim/harness/evaluation.py), not the controller's footprint
+    l_robot = _get(cfg, "evaluation", "l_robot", default=DEFAULT_L_ROBOT)
+    l_person = _get(cfg, "evaluation", "l_person", default=DEFAULT_L_PERSON)
     info.l_combined = float(l_robot) + float(l_person)
     info.risk = _get(cfg, "controller", "risk")
     info.dt = float(_get(cfg, "controller", "mppi", "dt", default=DEFAULT_DT))

@@ -23,7 +23,7 @@ from ducct.estimation.consistency import ConsistencyAccumulator
 from ducct.guard import StackGuard
 from ducct.messages import PlannerInput, PoseBelief
 from ducct.tensors import float32_tensor
-from sim.harness import metrics, runfolder
+from sim.harness import evaluation, metrics, runfolder
 from sim.harness.log import CycleLog
 from sim.harness.runfolder import HORIZON_STEPS, horizon_labels  # noqa: F401  (their home is the run folder's)
 from sim.harness.schema import Config
@@ -53,13 +53,14 @@ class Episode:
         self.controller, self.online = self.stack.controller, self.stack.online
         self.consistency = ConsistencyAccumulator(cfg.prediction.T, cfg.prediction.dt)
         self.guard = StackGuard(cfg.prediction.T, cfg.prediction.dt, cfg.prediction.max_speed)
-        self.l_combined = cfg.controller.risk.l_robot + cfg.controller.risk.l_person
+        self.l_combined = cfg.evaluation.l_combined  # the label: the evaluation's, not the controller's footprint
         self.rows: list[dict] = []
         self.cycles = CycleLog(cfg.log.record_every, cfg.log.n_rollouts, truth.ped_ids, cfg.controller.mppi.T) \
             if cfg.log.cycles else None
         self.sf_samples: list[float] = []
         self.next_sf_t = 0.0
         self.success = False
+        self.false_arrival = False  # believed arrived, truly outside the goal region (evaluation.py)
         self.aborted = False  # the navigation failed: episode.follow_path_attempts controller aborts
         self.n_aborts = 0  # controller aborts (Nav2 FollowPath: failed cycles beyond failure_tolerance_s)
         self.n_failing = 0  # consecutive failed cycles
@@ -123,7 +124,8 @@ class Episode:
             "cov_xx": cov[0, 0], "cov_xy": cov[0, 1], "cov_xyaw": cov[0, 2],
             "cov_yy": cov[1, 1], "cov_yyaw": cov[1, 2], "cov_yawyaw": cov[2, 2],
             "v_cmd": u[0], "w_cmd": u[1],
-            "p_hat": record.p_exec, "c_t": bool(min_dist < self.l_combined), "min_dist": min_dist,
+            "p_hat": record.p_exec, "c_t": evaluation.collision_label(min_dist, cfg.evaluation), "min_dist": min_dist,
+            **evaluation.contact_flags(world.robot_contacts),
             "n_detected": len(det.ids), "n_rejected": int(record.rejected.sum()),
             "all_rejected": record.all_rejected, "failed": record.failed, "retries": record.retries,
             "n_nonfinite_inputs": self.guard.n_flagged, "n_nonfinite_rollouts": record.n_nonfinite_rollouts,
@@ -164,7 +166,8 @@ class Episode:
             self.n_aborts += 1
             self.n_failing = 0
         self.aborted = self.n_aborts >= cfg.episode.follow_path_attempts
-        self.done = self.success or self.aborted or truth.t >= cfg.episode.time_limit_s - 1e-9
+        self.false_arrival = not self.success and evaluation.believed_arrival(belief.mean, self.goal, cfg.evaluation)
+        self.done = self.success or self.false_arrival or self.aborted or truth.t >= cfg.episode.time_limit_s - 1e-9
         self.last_record, self.last_tube = record, tube
         return row
 
@@ -173,11 +176,13 @@ class Episode:
         cfg, steps = self.cfg, pd.DataFrame(self.rows)
         t_end = float(self.world.truth.t)
         out = {
-            "outcome": "success" if self.success else "aborted" if self.aborted else "timeout",
+            "outcome": evaluation.outcome(self.success, self.false_arrival, self.aborted),
             "success": self.success,
             "n_steps": len(steps),
             **metrics.travel_metrics(steps["t"].to_numpy(), steps["v"].to_numpy(), self.success, t_end),
             "cr_pct": metrics.collision_rate(steps["min_dist"].to_numpy(), self.l_combined),
+            **evaluation.contact_summary(steps["wall_contact"].to_numpy(), steps["body_contact"].to_numpy(),
+                                         cfg.world.dt),
             **metrics.motion_metrics(*(steps[c].to_numpy() for c in ("x", "y", "yaw", "v", "w")), self.goal,
                                      cfg.world.dt),
             "sf": float(steps["sf_step"].sum()),

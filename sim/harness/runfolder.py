@@ -29,11 +29,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sim.harness.evaluation import OUTCOMES as EVALUATION_OUTCOMES
+
 EPISODE, STEPS, NEES, RECORD, ERROR = "episode.json", "steps.parquet", "nees.parquet", "record.npz", "error.txt"
 HYDRA_CONFIG = ".hydra/config.yaml"
 RUN_FILES = (EPISODE, STEPS, NEES, RECORD, ERROR)  # what a rerun into the same folder removes first
-OUTCOMES = ("success", "timeout", "aborted", "failed")
-COMPLETE = ("success", "timeout", "aborted")  # navigation outcomes (failed: the run crashed)
+COMPLETE = EVALUATION_OUTCOMES  # navigation outcomes (sim/harness/evaluation.py decides which)
+OUTCOMES = (*COMPLETE, "failed")  # failed: the run crashed
 
 RUN_ID_KEY = "ducct_run_id"  # the run id in steps.parquet's schema metadata, record.npz's run_id, episode.json's run_id
 
@@ -51,6 +53,9 @@ cov_xx, cov_xy, cov_xyaw, cov_yy, cov_yyaw, cov_yawyaw  [m^2, m rad, rad^2] its 
 v_cmd, w_cmd            [m/s, rad/s] the command u*_0 applied
 p_hat                   [1] executed-step risk eq:executed_step_risk (NaN without risk)
 c_t                     [bool] label: true robot-pedestrian centre distance after the step < l_combined
+                        (evaluation.l_robot + evaluation.l_person, the same for every controller)
+wall_contact, body_contact  [bool] the robot body touched a wall / a pedestrian's body during the step
+                        (pymunk contacts; sim/harness/evaluation.py)
 p_hat_h{h}, c_t_h{h}    [1] the same at horizon step h in HORIZON_STEPS (1, 2, 5, 10, 20, 40):
                         sum_k w_k P_hat_{k,h} of this cycle and the label h steps later (NaN where
                         there is no risk or the episode ended first)

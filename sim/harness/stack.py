@@ -83,7 +83,7 @@ def build_stack(cfg: Config, world, device: torch.device, loc_rng: np.random.Gen
     oc = cfg.calibration.online
     online = None if oc.mode == "none" else build(
         "calibration.online", cfg, T=cfg.prediction.T, dt=cfg.prediction.dt, threshold0=cfg.controller.risk.threshold,
-        l_combined=cfg.controller.risk.l_robot + cfg.controller.risk.l_person)
+        l_combined=cfg.evaluation.l_combined)  # the evaluation's label (sim/harness/evaluation.py)
     return Stack(localizer, tracker, predictor, controller, online)
 
 

@@ -101,6 +101,7 @@ class Collection:
             "success": int((s == "success").sum()),
             "timeout": int((s == "timeout").sum()),
             "aborted": int((s == "aborted").sum()),
+            "false_arrival": int((s == "false_arrival").sum()),
             "failed": int((s == "failed").sum()),
             "incomplete": int((s == "incomplete").sum()),
             "corrupt": int((s == "corrupt").sum()),
