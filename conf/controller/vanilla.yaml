@@ -1,5 +1,5 @@
 # Vanilla MPPI: Nav2's native MPPI critics and a costmap of the walls and the
-# *current* pedestrian detections (inflation 0.7 m, decay 3.0). No prediction, no risk.
+# *current* pedestrian bodies (inflation 0.7 m, decay 3.0), nav2_bringup's values. No prediction, no risk.
 # MPPI parameters are the paper's (Sec. V-B-2): K 400, T 40, dt 0.05 s, beta 0.25.
 name: vanilla
 use_risk: false
@@ -9,13 +9,13 @@ mppi:
   T: 40
   dt: ${world.dt}      # written once: world.dt
   temperature: 0.25
-  noise_std: [0.2, 0.4]   # (v [m/s], omega [rad/s]) as Nav2's vx_std, wz_std
+  noise_std: [0.2, 0.4]   # (v [m/s], omega [rad/s]) Nav2's vx_std, wz_std (bringup); vx_std is calibrated (conf/experiment/calibrate.yaml)
   v_min: -0.3
   v_max: 1.0
   w_max: 1.8
   a_max: 2.5
   alpha_max: 3.2
-  gamma: 0.015       # Nav2's default and bringup value (issue 11; 0.005 gave AV 0.80 vs the paper's 0.69)
+  gamma: 0.015       # Nav2's default and bringup value
   all_rejected: least_risk   # least_risk | brake (DESIGN.md §4)
   fallback_keep: 10
   retry_attempt_limit: 1    # Nav2's: reset + resample once when every rollout collides
@@ -24,33 +24,40 @@ path:                # the plan (a point every 0.05 m) pruned to 2.5 m ahead (Na
   prune_distance: 2.5  # Nav2's 1.5 m is for vx_max 0.5; it must exceed v_max*T*dt = 2 m
 failure_tolerance_s: 0.3   # nav2_bringup's controller_server failure_tolerance
 compile: false       # true: torch.compile the rollout and critic kernels (faster after a one-off compile)
-critics:             # Nav2's critic set and defaults (nav2_mppi_controller README)
+critics:             # nav2_bringup nav2_params.yaml (Jazzy) FollowPath values (docs/nav2-mppi.md)
   goal: {weight: 5.0, threshold_to_consider: 1.4}
-  path_follow: {weight: 5.0, offset_from_furthest: 6, threshold_to_consider: 1.4}
+  goal_angle: {weight: 3.0, threshold_to_consider: 0.5}
+  path_follow: {weight: 5.0, offset_from_furthest: 5, threshold_to_consider: 1.4}
   path_align:
-    weight: 10.0
+    weight: 14.0
     offset_from_furthest: 20
     trajectory_point_step: 4
     threshold_to_consider: 0.5
-    max_path_occupancy_ratio: 0.07   # off while > 7 % of the path up to 2 m is blocked
+    max_path_occupancy_ratio: 0.05   # off while > 5 % of the path up to 2 m is blocked
     occupancy_check_min_distance: 2.0
   path_angle:
-    weight: 2.2
+    weight: 2.0
     offset_from_furthest: 4
     threshold_to_consider: 0.5
-    max_angle_to_furthest: 0.785398
+    max_angle_to_furthest: 1.0
     mode: 0                          # forward preference
-  prefer_forward: {weight: 5.0}
-  constraint:
+  prefer_forward: {weight: 5.0, threshold_to_consider: 0.5}
+  constraint:                        # penalises sampled v beyond [v_min, v_max] (samples are not clipped)
     weight: 4.0
     v_max: ${controller.mppi.v_max}
     v_min: ${controller.mppi.v_min}
-    w_max: ${controller.mppi.w_max}
-  costmap:
+  costmap:                           # CostCritic + bringup's local_costmap
     weight: 3.81
     include_pedestrians: true
     inflation_radius: 0.7
     cost_scaling: 3.0
-    inscribed_radius: ${controller.risk.l_robot}   # robot radius: lethal within it of a wall
-    obstacle_radius: ${controller.risk.l_person}   # lethal within l_robot + l_person (0.8 m) of a detection
-    collision_cost: 1.0e4
+    inscribed_radius: 0.22           # local_costmap robot_radius (TurtleBot3)
+    obstacle_radius: ${world.ped_radius}   # the body surface the lidar hits: lethal within 0.22 + body radius
+    obstacle_max_range: 2.5          # voxel layer scan obstacle_max_range
+    collision_cost: 1.0e6
+    critical_cost: 300.0
+    near_collision_cost: 253
+    near_goal_distance: 1.0
+    trajectory_point_step: 2
+    window_size: 3.0                 # rolling window 3 m x 3 m around the robot
+    track_unknown_space: false       # a rollout point outside the window collides (docs/nav2-mppi.md)

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -75,15 +76,21 @@ class Controller:
             generator = torch.Generator(device=self.device).manual_seed(0)
         self.mppi = Mppi(cfg.mppi, self.device, generator)
         self.goal = torch.as_tensor(np.asarray(goal, dtype=np.float32)[:2], device=self.device)
-        # (M, 2) a Nav2-like plan: a point every cfg.path.resolution metres
-        self.plan = PlanHandler(densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
-                                        cfg.path.resolution), cfg.path, cfg.risk.l_robot + cfg.risk.l_person)
+        self.goal_yaw = goal_heading(goal, path)
         walls = torch.as_tensor(np.asarray(corridor.walls, dtype=np.float32), device=self.device)
         self.critics = []
         for name, params in cfg.critics.items():
             critic = CRITICS[name](**dict(params or {}))
             critic.walls = walls
             self.critics.append(critic)
+        # (M, 2) a Nav2-like plan: a point every cfg.path.resolution metres; its points are
+        # blocked, and it ends, as the costmap's lethal cells and rolling window say
+        costmap = next((c.p for c in self.critics if c.name == "costmap"), None)
+        blocked = cfg.risk.l_robot + cfg.risk.l_person if costmap is None else \
+            costmap.inscribed_radius + costmap.obstacle_radius
+        self.plan = PlanHandler(densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
+                                        cfg.path.resolution), cfg.path, blocked,
+                                math.inf if costmap is None else costmap.window_size)
         if cfg.use_risk:
             self.critics.append(CRITICS["risk"](cfg.risk, generator=generator))
         for critic in self.critics:
@@ -116,7 +123,7 @@ class Controller:
         batch = RolloutBatch(states=states, controls=u, noise=eps, nominal=self.mppi.u_nominal,
                              noise_std=self.noise_std, dt=self.cfg.mppi.dt, inp=inp, goal=self.goal,
                              robot_cov=robot_cov, reject=torch.zeros(u.shape[0], dtype=torch.bool, device=self.device),
-                             path=path.for_batch())
+                             path=path.for_batch(), goal_yaw=self.goal_yaw)
         timings["rollout_ms"] = timings.get("rollout_ms", 0.0) + (time.perf_counter() - t1) * 1e3
         costs: dict[str, torch.Tensor] = {"control": self.mppi.control_cost(eps)}
         for critic in self.critics:
@@ -190,6 +197,18 @@ class Controller:
             n_nonfinite_rollouts=n_bad, warm_start_reset=reset,
         )
         return u0_np, record
+
+
+def goal_heading(goal, path) -> float:
+    """The goal yaw GoalAngleCritic aims at: goal[2] when the goal is a pose (x, y, yaw),
+    else the heading of the plan's last segment (a Nav2 plan's poses carry orientations;
+    this polyline's last one is its direction of travel)."""
+    g = np.asarray(goal, dtype=np.float64).reshape(-1)
+    if g.size >= 3:
+        return float(g[2])
+    pts = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    d = pts[-1] - pts[-2] if pts.shape[0] >= 2 else np.zeros(2)
+    return float(np.arctan2(d[1], d[0]))
 
 
 def _nonfinite_rows(*arrays: torch.Tensor | None) -> torch.Tensor | None:

@@ -1,14 +1,19 @@
 """The MPPI core of paper Sec. II-D (eq:mppi_update), batched in torch.
 
-One iteration per control cycle: perturb the warm start with Gaussian noise, clamp to
-the velocity and acceleration limits, roll out, score with the critics, drop rejected
-rollouts, weight with the softmin of temperature beta, and average. The average of
-clamped sequences is itself within the (convex) limits, so u*_0 needs no extra clamp.
+One iteration per control cycle, with Nav2's sampling semantics (nav2_mppi_controller
+Jazzy, docs/nav2-mppi.md): perturb the warm start with Gaussian noise, bound the samples
+by the acceleration limits only (``DiffDriveMotionModel::predict``: not by v_max, the
+ConstraintCritic penalises the excess), roll out, score with the critics (the control
+cost gamma u^T Sigma^-1 eps on the *bounded* noise eps = u - u_nominal, as
+``Optimizer::updateControlSequence``), drop rejected rollouts, weight with the softmin of
+temperature beta, average, and clip the averaged sequence to the velocity and
+acceleration limits (``Optimizer::applyControlSequenceConstraints``).
 """
 
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,17 +64,21 @@ class MppiConfig:
             raise ValueError(f"controller.mppi.all_rejected must be least_risk or brake, got {self.all_rejected!r}")
 
 
-def clamp_sequences(u: torch.Tensor, u_prev: torch.Tensor, cfg: MppiConfig) -> torch.Tensor:
-    """Clamp control sequences to velocity and acceleration limits, step by step.
+def clamp_sequences(u: torch.Tensor, u_prev: torch.Tensor, cfg: MppiConfig, velocity: bool = True) -> torch.Tensor:
+    """Clamp control sequences to the acceleration (and velocity) limits, step by step.
 
     u: (B, T, 2); u_prev: (2,) the last applied command. Returns (B, T, 2):
     u'_t = clip(clip(u_t, u'_{t-1} - du, u'_{t-1} + du), lo, hi), u'_{-1} = u_prev, as
     Nav2's motion model applies its acceleration limits, sequentially in t.
+    ``velocity=False``: lo, hi = -inf, inf, the acceleration bound alone (Nav2's sampled
+    controls); True: also [v_min, v_max] x [-w_max, w_max] (Nav2's averaged sequence: for
+    intersecting intervals clipping to one then the other is the projection onto both, so
+    the order of Nav2's two clips does not matter).
     On a CPU the recurrence runs compiled (``_clamp_cpu``; per-op dispatch of 40 small
     torch steps costs more than the arithmetic); elsewhere as torch steps. Both give
     identical results (tests/planning/test_mppi.py).
     """
-    lo, hi = (cfg.v_min, -cfg.w_max), (cfg.v_max, cfg.w_max)
+    lo, hi = ((cfg.v_min, -cfg.w_max), (cfg.v_max, cfg.w_max)) if velocity else ((-math.inf,) * 2, (math.inf,) * 2)
     du = (cfg.a_max * cfg.dt, cfg.alpha_max * cfg.dt)
     if u.device.type == "cpu" and u.dtype in (torch.float32, torch.float64):
         un = u.detach().contiguous().numpy()
@@ -178,15 +187,17 @@ class Mppi:
         return self.u_prev.clone(), u_star
 
     def sample(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """Perturbed, clamped sequences (K, T, 2) and the raw perturbation (K, T, 2)."""
+        """Sampled sequences (K, T, 2), bounded by the acceleration limits only (Nav2's
+        ``DiffDriveMotionModel::predict`` bounds cvx, cwz in place; they may exceed v_max,
+        w_max), and the bounded noise u - u_nominal (K, T, 2) (Nav2's ``bounded_noises``)."""
         cfg = self.cfg
         eps = torch.randn(cfg.K, cfg.T, 2, generator=self.gen, device=self.device) * self._std_rows
         eps[0] = 0.0  # keep the warm start itself among the samples
-        u = clamp_sequences(self.u_nominal + eps, self.u_prev, cfg)
-        return u, eps
+        u = clamp_sequences(self.u_nominal + eps, self.u_prev, cfg, velocity=False)
+        return u, u - self.u_nominal
 
     def control_cost(self, eps: torch.Tensor) -> torch.Tensor:
-        """Nav2's gamma * sum_t u_nom^T Sigma^-1 eps. (K,)."""
+        """Nav2's gamma * sum_t u_nom^T Sigma^-1 eps on the bounded noise eps (K, T, 2). (K,)."""
         return self.cfg.gamma * (self.u_nominal[None] * eps / self._var_rows).sum(dim=(1, 2))
 
     def update(self, u: torch.Tensor, cost: torch.Tensor, reject: torch.Tensor,
@@ -216,7 +227,8 @@ class Mppi:
                 valid = torch.zeros_like(reject)
                 valid[torch.topk(worst, keep, largest=False).indices] = True
             weights = softmin_weights(cost, valid, cfg.temperature)
-            u_star = (weights[:, None, None] * u).sum(dim=0)
+            # Nav2's applyControlSequenceConstraints: only the average is clipped to the limits
+            u_star = clamp_sequences((weights[:, None, None] * u).sum(dim=0, keepdim=True), self.u_prev, cfg)[0]
         u0 = u_star[0].clone()
         self.u_prev = u0
         self.u_nominal = torch.cat((u_star[1:], u_star[-1:]), dim=0)

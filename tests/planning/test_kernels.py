@@ -12,7 +12,10 @@ from ducct.planning.critics.path import align_cost
 from ducct.planning.kernels import Kernel, pad_rows
 
 WALLS = [(0.0, 0.0, 20.0, 0.0, 1.0 / 400.0), (0.0, 6.0, 20.0, 0.0, 1.0 / 400.0), (20.0, 0.0, 0.0, 6.0, 1.0 / 36.0)]
-ARGS = (0.5, 0.3, 0.7, 3.0, 3.81, 1.0e4)  # obstacle radius, inscribed, inflation, scaling, weight, collision cost
+# obstacle radius, inscribed, inflation, scaling, window (part of the scene: some points outside), track unknown,
+# scale = weight / 254 / points, collision, critical and near-collision costs, near goal
+ARGS = (0.35, 0.22, 0.7, 3.0, torch.tensor([1.0, 0.2, 19.0, 5.8]), False, 3.81 / 254.0 / 12, 1.0e6, 300.0, 253.0,
+        False)
 
 
 def _scene(seed: int, K: int = 64, T: int = 12, N: int = 5):
@@ -43,6 +46,7 @@ def test_padding_never_changes_the_costmap_cost():
 @pytest.mark.slow  # a cold Inductor compile: ~30 s on 2 cores
 def test_compiled_costmap_equals_eager():
     pts, obs = _scene(1)
+    pts = pts * 0.2 + pts[:, :1] * 0.8  # rollouts 20 % as spread: not every one leaves the window
     obs = pad_rows(obs, 8, PAD_FAR)
     cost, collide = costmap_cost(pts, WALLS, obs, *ARGS)
     cost_c, collide_c = costmap_cost(pts, WALLS, obs, *ARGS, compiled=True)

@@ -189,63 +189,162 @@ def test_prefer_forward_penalises_reverse():
     s = torch.zeros(1, 3, 3)
     u = torch.tensor([[[-0.2, 0.0], [0.5, 0.0]]])
     assert float(_critic("prefer_forward", weight=5.0).score(_batch(s, u))[0]) == pytest.approx(5.0 * 0.2 * 0.1)
+    # off within threshold_to_consider (0.5 m) of the goal (38, 3): the robot 0.4 m from it
+    near = torch.tensor([[[37.6, 3.0, 0.0]] * 3])
+    assert float(_critic("prefer_forward", weight=5.0, threshold_to_consider=0.5).score(_batch(near, u))[0]) == 0.0
 
 
-def test_costmap_inflation_values_and_lethal_collision():
-    c = _critic("costmap", weight=3.81, include_pedestrians=True, inflation_radius=0.7, cost_scaling=3.0,
-                inscribed_radius=0.3, obstacle_radius=0.3, collision_cost=1e4)
-    # pedestrian at (10, 3): robot centre at distance 0.8 -> surface distance 0.5
-    s = torch.tensor([[[9.2, 3.0, 0.0], [9.2, 3.0, 0.0]]])
-    expected = 3.81 * 252.0 * math.exp(-3.0 * (0.5 - 0.3)) / 254.0
-    got = float(c.score(_batch(s, obstacles=torch.tensor([[10.0, 3.0]])))[0])
-    assert got == pytest.approx(expected, rel=1e-5)
-    # 0.5 m from the centre -> surface 0.2 < inscribed: lethal
-    s2 = torch.tensor([[[9.5, 3.0, 0.0], [9.5, 3.0, 0.0]]])
-    assert float(c.score(_batch(s2, obstacles=torch.tensor([[10.0, 3.0]])))[0]) == 1e4
-    # a wall: y = 0.5 -> distance 0.5 to the wall at y = 0
-    s3 = torch.tensor([[[5.0, 0.5, 0.0], [5.0, 0.5, 0.0]]])
-    assert float(c.score(_batch(s3))[0]) == pytest.approx(expected, rel=1e-5)
-    # beyond the inflation radius: free
-    s4 = torch.tensor([[[5.0, 3.0, 0.0], [5.0, 3.0, 0.0]]])
-    assert float(c.score(_batch(s4))[0]) == 0.0
+def test_goal_angle_critic_hand_computed():
+    """Nav2 GoalAngleCritic: weight * mean_t |yaw_t - goal yaw| (shortest angle) over the
+    rollout's T poses after the first, only within threshold_to_consider of the goal."""
+    c = _critic("goal_angle", weight=3.0, threshold_to_consider=0.5)
+    s = torch.tensor([[[37.7, 3.0, 0.0], [37.8, 3.0, 0.5], [37.9, 3.0, -1.0]],
+                      [[37.7, 3.0, 0.0], [37.8, 3.0, 3.0], [37.9, 3.0, -3.0]]])
+    b = _batch(s)
+    b.goal_yaw = 0.0
+    got = c.score(b)
+    # row 0: (0.5 + 1.0) / 2 * 3; row 1 against goal yaw 0: (3.0 + 3.0) / 2 * 3
+    assert got.tolist() == pytest.approx([2.25, 9.0], rel=1e-6)
+    b.goal_yaw = math.pi  # row 1 wraps: |3 - pi| and |-3 - pi + 2 pi| = pi - 3 each
+    assert float(c.score(b)[1]) == pytest.approx(3.0 * (math.pi - 3.0), rel=1e-5)
+    far = _batch(s + torch.tensor([-1.0, 0.0, 0.0]))  # 1.3 m from the goal: off
+    far.goal_yaw = 0.0
+    assert c.score(far).tolist() == [0.0, 0.0]
+    assert _critic("goal_angle").score(_batch(s)).tolist() == [0.0, 0.0]  # no goal yaw: off
+
+
+def test_goal_heading_from_pose_or_plan():
+    from ducct.planning.controller import goal_heading
+    assert goal_heading([38.0, 3.0], [[2.0, 3.0], [38.0, 3.0]]) == 0.0
+    assert goal_heading([38.0, 3.0, 1.2], [[2.0, 3.0], [38.0, 3.0]]) == pytest.approx(1.2)
+    assert goal_heading([3.0, 5.0], [[2.0, 3.0], [3.0, 3.0], [3.0, 5.0]]) == pytest.approx(math.pi / 2)
+
+
+# nav2_bringup's CostCritic and local costmap, a 0.35 m pedestrian body
+_COSTMAP = dict(weight=3.81, include_pedestrians=True, inflation_radius=0.7, cost_scaling=3.0, inscribed_radius=0.22,
+                obstacle_radius=0.35, obstacle_max_range=2.5, collision_cost=1e6, critical_cost=300.0,
+                near_collision_cost=253, near_goal_distance=1.0, trajectory_point_step=2, window_size=3.0,
+                track_unknown_space=False)
+
+
+def _states(robot, checked, step=2):
+    """One rollout from ``robot`` (x, y) whose checked points (states 1, 1 + step, ...) are
+    ``checked``; the points in between stay at the robot."""
+    n = len(checked)
+    s = torch.tensor([[robot[0], robot[1], 0.0]]).repeat(1 + step * n, 1)
+    for j, (x, y) in enumerate(checked):
+        s[1 + step * j, :2] = torch.tensor([x, y])
+    return s[None]
+
+
+def test_costmap_nav2_cost_values_by_hand():
+    """Nav2's CostCritic on bringup's values, by hand. Two checked points (T = 4, point
+    step 2: states 1 and 3), scale = 3.81 / 254 / 2 = 0.0075. A point's cost is the
+    inflation layer's floor(252 exp(-3 (d - 0.22))) at surface distance d (the pedestrian at
+    (10, 3) has a 0.35 m body), lethal within 0.22 m of the surface, i.e. 0.57 m of the
+    pedestrian's centre."""
+    c = _critic("costmap", **_COSTMAP)
+    ped = torch.tensor([[10.0, 3.0]])
+    scale = 3.81 / 254.0 / 2.0
+
+    def cost(robot, pts, obstacles=ped, critic=c, goal=(38.0, 3.0)):
+        return float(critic.score(_batch(_states(robot, pts), obstacles=obstacles, goal=goal))[0])
+
+    # 0.8 m from the centre (surface 0.45): floor(252 e^{-0.69}) = floor(126.40) = 126; 1.1 m: free
+    assert cost((8.5, 3.0), [(9.2, 3.0), (8.9, 3.0)]) == pytest.approx(scale * 126, rel=1e-6)
+    # 0.58 m (surface 0.23): floor(252 e^{-0.03}) = 244, not lethal; 0.56 m: lethal
+    assert cost((8.5, 3.0), [(9.42, 3.0), (8.9, 3.0)]) == pytest.approx(scale * 244, rel=1e-6)
+    assert cost((8.5, 3.0), [(9.44, 3.0), (8.9, 3.0)]) == pytest.approx(scale * 1e6, rel=1e-6)
+    # the old 0.8 m zone is not lethal any more: 0.7 m from the centre costs floor(252 e^{-0.39}) = 170
+    assert cost((8.5, 3.0), [(9.3, 3.0), (9.3, 3.0)]) == pytest.approx(scale * 2 * 170, rel=1e-6)
+    # a wall: y = 0.5 is 0.5 m from the wall y = 0: floor(252 e^{-0.84}) = 108; y = 1 is beyond 0.7 m
+    assert cost((5.0, 1.0), [(5.0, 0.5), (5.0, 1.0)], obstacles=None) == pytest.approx(scale * 108, rel=1e-6)
+    # near_collision_cost 200: 244 >= 200 adds critical_cost 300 instead
+    c200 = _critic("costmap", **{**_COSTMAP, "near_collision_cost": 200})
+    assert cost((8.5, 3.0), [(9.42, 3.0), (8.9, 3.0)], critic=c200) == pytest.approx(scale * 300, rel=1e-6)
+    # within near_goal_distance (1 m) of the goal: no inflation cost, collisions still count
+    assert cost((9.3, 3.0), [(9.42, 3.0), (9.3, 3.0)], goal=(10.2, 3.0)) == 0.0
+    assert cost((9.3, 3.0), [(9.44, 3.0), (9.3, 3.0)], goal=(10.2, 3.0)) == pytest.approx(scale * 1e6, rel=1e-6)
+
+
+def test_costmap_rolling_window_and_marking_range():
+    """Outside bringup's 3 m x 3 m rolling window around the robot a point is 255 (no
+    information): a collision, as the local costmap does not track unknown space; with
+    track_unknown_space it adds critical_cost (255 >= near_collision_cost). A pedestrian
+    whose surface is beyond obstacle_max_range (2.5 m) of the robot is not marked."""
+    c = _critic("costmap", **_COSTMAP)
+    scale = 3.81 / 254.0 / 2.0
+    b = _batch(_states((5.0, 3.0), [(6.49, 3.0), (6.51, 3.0)]))
+    b2 = _batch(_states((5.0, 3.0), [(6.49, 3.0), (5.0, 4.49)]))
+    assert float(c.score(b)[0]) == pytest.approx(scale * 1e6, rel=1e-6) and bool(b.collide[0])
+    assert float(c.score(b2)[0]) == 0.0 and not bool(b2.collide[0])
+    unknown = _critic("costmap", **{**_COSTMAP, "track_unknown_space": True})
+    assert float(unknown.score(_batch(_states((5.0, 3.0), [(6.49, 3.0), (6.51, 3.0)])))[0]) == pytest.approx(
+        scale * 300, rel=1e-6)
+    # surface 2.65 m from the robot: not marked, although the point is inside the body
+    wide = {**_COSTMAP, "window_size": 100.0}
+    ped = torch.tensor([[8.0, 3.0]])
+    pts = _states((5.0, 3.0), [(7.9, 3.0), (5.0, 3.0)])
+    assert float(_critic("costmap", **wide).score(_batch(pts, obstacles=ped))[0]) == 0.0
+    seen = _critic("costmap", **{**wide, "obstacle_max_range": 100.0})
+    assert float(seen.score(_batch(pts, obstacles=ped))[0]) == pytest.approx(scale * 1e6, rel=1e-6)
 
 
 def test_cpu_overshoot_pass_equals_the_torch_ops():
-    """The constraint critic's overshoot from the CPU pass equals the torch ops' bitwise
-    (NaN, inf and signed zeros included); by hand: v = 1.5 over v_max 1 by 0.5, v = -0.5
-    under v_min -0.3 by 0.2, |w| = 2 over w_max 1.8 by 0.2."""
+    """Nav2's diff-drive ConstraintCritic term from the CPU pass equals the torch ops'
+    bitwise (NaN, inf and signed zeros included); by hand: v = 1.5 over v_max 1 by 0.5,
+    v = -0.5 under v_min -0.3 by 0.2, omega is not looked at."""
     from ducct.planning.critics.nav import ConstraintParams, overshoot
 
-    p = ConstraintParams(v_max=1.0, v_min=-0.3, w_max=1.8)
+    p = ConstraintParams(v_max=1.0, v_min=-0.3)
     g = torch.Generator().manual_seed(5)
-    nominal = torch.randn(40, 2, generator=g)
-    noise = torch.randn(50, 40, 2, generator=g) * torch.tensor([0.6, 1.2])
-    noise[0, 0, 0], noise[1, 1, 1], noise[2, 2, 0] = float("nan"), float("inf"), -float("inf")
-    got = overshoot(nominal, noise, p)
-    raw = nominal[None] + noise
-    ref = torch.relu(raw[..., 0] - p.v_max) + torch.relu(p.v_min - raw[..., 0]) + torch.relu(raw[..., 1].abs() - p.w_max)
+    u = torch.randn(50, 40, 2, generator=g) * torch.tensor([0.6, 1.2])
+    u[0, 0, 0], u[1, 1, 1], u[2, 2, 0] = float("nan"), float("inf"), -float("inf")
+    got = overshoot(u, p)
+    ref = torch.relu(u[..., 0] - p.v_max) + torch.relu(p.v_min - u[..., 0])
     torch.testing.assert_close(got, ref, rtol=0, atol=0, equal_nan=True)
     assert torch.equal(torch.signbit(got), torch.signbit(ref)) and int(got.isnan().sum()) == 1
-    hand = overshoot(torch.zeros(3, 2), torch.tensor([[[1.5, 0.0], [-0.5, 0.0], [0.0, -2.0]]]), p)
-    assert hand[0].tolist() == pytest.approx([0.5, 0.2, 0.2], abs=1e-6)
+    hand = overshoot(torch.tensor([[[1.5, 0.0], [-0.5, 0.0], [0.0, -2.0]]]), p)
+    assert hand[0].tolist() == pytest.approx([0.5, 0.2, 0.0], abs=1e-6)
 
 
-def test_cpu_cell_selection_pass_equals_the_torch_ops():
-    """The costmap's cell costs and lethal flags from the CPU pass equal the torch ops'
-    bitwise, NaN / inf distances and the two radii themselves included; by hand: 254 at
-    the inscribed radius, 252 e^{-3 (0.5 - 0.3)} at 0.5 m, 0 beyond the inflation radius
-    and for NaN."""
-    from ducct.planning.critics.nav import cell_cost, cell_cost_and_collide
+def test_constraint_critic_penalises_sampled_speed_beyond_v_max():
+    """weight 4 * sum_t overshoot * dt (dt = 0.1 here): v = 1.2 for two steps over v_max 1."""
+    c = _critic("constraint", weight=4.0, v_max=1.0, v_min=-0.3)
+    u = torch.tensor([[[1.2, 0.0], [1.2, 3.0]], [[0.9, 0.0], [-0.2, 0.0]]])
+    assert c.score(_batch(torch.zeros(2, 3, 3), u)).tolist() == pytest.approx([4.0 * 0.4 * 0.1, 0.0], abs=1e-6)
+
+
+@pytest.mark.parametrize("track_unknown,near_goal", [(False, False), (True, False), (False, True)])
+def test_cpu_point_cost_pass_equals_the_torch_ops(track_unknown, near_goal, monkeypatch):
+    """The costmap's per-point terms and lethal flags from the CPU pass equal the torch ops'
+    (NaN / inf distances, points on the window's edges and the two radii themselves
+    included); by hand: 253 (lethal) at the inscribed radius, floor(252 e^{-3 (0.5 - 0.22)})
+    = 108 at 0.5 m, 0 beyond the inflation radius and for NaN, 255 outside the window."""
+    from ducct.planning.critics import nav
+    from ducct.planning.critics.nav import point_costs
 
     g = torch.Generator().manual_seed(3)
-    d = torch.rand(60, 40, generator=g) + 0.29  # about a third of the rows reach the lethal zone
-    d[1, 2], d[3, 4], d[5, 6], d[7, 8], d[9, 9] = float("nan"), float("inf"), -float("inf"), 0.3, 0.7
-    c, collide = cell_cost_and_collide(d, 0.3, 0.7, 3.0)
-    ref = cell_cost(d, 0.3, 0.7, 3.0)
-    torch.testing.assert_close(c, ref, rtol=0, atol=0)
-    assert torch.equal(collide, (ref >= 254.0).any(dim=1)) and 0 < int(collide.sum()) < 60
-    hand, hit = cell_cost_and_collide(torch.tensor([[0.3, 0.5, 0.8, float("nan")]]), 0.3, 0.7, 3.0)
-    assert hand[0].tolist() == pytest.approx([254.0, 252.0 * math.exp(-0.6), 0.0, 0.0], rel=1e-6) and bool(hit[0])
+    d = torch.rand(60, 20, generator=g) + 0.21  # about a third of the rows reach the lethal zone
+    d[1, 2], d[3, 4], d[5, 6], d[7, 8], d[9, 9] = float("nan"), float("inf"), -float("inf"), 0.22, 0.7
+    pts = torch.rand(60, 20, 2, generator=g) * 2.9 - 1.45  # inside the window [-1.5, 1.5)^2 ...
+    pts[10, 0], pts[11, 0] = torch.tensor([-1.5, -1.5]), torch.tensor([1.5, 0.0])  # ... on its edges
+    pts[20:25, 3] = torch.tensor([1.6, -1.7])  # ... and outside
+    window = torch.tensor([-1.5, -1.5, 1.5, 1.5])
+    args = (0.22, 0.7, 3.0, window, track_unknown, 300.0, 253.0, near_goal)
+    added, collide = point_costs(d, pts, *args)
+    with monkeypatch.context() as m:  # the torch branch (every device but a CPU in float32)
+        m.setattr(nav, "cpu_pass", lambda x: False)
+        ref_added, ref_collide = point_costs(d, pts, *args)
+    torch.testing.assert_close(added, ref_added, rtol=0, atol=0)
+    assert torch.equal(collide, ref_collide) and 0 < int(collide.sum()) < 60
+    inside = torch.zeros(1, 5, 2)
+    inside[0, 4] = torch.tensor([2.0, 0.0])
+    hand, hit = point_costs(torch.tensor([[0.22, 0.5, 0.8, float("nan"), 0.5]]), inside, *args)
+    # 253 and 255 are >= near_collision_cost 253: critical_cost; 255 collides unless tracking unknown
+    assert hand[0].tolist() == [300.0, 0.0 if near_goal else 108.0, 0.0, 0.0, 300.0] and bool(hit[0])
+    _, hit = point_costs(torch.tensor([[0.5, 0.5]]), torch.tensor([[[0.0, 0.0], [2.0, 0.0]]]), *args)
+    assert bool(hit[0]) == (not track_unknown)
 
 
 @pytest.mark.parametrize("n_obstacles", [0, 1, 7])
@@ -275,7 +374,7 @@ def test_costmap_skips_obstacles_beyond_reach_without_changing_its_cost():
     bitwise those of the exact distances (reach = inf), NaN and inf points included, on
     scenes with detections just inside, just outside and far beyond the cut; the distances
     up to the reach are exact, and one beyond it grows (a far detection left out)."""
-    from ducct.planning.critics.nav import cell_cost_and_collide, obstacle_distance
+    from ducct.planning.critics.nav import obstacle_distance, point_costs
 
     walls = [(0.0, 0.0, 40.0, 0.0, 1.0 / 1600.0), (0.0, 6.0, 40.0, 0.0, 1.0 / 1600.0)]
     inscribed, inflation, r = 0.3, 0.7, 0.5
@@ -303,8 +402,9 @@ def test_costmap_skips_obstacles_beyond_reach_without_changing_its_cost():
                            walls_only.nan_to_num())
         n_skipped_any += int(not torch.equal(obstacle_distance(pts, walls, beyond, r).nan_to_num(),
                                              walls_only.nan_to_num()))
-        for a, b in zip(cell_cost_and_collide(cut, inscribed, inflation, 3.0),
-                        cell_cost_and_collide(exact, inscribed, inflation, 3.0)):
+        window = torch.tensor([-1e9, -1e9, 1e9, 1e9])
+        args = (inscribed, inflation, 3.0, window, False, 300.0, 253.0, False)
+        for a, b in zip(point_costs(cut, pts, *args), point_costs(exact, pts, *args)):
             assert torch.equal(a, b)
     assert n_skipped_any > 30  # ... so leaving them out is visible beyond the reach
     # by hand: a detection 5 m beyond the box is left out, one 0.6 m from a point is kept

@@ -51,6 +51,7 @@ class RolloutBatch:
     failed: bool = False
     collide: torch.Tensor | None = None
     path: typing.Any = None  # critics.path.LocalPath of this cycle (None: no path critics)
+    goal_yaw: float | None = None  # the plan's final heading [rad] (Nav2's path.yaws[-1]; GoalAngleCritic)
     extras: dict = field(default_factory=dict)
 
     @property

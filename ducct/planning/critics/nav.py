@@ -42,100 +42,150 @@ class GoalCritic(Critic):
 
 
 @dataclass
-class PreferForwardParams(CriticParams):
-    weight: float = 5.0
-
-
-@dataclass
 class ConstraintParams(CriticParams):
     """The limits it measures against (conf: interpolated from controller.mppi)."""
 
     weight: float = 4.0
     v_max: float = 1.0
     v_min: float = -0.3
-    w_max: float = 1.8
 
 
 @dataclass
 class CostmapParams(CriticParams):
-    """See CostmapCritic; radii [m]. conf/controller/vanilla.yaml takes inscribed_radius
-    and obstacle_radius from controller.risk.l_robot / l_person (lethal at 0.8 m)."""
+    """See CostmapCritic; lengths [m]. The defaults are nav2_bringup's (Jazzy
+    ``nav2_params.yaml``: CostCritic, ``local_costmap``); conf/controller/vanilla.yaml takes
+    ``obstacle_radius`` from ``world.ped_radius`` (the body the lidar sees)."""
 
     weight: float = 3.81
     include_pedestrians: bool = True
     inflation_radius: float = 0.7
     cost_scaling: float = 3.0
-    inscribed_radius: float = 0.3
-    obstacle_radius: float = 0.5
-    collision_cost: float = 1.0e4
+    inscribed_radius: float = 0.22        # local_costmap robot_radius
+    obstacle_radius: float = 0.25         # pedestrian body radius: the surface the lidar hits
+    obstacle_max_range: float = 2.5       # voxel layer: hits farther from the sensor are not marked
+    collision_cost: float = 1.0e6
+    critical_cost: float = 300.0
+    near_collision_cost: int = 253
+    near_goal_distance: float = 1.0
+    trajectory_point_step: int = 2
+    window_size: float = 3.0              # rolling window width = height
+    track_unknown_space: bool = False     # False: a point outside the window (255) is a collision
+
+    def __post_init__(self):
+        if self.trajectory_point_step < 1:
+            raise ValueError(f"controller.critics.costmap.trajectory_point_step must be >= 1, "
+                             f"got {self.trajectory_point_step}")
+        if not self.window_size > 0:
+            raise ValueError(f"controller.critics.costmap.window_size must be > 0, got {self.window_size}")
+
+
+@dataclass
+class PreferForwardParams(CriticParams):
+    """Nav2 PreferForwardCritic (nav2_bringup)."""
+
+    weight: float = 5.0
+    threshold_to_consider: float = 0.5
+
+
+@dataclass
+class GoalAngleParams(CriticParams):
+    """Nav2 GoalAngleCritic (nav2_bringup)."""
+
+    weight: float = 3.0
+    threshold_to_consider: float = 0.5
+
+
+@register
+class GoalAngleCritic(Critic):
+    """Nav2 GoalAngleCritic: weight * mean_t |shortest angle from the rollout's yaw to the
+    goal yaw|, t = 1..T, active within ``threshold_to_consider`` m of the goal (Nav2:
+    robot-goal distance < threshold; the goal yaw is the plan's last pose's,
+    ``RolloutBatch.goal_yaw``)."""
+
+    name = "goal_angle"
+    Params = GoalAngleParams
+
+    def score(self, batch: RolloutBatch) -> torch.Tensor:
+        if batch.goal_yaw is None or not _near(batch, self.p.threshold_to_consider):
+            return torch.zeros(batch.K, device=batch.states.device)
+        err = torch.remainder(batch.states[:, 1:, 2] - batch.goal_yaw + math.pi, 2.0 * math.pi) - math.pi
+        return self.weight * err.abs().mean(dim=1)
+
+
+def _near(batch: RolloutBatch, tolerance: float) -> bool:
+    """Nav2's withinPositionGoalTolerance: robot-goal distance < tolerance."""
+    return bool(torch.linalg.norm(batch.states[0, 0, :2] - batch.goal) < tolerance)
 
 
 @register
 class PreferForwardCritic(Critic):
-    """Penalise reversing: sum_t max(-v_t, 0) dt."""
+    """Penalise reversing: weight * sum_t max(-v_t, 0) dt; off within
+    ``threshold_to_consider`` m of the goal (Nav2 PreferForwardCritic)."""
 
     name = "prefer_forward"
     Params = PreferForwardParams
 
     def score(self, batch: RolloutBatch) -> torch.Tensor:
+        if _near(batch, self.p.threshold_to_consider):
+            return torch.zeros(batch.K, device=batch.states.device)
         return self.weight * torch.relu(-batch.controls[..., 0]).sum(dim=1) * batch.dt
 
 
 @register
 class ConstraintCritic(Critic):
-    """Penalise sampled (pre-clamp) controls beyond the limits: sum_t overshoot * dt.
-
-    The executed sequences are clamped; this keeps the distribution from leaning on the
-    clamp (Nav2 ConstraintCritic). Params: v_max, v_min, w_max.
-    """
+    """Nav2's ConstraintCritic for a differential drive: weight * sum_t (relu(v_t - v_max) +
+    relu(v_min - v_t)) dt over the sampled linear velocities. The samples are bounded by
+    the acceleration limits only (``Mppi.sample``), so this cost is what keeps them near
+    [v_min, v_max]; Nav2's diff-drive branch does not look at omega."""
 
     name = "constraint"
     Params = ConstraintParams
 
     def score(self, batch: RolloutBatch) -> torch.Tensor:
-        return self.weight * overshoot(batch.nominal, batch.noise, self.p).sum(dim=1) * batch.dt
+        return self.weight * overshoot(batch.controls, self.p).sum(dim=1) * batch.dt
 
 
-def overshoot(nominal: torch.Tensor, noise: torch.Tensor, p: ConstraintParams) -> torch.Tensor:
-    """(K, T) relu(v - v_max) + relu(v_min - v) + relu(|w| - w_max) of the sampled controls
-    nominal (T, 2) + noise (K, T, 2). On a CPU in float32 one compiled pass
-    (``_overshoot_cpu``: the same float32 operations, torch's relu keeping NaN and -0),
-    identical results; elsewhere torch ops."""
-    if cpu_pass(noise):
-        out = noise.new_empty(noise.shape[:2])
-        lim = np.array((p.v_max, p.v_min, p.w_max), dtype=np.float32)  # as torch rounds Python scalar operands
-        _overshoot_cpu(nominal.detach().to(noise).contiguous().numpy(), noise.detach().contiguous().numpy(), lim,
-                       out.numpy())
+def overshoot(controls: torch.Tensor, p: ConstraintParams) -> torch.Tensor:
+    """(K, T) relu(v - v_max) + relu(v_min - v) of the sampled controls (K, T, 2). On a
+    CPU in float32 one compiled pass (``_overshoot_cpu``: the same float32 operations,
+    torch's relu keeping NaN and -0), identical results; elsewhere torch ops."""
+    if cpu_pass(controls):
+        out = controls.new_empty(controls.shape[:2])
+        lim = np.array((p.v_max, p.v_min), dtype=np.float32)  # as torch rounds Python scalar operands
+        _overshoot_cpu(controls.detach().contiguous().numpy(), lim, out.numpy())
         return out
-    raw = nominal[None] + noise
-    v, w = raw[..., 0], raw[..., 1]
-    return torch.relu(v - p.v_max) + torch.relu(p.v_min - v) + torch.relu(w.abs() - p.w_max)
+    v = controls[..., 0]
+    return torch.relu(v - p.v_max) + torch.relu(p.v_min - v)
 
 
 @njit(cache=True, nogil=True)
-def _overshoot_cpu(nominal, noise, lim, out):  # pragma: no cover - compiled
-    """``overshoot`` on float32 arrays nominal (T, 2), noise (K, T, 2), lim (v_max, v_min,
-    w_max) into out (K, T)."""
-    v_max, v_min, w_max = lim[0], lim[1], lim[2]
-    for k in range(noise.shape[0]):
-        for t in range(noise.shape[1]):
-            v = nominal[t, 0] + noise[k, t, 0]
-            w = nominal[t, 1] + noise[k, t, 1]
-            out[k, t] = relu32(v - v_max) + relu32(v_min - v) + relu32(abs(w) - w_max)
+def _overshoot_cpu(controls, lim, out):  # pragma: no cover - compiled
+    """``overshoot`` on float32 arrays controls (K, T, 2), lim (v_max, v_min) into out (K, T)."""
+    v_max, v_min = lim[0], lim[1]
+    for k in range(controls.shape[0]):
+        for t in range(controls.shape[1]):
+            v = controls[k, t, 0]
+            out[k, t] = relu32(v - v_max) + relu32(v_min - v)
 
 
 @register
 class CostmapCritic(Critic):
-    """Nav2 CostCritic over an analytic costmap of the walls and the current detections.
+    """Nav2 CostCritic (circular robot, ``consider_footprint: false``) over an analytic local
+    costmap: the walls and the pedestrians' bodies as the lidar sees them.
 
-    A costmap cell's value follows Nav2's inflation layer: 254 (lethal/inscribed) when
-    the robot centre is within ``inscribed_radius`` of an obstacle surface, else
-    252 * exp(-cost_scaling * (d - inscribed_radius)) out to ``inflation_radius``,
-    else 0; d is the distance from the robot centre to the nearest obstacle surface
-    (walls, and pedestrians as disks of ``obstacle_radius`` around their *current*
-    detected centres when ``include_pedestrians``). Evaluated exactly at each rollout
-    point instead of on a rasterised grid. A rollout touching a lethal cell costs
-    ``collision_cost``; otherwise weight * mean_t(cost/254).
+    A pedestrian is marked as its body surface: a disk of ``obstacle_radius`` (the physical
+    body radius) around its current detected centre, when that surface is within
+    ``obstacle_max_range`` of the robot (the voxel layer's marking range). A point's cell
+    cost follows Nav2's inflation layer from its distance d to the nearest surface: 253
+    (inscribed) for d <= ``inscribed_radius``, floor(252 exp(-cost_scaling (d -
+    inscribed_radius))) out to ``inflation_radius``, else 0; a point outside the rolling
+    window (``window_size`` square centred on the robot) is 255 (no information). Every
+    ``trajectory_point_step``-th rollout point, states[:, 1::step] (Nav2's trajectory
+    columns 0, step, ...), floor(T / step) of them, is checked: 253 and, unless
+    ``track_unknown_space``, 255 are a collision (the rollout costs ``collision_cost``), a
+    cost >= ``near_collision_cost`` adds ``critical_cost``, any other adds itself (nothing
+    within ``near_goal_distance`` of the goal). The sum is scaled by weight / 254 / n_points.
+    Evaluated exactly at each point instead of on a rasterised 0.05 m grid.
     """
 
     name = "costmap"
@@ -153,12 +203,24 @@ class CostmapCritic(Critic):
 
     def score(self, batch: RolloutBatch) -> torch.Tensor:
         p = self.p
-        obstacles = batch.inp.obstacles_now.detach() if p.include_pedestrians else batch.inp.obstacles_now[:0]
+        robot = batch.states[0, 0, :2]
+        obstacles = batch.inp.obstacles_now.detach().reshape(-1, 2)
+        if not p.include_pedestrians:
+            obstacles = obstacles[:0]
+        elif obstacles.shape[0] and math.isfinite(p.obstacle_max_range):
+            obstacles = obstacles[torch.linalg.norm(obstacles - robot, dim=-1) - p.obstacle_radius
+                                  <= p.obstacle_max_range]
         if self.compile:  # few distinct shapes for the compiled kernel: far-away padding rows
-            obstacles = pad_rows(obstacles.reshape(-1, 2), 8, PAD_FAR)
-        cost, collide = costmap_cost(batch.states[:, 1:, :2], self._wall_constants(), obstacles, p.obstacle_radius,
-                                     p.inscribed_radius, p.inflation_radius, p.cost_scaling, self.weight,
-                                     p.collision_cost, compiled=self.compile)
+            obstacles = pad_rows(obstacles, 8, PAD_FAR)
+        step = p.trajectory_point_step
+        n = batch.T // step
+        half = 0.5 * p.window_size  # the rolling window around the robot: (x_lo, y_lo, x_hi, y_hi)
+        window = torch.cat((robot - half, robot + half)).detach()
+        cost, collide = costmap_cost(batch.states[:, 1:1 + step * n:step, :2], self._wall_constants(), obstacles,
+                                     p.obstacle_radius, p.inscribed_radius, p.inflation_radius, p.cost_scaling,
+                                     window, p.track_unknown_space, p.weight / 254.0 / max(n, 1), p.collision_cost,
+                                     p.critical_cost, float(p.near_collision_cost),
+                                     _near(batch, p.near_goal_distance), compiled=self.compile)
         batch.collide = collide if batch.collide is None else batch.collide | collide
         batch.failed = batch.failed or bool(collide.all())
         return cost
@@ -269,55 +331,82 @@ def _squared_distances_cpu(p, walls, obs, skip2, d2, dp2):  # pragma: no cover -
                 m[i] = tmin(m[i], ex * ex + ey * ey)
 
 
-def cell_cost(dist: torch.Tensor, inscribed: float, inflation: float, scaling: float) -> torch.Tensor:
-    """Nav2's inflation layer at distance dist: 254 within ``inscribed``, 252 exp(-scaling
-    (d - inscribed)) out to ``inflation``, else 0."""
-    inflated = 252.0 * torch.exp(-scaling * (dist - inscribed))
-    return torch.where(dist <= inscribed, torch.full_like(dist, 254.0),
-                       torch.where(dist <= inflation, inflated, torch.zeros_like(dist)))
+INSCRIBED, NO_INFORMATION = 253.0, 255.0  # nav2_costmap_2d cost_values.hpp
 
 
-def cell_cost_and_collide(dist: torch.Tensor, inscribed: float, inflation: float,
-                          scaling: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """(``cell_cost`` (K, T), collide (K,) bool: a lethal cell on the rollout). Eagerly on
-    a CPU in float32 torch takes the exponentials and one compiled pass
-    (``_select_cells_cpu``) the two selections and the any-reduction, which torch's
-    where / comparison / bool kernels run several times slower than the arithmetic; a
-    selection copies values, so the results are identical."""
+def cell_cost(dist: torch.Tensor, points: torch.Tensor, inscribed: float, inflation: float, scaling: float,
+              window: torch.Tensor) -> torch.Tensor:
+    """Nav2's local costmap at the points (K, S, 2), dist (K, S) from each to the nearest
+    surface: 253 within ``inscribed``, floor(252 exp(-scaling (d - inscribed))) out to
+    ``inflation``, else 0 (a NaN distance: 0); 255 outside the window (4,) = (x_lo, y_lo,
+    x_hi, y_hi) (a point is inside when lo <= x < hi, as Costmap2D::worldToMap). (K, S)."""
+    inflated = torch.floor(252.0 * torch.exp(-scaling * (dist - inscribed)))
+    c = torch.where(dist <= inscribed, torch.full_like(dist, INSCRIBED),
+                    torch.where(dist <= inflation, inflated, torch.zeros_like(dist)))
+    x, y = points[..., 0], points[..., 1]
+    inside = (x >= window[0]) & (y >= window[1]) & (x < window[2]) & (y < window[3])
+    return torch.where(inside, c, torch.full_like(c, NO_INFORMATION))
+
+
+def point_costs(dist: torch.Tensor, points: torch.Tensor, inscribed: float, inflation: float, scaling: float,
+                window: torch.Tensor, track_unknown: bool, critical_cost: float,
+                near_collision_cost: float, near_goal: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """CostCritic's per-point terms from the cell costs: (added (K, S): critical_cost where
+    cost >= near_collision_cost, else the cost, 0 when near_goal; collide (K,) bool: a 253,
+    or a 255 unless track_unknown). Eagerly on a CPU in float32 torch takes the
+    exponentials and one compiled pass (``_point_costs_cpu``) the selections and the
+    any-reduction, which torch's where / comparison / bool kernels run several times slower
+    than the arithmetic; a selection copies values, so the results are identical."""
     if cpu_pass(dist):
-        inflated = (252.0 * torch.exp(-scaling * (dist - inscribed))).contiguous()
-        c = torch.empty_like(inflated)
+        inflated = torch.floor(252.0 * torch.exp(-scaling * (dist - inscribed))).contiguous()
+        added = torch.empty_like(inflated)
         collide = torch.empty(dist.shape[0], dtype=torch.bool, device=dist.device)
-        _select_cells_cpu(dist.detach().contiguous().numpy(), inflated.numpy(), np.float32(inscribed),
-                          np.float32(inflation), c.numpy(), collide.numpy())
-        return c, collide
-    c = cell_cost(dist, inscribed, inflation, scaling)
-    return c, (c >= 254.0).any(dim=1)
+        f32 = np.float32
+        _point_costs_cpu(dist.detach().contiguous().numpy(), points.detach().numpy(), inflated.numpy(),
+                         f32(inscribed), f32(inflation), window.detach().to(dist).contiguous().numpy(), bool(track_unknown),
+                         f32(critical_cost), f32(near_collision_cost), bool(near_goal), added.numpy(),
+                         collide.numpy())
+        return added, collide
+    c = cell_cost(dist, points, inscribed, inflation, scaling, window)
+    hit = (c == INSCRIBED) | ((c == NO_INFORMATION) if not track_unknown else torch.zeros_like(c, dtype=torch.bool))
+    added = torch.where(c >= near_collision_cost, torch.full_like(c, critical_cost),
+                        torch.zeros_like(c) if near_goal else c)
+    return added, hit.any(dim=1)
 
 
 @njit(cache=True, nogil=True)
-def _select_cells_cpu(dist, inflated, inscribed, inflation, c, collide):  # pragma: no cover - compiled
-    """``cell_cost``'s selections (254 within inscribed, inflated out to inflation, else 0:
-    a NaN distance is neither, so 0) into c (K, T), and collide (K,) = any(c >= 254)."""
-    lethal, zero = np.float32(254.0), np.float32(0.0)
+def _point_costs_cpu(dist, points, inflated, inscribed, inflation, window, track_unknown, critical, near_collision,
+                     near_goal, added, collide):  # pragma: no cover - compiled
+    """``point_costs``' selections into added (K, S) and collide (K,): the cell cost
+    (``cell_cost``: 253 within inscribed, inflated out to inflation, else 0, a NaN distance
+    0; 255 outside the window), then critical / itself / 0."""
+    lethal, unknown, zero = np.float32(253.0), np.float32(255.0), np.float32(0.0)
+    x_lo, y_lo, x_hi, y_hi = window[0], window[1], window[2], window[3]
     for k in range(dist.shape[0]):
         hit = False
         for t in range(dist.shape[1]):
-            d = dist[k, t]
-            v = lethal if d <= inscribed else (inflated[k, t] if d <= inflation else zero)
-            c[k, t] = v
-            hit = hit or v >= lethal
+            x, y = points[k, t, 0], points[k, t, 1]
+            if x >= x_lo and y >= y_lo and x < x_hi and y < y_hi:
+                d = dist[k, t]
+                c = lethal if d <= inscribed else (inflated[k, t] if d <= inflation else zero)
+            else:
+                c = unknown
+            hit = hit or c == lethal or (c == unknown and not track_unknown)
+            added[k, t] = critical if c >= near_collision else (zero if near_goal else c)
         collide[k] = hit
 
 
 @kernel
 def costmap_cost(points: torch.Tensor, walls: list, obstacles: torch.Tensor, obstacle_radius: float,
-                 inscribed: float, inflation: float, scaling: float, weight: float,
-                 collision_cost: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """-> (cost (K,), collide (K,) bool): weight * mean_t(cell cost / 254), or
-    ``collision_cost`` for a rollout touching a lethal cell."""
+                 inscribed: float, inflation: float, scaling: float, window: torch.Tensor, track_unknown: bool,
+                 scale: float, collision_cost: float, critical_cost: float, near_collision_cost: float,
+                 near_goal: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """Nav2 CostCritic on the checked points (K, S, 2) -> (cost (K,), collide (K,) bool):
+    scale * (collision_cost if the rollout collides, else the sum of its points' terms);
+    ``scale`` = weight / 254 / S (Nav2 normalises the weight by 254 and the number of points)."""
     # the cell costs read distances up to the inflation radius only (0 beyond)
-    c, collide = cell_cost_and_collide(obstacle_distance(points, walls, obstacles, obstacle_radius, reach=inflation),
-                                       inscribed, inflation, scaling)
-    cost = weight * (c / 254.0).mean(dim=1)
-    return torch.where(collide, torch.full_like(cost, collision_cost), cost), collide
+    added, collide = point_costs(obstacle_distance(points, walls, obstacles, obstacle_radius, reach=inflation),
+                                 points, inscribed, inflation, scaling, window, track_unknown, critical_cost,
+                                 near_collision_cost, near_goal)
+    total = torch.where(collide, torch.full_like(collide, collision_cost, dtype=added.dtype), added.sum(dim=1))
+    return scale * total, collide

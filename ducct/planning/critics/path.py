@@ -109,8 +109,11 @@ class LocalPath:
 class PlanHandler:
     """The global plan (M, 2) and Nav2's PathHandler step: each cycle the local path runs
     from the plan point closest to the robot to ``prune_distance`` ahead (the points whose
-    arc length from it is at most that). A point is invalid within ``blocked_radius``
-    (l_robot + l_person) of a current detection.
+    arc length from it is at most that), and stops before the first point outside the
+    local costmap's rolling window (``window_size`` square around the robot; Nav2's
+    ``getGlobalPlanConsideringBoundsInCostmapFrame``). A point is invalid within
+    ``blocked_radius`` (the costmap's inscribed radius + body radius: a lethal cell) of a
+    current detection.
 
     - The closest point is searched over the whole plan. Nav2 searches from its pruned
       plan's start, but it replans every second (nav2_bringup's behaviour tree), and a new
@@ -118,8 +121,9 @@ class PlanHandler:
     - The walls are not checked: every scenario's centre-line plan keeps >= 2 m from
       them, outside the inscribed radius, so Nav2's costmap would not mark those points."""
 
-    def __init__(self, plan: torch.Tensor, cfg: PathConfig, blocked_radius: float):
+    def __init__(self, plan: torch.Tensor, cfg: PathConfig, blocked_radius: float, window_size: float = math.inf):
         self.plan, self.cfg, self.blocked_radius = plan, cfg, float(blocked_radius)
+        self.half_window = 0.5 * float(window_size)
         # segment lengths once: a row's norm is the same in any slice of them
         self.steps = torch.linalg.norm(plan[1:] - plan[:-1], dim=-1)  # (M - 1,)
         self._steps_host = _host(self.steps)
@@ -130,8 +134,10 @@ class PlanHandler:
         i0 = int(torch.linalg.norm(self.plan - pose_xy, dim=-1).argmin())
         cum = np.empty(self.plan.shape[0] - i0, dtype=np.float32)
         valid = np.empty_like(cum, dtype=np.bool_)
+        c = _host(pose_xy).astype(np.float64)
+        window = np.concatenate((c - self.half_window, c + self.half_window))
         n = _prune_cpu(self._steps_host, i0, np.float32(self.cfg.prune_distance + 1e-6), self._plan_host,
-                       _host(obstacles).reshape(-1, 2), self.blocked_radius ** 2, cum, valid)
+                       _host(obstacles).reshape(-1, 2), self.blocked_radius ** 2, window, cum, valid)
         dev = self.plan.device
         return LocalPath(self.plan[i0:i0 + n], torch.from_numpy(valid[:n]).to(dev),
                          float(self.steps[i0:i0 + n - 1].sum()), torch.from_numpy(cum[:n]).to(dev),
@@ -143,20 +149,24 @@ def _host(x: torch.Tensor) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _prune_cpu(steps, i0, limit, plan, obstacles, r2, cum, valid):  # pragma: no cover - compiled
+def _prune_cpu(steps, i0, limit, plan, obstacles, r2, window, cum, valid):  # pragma: no cover - compiled
     """From point i0: cum[i] the arc length of point i0 + i (torch's cumsum of the
     float32 segment lengths: float64 accumulation rounded per point, 0 first), counted
-    while cum <= limit (float32, as torch compares with a Python float); valid[i] whether
-    the point is farther than sqrt(r2) from every obstacle (float64 squared distances).
-    Returns the count n (>= 1)."""
+    while cum <= limit (float32, as torch compares with a Python float) and the point lies
+    in the window (x_lo, y_lo, x_hi, y_hi) (lo <= x < hi; the first point always counts);
+    valid[i] whether the point is farther than sqrt(r2) from every obstacle (float64
+    squared distances). Returns the count n (>= 1)."""
     acc = 0.0
     n = 0
     while True:
         c = np.float32(acc)
         if not (c <= limit):
             break
-        cum[n] = c
         p = i0 + n
+        x, y = np.float64(plan[p, 0]), np.float64(plan[p, 1])
+        if n > 0 and not (x >= window[0] and y >= window[1] and x < window[2] and y < window[3]):
+            break
+        cum[n] = c
         ok = True
         for o in range(obstacles.shape[0]):
             dx = np.float64(plan[p, 0]) - np.float64(obstacles[o, 0])
