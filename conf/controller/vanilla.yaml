@@ -59,5 +59,5 @@ critics:             # nav2_bringup nav2_params.yaml (Jazzy) FollowPath values (
     near_collision_cost: 253
     near_goal_distance: 1.0
     trajectory_point_step: 2
-    window_size: 3.0                 # rolling window 3 m x 3 m around the robot
+    window_size: 4.0                 # rolling window around the robot: Nav2 README's minimum 2 x vx_max x T dt (bringup's 3 m is that rule for its vx_max 0.5; docs/nav2-mppi.md)
     track_unknown_space: false       # a rollout point outside the window collides (docs/nav2-mppi.md)
