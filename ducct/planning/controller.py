@@ -75,9 +75,7 @@ class Controller:
             generator = torch.Generator(device=self.device).manual_seed(0)
         self.mppi = Mppi(cfg.mppi, self.device, generator)
         self.goal = torch.as_tensor(np.asarray(goal, dtype=np.float32)[:2], device=self.device)
-        # (M, 2) a Nav2-like plan: a point every cfg.path.resolution metres
-        self.plan = PlanHandler(densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
-                                        cfg.path.resolution), cfg.path, cfg.risk.l_robot + cfg.risk.l_person)
+        self.set_path(path)
         walls = torch.as_tensor(np.asarray(corridor.walls, dtype=np.float32), device=self.device)
         self.critics = []
         for name, params in cfg.critics.items():
@@ -92,6 +90,13 @@ class Controller:
 
     def reset(self) -> None:
         self.mppi.reset()
+
+    def set_path(self, path) -> None:
+        """A new global plan (P, 2) (the navigator replans at 1 Hz; Nav2's setPlan): from
+        the next cycle on the path critics follow it, a point every cfg.path.resolution m."""
+        self.plan = PlanHandler(densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
+                                        self.cfg.path.resolution), self.cfg.path,
+                                self.cfg.risk.l_robot + self.cfg.risk.l_person)
 
     def set_risk_threshold(self, threshold: float) -> None:
         """Set the chance-constraint rejection threshold 1 - sigma (online CDT, issue 14)."""

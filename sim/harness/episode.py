@@ -26,6 +26,7 @@ from ducct.estimation.prediction import GoalDirectedPredictor
 from ducct.estimation.tracking import PedestrianTracker
 from ducct.guard import StackGuard
 from ducct.messages import PlannerInput, PoseBelief
+from ducct.navigation.navigator import Navigator
 from ducct.planning.controller import Controller
 from ducct.tensors import float32_tensor
 from sim.harness import metrics
@@ -40,11 +41,6 @@ from sim.world.world import World
 HORIZON_STEPS = (1, 2, 5, 10, 20, 40)
 
 StepCallback = Callable[[dict], None]
-
-
-def corridor_path(start, goal, n: int = 2) -> np.ndarray:
-    """The global plan: the straight centre line from start to goal, (n, 2)."""
-    return np.linspace(np.asarray(start[:2], float), np.asarray(goal[:2], float), n)
 
 
 class Episode:
@@ -69,8 +65,11 @@ class Episode:
         self.tracker = PedestrianTracker(cfg.tracking)
         self.predictor = GoalDirectedPredictor(cfg.prediction, cfg.calibration.prediction, self.world.priors,
                                                device=self.device)
-        self.controller = Controller(cfg.controller, self.world.map, goal, corridor_path(start, goal),
+        # the start-goal line is a placeholder: the navigator's first plan replaces it before the first cycle
+        self.controller = Controller(cfg.controller, self.world.map, goal, np.stack((start[:2], goal[:2])),
                                      device=self.device, generator=gen)
+        self.navigator = Navigator(cfg.navigator, self.world.map, goal, self.controller,
+                                   cfg.controller.failure_tolerance_s)
         self.consistency = ConsistencyAccumulator(cfg.prediction.T, cfg.prediction.dt)
         self.guard = StackGuard(cfg.prediction.T, cfg.prediction.dt, cfg.prediction.max_speed)
         self.l_combined = cfg.controller.risk.l_robot + cfg.controller.risk.l_person
@@ -83,9 +82,7 @@ class Episode:
         self.sf_samples: list[float] = []
         self.next_sf_t = 0.0
         self.success = False
-        self.aborted = False  # the navigation failed: episode.follow_path_attempts controller aborts
-        self.n_aborts = 0  # controller aborts (Nav2 FollowPath: failed cycles beyond failure_tolerance_s)
-        self.n_failing = 0  # consecutive failed cycles
+        self.aborted = False  # the navigator's behaviour tree failed (its recoveries spent)
         self.done = False
         self.step_index = 0
 
@@ -122,7 +119,14 @@ class Episode:
         self.consistency.add(truth_now, belief, tube)
         det = frame.detections
         obstacles = float32_tensor(np.reshape(det.positions, (-1, 2)), self.device)
-        u, record = self.controller.step(PlannerInput(belief, obstacles, tube if cfg.controller.use_risk else None))
+        inp = PlannerInput(belief, obstacles, tube if cfg.controller.use_risk else None)
+        t_nav = time.perf_counter()
+        u = self.navigator.tick(frame.odometry.t, belief, frame, inp)
+        nav = self.navigator
+        record = nav.record
+        nav_ms = (time.perf_counter() - t_nav) * 1e3 - (record.timings_ms["cycle_ms"] if record is not None else 0.0)
+        if record is None:  # a recovery (or the end) commanded: the controller runs for the log only
+            _, record = self.controller.step(inp)
         self.frame = world.step(u)
         truth = world.truth
 
@@ -151,6 +155,9 @@ class Episode:
             "all_rejected": record.all_rejected, "failed": record.failed, "retries": record.retries,
             "n_nonfinite_inputs": self.guard.n_flagged, "n_nonfinite_rollouts": record.n_nonfinite_rollouts,
             "n_warm_start_resets": int(record.warm_start_reset), "sf_step": sf_step,
+            # the navigator: who commanded, this step's finished BT actions ("kind:outcome(reason)"; ...)
+            "nav_mode": nav.mode, "nav_events": ";".join(nav.step_events), "nav_ms": nav_ms,
+            "nav_plan_ms": nav.plan_ms, "nav_costmap_ms": nav.costmap_ms,
         }
         # weighted per-horizon executed risk (NaN without risk or beyond T) and critic costs:
         # one (rows, K) product summed along K (each row's sum is bitwise the 1-D sum's)
@@ -177,14 +184,7 @@ class Episode:
             self.cycles.add_cycle(self.step_index, record, tube)
         self.step_index += 1
         self.success = bool(np.linalg.norm(truth.robot_pose[:2] - self.goal) < cfg.episode.goal_radius)
-        self.n_failing = self.n_failing + 1 if record.failed else 0
-        tol = cfg.controller.failure_tolerance_s  # Nav2: the controller aborts once failing for longer than it
-        if not self.success and tol >= 0 and self.n_failing * cfg.world.dt > tol + 1e-9:
-            # the navigator retries FollowPath (its recovery actions are not simulated: the
-            # robot has braked, the controller starts again from a zero warm start)
-            self.n_aborts += 1
-            self.n_failing = 0
-        self.aborted = self.n_aborts >= cfg.episode.follow_path_attempts
+        self.aborted = nav.result == "failed"
         self.done = self.success or self.aborted or truth.t >= cfg.episode.time_limit_s - 1e-9
         self.last_record, self.last_tube = record, tube
         return row
@@ -209,9 +209,12 @@ class Episode:
             "localization_ms_median": float(steps["localization_ms"].median()),
             "prediction_ms_median": float(steps["prediction_ms"].median()),
             "n_all_rejected": int(steps["all_rejected"].sum()),
-            "n_failed_cycles": int(steps["failed"].sum()),
-            "n_controller_aborts": self.n_aborts,
-            "n_retries": int(steps["retries"].sum()),
+            "n_failed_cycles": int((steps["failed"] & (steps["nav_mode"] == "follow_path")).sum()),
+            "n_retries": int(steps["retries"].where(steps["nav_mode"] == "follow_path", 0).sum()),
+            **self.navigator.summary(),
+            "nav_ms_median": float(steps["nav_ms"].median()),
+            "nav_ms_p95": float(steps["nav_ms"].quantile(0.95)),
+            "nav_plan_ms_median": float(steps.loc[steps["nav_plan_ms"] > 0, "nav_plan_ms"].median()),
             **{k: int(steps[k].sum()) for k in ("n_nonfinite_inputs", "n_nonfinite_rollouts", "n_warm_start_resets")},
             "nonfinite_inputs_by_channel": dict(self.guard.totals),
         }

@@ -18,6 +18,7 @@ from ducct.estimation.localization import AmclConfig
 from ducct.estimation.online_calibration import OnlineCalibrationConfig
 from ducct.estimation.prediction import PredictorConfig
 from ducct.estimation.tracking import TrackerConfig
+from ducct.navigation.navigator import NavigatorConfig
 from ducct.planning.controller import ControllerConfig
 from sim.harness.validate import check_config
 from sim.world.scenario import ScenarioConfig
@@ -49,15 +50,11 @@ class EpisodeConfig:
     goal_radius: float = 2.0
     sf_sample_hz: float = 1.0  # the sampling rate of episode.json's sf_1hz
     sf_atan2_swap: bool = False  # the evaluator's sfm.py atan2(t_x, t_y) argument order
-    # Nav2's default navigator retries FollowPath once inside 6 NavigateRecovery rounds: 14
-    follow_path_attempts: int = 14  # controller aborts that fail the navigation (1: the first one does)
 
     def __post_init__(self):
         for key in ("time_limit_s", "goal_radius", "sf_sample_hz"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"episode.{key} must be > 0, got {getattr(self, key)}")
-        if self.follow_path_attempts < 1:
-            raise ValueError(f"episode.follow_path_attempts must be >= 1, got {self.follow_path_attempts}")
 
 
 @dataclass
@@ -96,6 +93,7 @@ class Config:
     torch_threads: int = 1
     keep_freed_memory: bool = True  # glibc heap keeps freed blocks (sim/harness/process.py)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    navigator: NavigatorConfig = field(default_factory=NavigatorConfig)  # Nav2's BT navigator (ducct/navigation)
     localization: LocalizationConfig = field(default_factory=LocalizationConfig)
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
