@@ -292,6 +292,8 @@ def status_line(s: dict) -> str:
              f"horizon step {s['horizon']} (+{s['horizon_s']:.2f} s)"]
     if s.get("n_rejected") is not None:
         parts.append(f"rejected {s['n_rejected']}" + (" (ALL: fallback)" if s.get("all_rejected") else ""))
+    if s.get("nav_mode") not in (None, "", "follow_path"):  # the navigator's recovery (or its end) commands
+        parts.append(f"navigator: {s['nav_mode'].upper()}")
     return "   ".join(parts)
 
 

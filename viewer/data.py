@@ -91,6 +91,8 @@ class Snapshot:
     p_hat: float = float("nan")
     c_t: bool = False
     min_dist: float = float("inf")
+    global_plan: np.ndarray | None = None  # (M, 2) the navigator's plan in force (navigator.npz)
+    nav_mode: str = ""  # what commanded the step: follow_path, spin, wait, backup (steps' nav_mode)
 
 
 @dataclass
@@ -217,6 +219,8 @@ class RunData:
                         if c.startswith("p_hat_h") and c[7:].isdigit()}
         self.c_t = _col(steps, "c_t", False).astype(bool)
         self.min_dist = _col(steps, "min_dist", np.inf)
+        self.nav_mode = _col(steps, "nav_mode", "")
+        self.plans = _load_plans(self.run_dir / "navigator.npz")  # [(t, (M, 2))], possibly empty
 
     @property
     def n_peds(self) -> int:
@@ -270,7 +274,22 @@ class RunData:
             p_hat=float(self.p_hat[step]),
             c_t=bool(self.c_t[step]),
             min_dist=float(self.min_dist[step]),
+            global_plan=self.plan_at(float(self.t[step])),
+            nav_mode=str(self.nav_mode[step]),
         )
+
+    def plan_at(self, t: float) -> np.ndarray | None:
+        """The latest plan made at or before ``t`` (None before the first, or without navigator.npz)."""
+        i = int(np.searchsorted([p[0] for p in self.plans], t + 1e-9, side="right")) - 1
+        return self.plans[i][1] if i >= 0 else None
+
+
+def _load_plans(path: Path) -> list[tuple[float, np.ndarray]]:
+    if not path.exists():
+        return []
+    with np.load(path) as z:
+        ends = np.cumsum(z["plan_len"])
+        return [(float(t), z["plan_xy"][e - n:e].astype(float)) for t, n, e in zip(z["plan_t"], z["plan_len"], ends)]
 
 
 def _col(steps, name: str, default):

@@ -87,7 +87,9 @@ def snapshot_from_episode(episode, row: dict, trail: np.ndarray, step: int, n_ro
     return Snapshot(step=step, t=float(row["t"]), robot_pose=np.asarray(truth.robot_pose, dtype=float)[:3],
                     est_pose=est, est_cov=cov, ped_pos=ped, trail=trail, cycle=cycle,
                     p_hat=float(row.get("p_hat", math.nan)), c_t=bool(row.get("c_t", False)),
-                    min_dist=float(row.get("min_dist", math.inf)))
+                    min_dist=float(row.get("min_dist", math.inf)),
+                    global_plan=getattr(getattr(episode, "navigator", None), "path", None),
+                    nav_mode=str(row.get("nav_mode", "")))
 
 
 class LiveViewer:

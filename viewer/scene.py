@@ -38,6 +38,7 @@ LAYERS = {
     "ped_tubes": "pedestrian prediction tubes",
     "field": "joint occupancy P_joint",
     "hud": "risk plot + metrics (in scene)",
+    "global_plan": "navigator's global plan",
 }
 
 # Pedestrians are drawn as an outline of their body (sim ped_radius 0.25 m), so the
@@ -49,7 +50,7 @@ FLOOR_RGB = (238, 238, 232)  # the corridor floor under the heat maps (their alp
 
 Z = {"robot_occ": 0.002, "field": 0.004,  # the field above the robot footprint: both opaque cells
      "ped_tubes": 0.010, "robot_tube": 0.014, "rollouts": 0.018,
-     "trail": 0.020, "nominal": 0.026, "footprint": 0.030, "peds": 0.05, "robot": 0.06,
+     "trail": 0.020, "global_plan": 0.022, "nominal": 0.026, "footprint": 0.030, "peds": 0.05, "robot": 0.06,
      "est_cov": 0.07}  # the belief outline above the robot glyph: a few cm of covariance stays visible
 
 
@@ -178,12 +179,14 @@ NODES: dict[str, tuple[str, str]] = {
     "/peds/tubes": ("ped_tubes", "lines"),
     "/peds/tube_h": ("ped_tubes", "lines"),
     "/field/p_joint": ("field", "image"),
+    "/nav/global_plan": ("global_plan", "lines"),
 }
 
 COLORS = {
     "trail": (30, 30, 30), "robot": (20, 20, 20), "estimate": (0, 150, 255), "nominal": (0, 200, 60),
     "robot_tube": (0, 165, 165), "footprint": (0, 70, 200), "footprint_1s": (120, 170, 255),
     "peds": (255, 140, 0), "ped_tube": (255, 170, 60), "ped_tube_h": (200, 60, 0), "walls": (60, 60, 60),
+    "global_plan": (150, 60, 200),
 }
 
 
@@ -262,7 +265,10 @@ def build_frame(snap: Snapshot, info: WorldInfo, opts: ViewOptions) -> SceneFram
 
     status = {"step": snap.step, "t": snap.t, "p_hat": snap.p_hat, "c_t": snap.c_t, "min_dist": snap.min_dist,
               "cycle_step": None, "n_rejected": None, "all_rejected": None, "p_exec": None,
-              "horizon": h, "horizon_s": h * info.dt, "field_max": None, "n_tubes": 0}
+              "horizon": h, "horizon_s": h * info.dt, "field_max": None, "n_tubes": 0, "nav_mode": snap.nav_mode}
+    if opts.on("global_plan") and snap.global_plan is not None and len(snap.global_plan) > 1:
+        nodes["/nav/global_plan"] = _lines(g.polyline_segments(np.asarray(snap.global_plan, dtype=np.float64)),
+                                           Z["global_plan"], COLORS["global_plan"], 2.0)
 
     if cyc is not None:
         status.update(cycle_step=cyc.step, n_rejected=int(np.sum(cyc.rejected)), all_rejected=bool(cyc.all_rejected),

@@ -57,7 +57,9 @@ def inflation_cost(dist_m: np.ndarray, inscribed_radius: float, cost_scaling_fac
     """InflationLayer::computeCost, vectorised: distance [m] to the nearest lethal cell -> uint8."""
     d = np.asarray(dist_m, dtype=float)
     factor = np.exp(-cost_scaling_factor * (d - inscribed_radius))
-    cost = np.where(d <= inflation_radius, np.floor((INSCRIBED - 1) * factor), 0.0)
+    # Nav2 inflates out to ceil(inflation_radius / resolution) cells: the cell exactly at the
+    # radius is in, whatever the float rounding of cells x resolution
+    cost = np.where(d <= inflation_radius + 1e-9, np.floor((INSCRIBED - 1) * factor), 0.0)
     cost = np.where(d <= inscribed_radius, INSCRIBED, cost)
     return np.where(d == 0, LETHAL, cost).astype(np.uint8)
 

@@ -42,6 +42,7 @@ from ducct.navigation.planner import NavfnPlanner, PlannerConfig
 # nav2_msgs action error codes by name (the values differ per action; only names are compared)
 CONTROLLER_RECOVERY_CODES = {"unknown", "patience_exceeded", "failed_to_make_progress", "no_valid_control"}
 PLANNER_RECOVERY_CODES = {"unknown", "no_valid_path", "timeout"}
+PLAN_LOG_STRIDE = 4  # navigator.npz keeps every 4th plan point (NavFn's are half a cell apart: 0.1 m)
 
 
 @dataclass
@@ -98,6 +99,7 @@ class Navigator:
         self.goal_checker = GoalChecker(cs.xy_goal_tolerance, cs.yaw_goal_tolerance, cs.stateful)
         self.codes = {"follow_path": "none", "compute_path": "none"}
         self.path: np.ndarray | None = None
+        self.plans: list[tuple[float, np.ndarray]] = []  # (t, plan every PLAN_LOG_STRIDE-th point) for the log
         self.events: list[dict] = []
         self.step_events: list[str] = []
         self.result: str | None = None
@@ -162,6 +164,12 @@ class Navigator:
                 self.event("navigate", 0.0, t, self.result)
         return self.cmd
 
+    def plan_log(self) -> dict[str, np.ndarray]:
+        """navigator.npz: plan_t (P,) replan times, plan_len (P,) points per plan, plan_xy (sum, 2)."""
+        return {"plan_t": np.array([t for t, _ in self.plans], dtype=float),
+                "plan_len": np.array([len(p) for _, p in self.plans], dtype=np.int64),
+                "plan_xy": np.concatenate([p for _, p in self.plans]) if self.plans else np.zeros((0, 2), np.float32)}
+
     def summary(self) -> dict:
         """Counts for episode.json: replans, FollowPath failures by reason, recoveries by kind."""
         ev = self.events
@@ -203,6 +211,7 @@ class ComputePathToPose(Node):
             return Status.FAILURE
         nav.codes["compute_path"] = "none"
         nav.path = path
+        nav.plans.append((t, np.concatenate((path[::PLAN_LOG_STRIDE], path[-1:])).astype(np.float32)))
         nav.controller.set_path(path)
         nav.goal_checker.reset()
         nav.event("compute_path", t, t, "success")
@@ -229,6 +238,8 @@ class FollowPath(Node):
             self.started, self.t_start, self.last_valid = True, t, t
             nav.progress.reset()
             nav.controller.reset()
+            if nav.record is not None:  # one controller cycle per control step: a FollowPath restarted
+                return Status.RUNNING   # after a failure this step cycles from the next step on
         if nav.goal_checker.reached(ctx.belief.mean, nav.goal):
             return self._finish(t, Status.SUCCESS, "none")
         if not nav.progress.check(t, ctx.odom_pose):

@@ -235,6 +235,7 @@ class Episode:
             self.consistency.save(self.out_dir)
             if self.cycles is not None:
                 self.cycles.save(self.out_dir / "record.npz", run_id)
+            np.savez_compressed(self.out_dir / "navigator.npz", **self.navigator.plan_log())  # the global plans
         summary = self.summary()
         if extra:
             summary.update(extra)

@@ -55,5 +55,5 @@ def test_rows_hand_checked(rows):
 
 def test_ranges_unroll_loops_over_key_tuples():
     assert configdoc.ranges(EpisodeConfig) == {"time_limit_s": ["> 0"], "goal_radius": ["> 0"],
-                                               "sf_sample_hz": ["> 0"], "follow_path_attempts": [">= 1"]}
+                                               "sf_sample_hz": ["> 0"]}
     assert configdoc.ranges(LogConfig) == {"record_every": [">= 1"], "n_rollouts": [">= 1"]}

@@ -68,9 +68,6 @@ def test_empty_corridor_reaches_the_goal():
     assert abs(ep.world.truth.robot_pose[1] - 3.0) < 0.2  # on the centre line
 
 
-@pytest.mark.xfail(strict=True, reason="Nav2's PathFollow pulls the rollout ends to the first unblocked plan point "
-                   "just past the pedestrian; with a fixed global plan (Nav2 would replan around a static obstacle) "
-                   "the robot stops 1.3 m before it, a local minimum (measured: x stays at 10.9 m for 10 s)")
 def test_static_pedestrian_on_centre_line_is_passed_without_contact():
     cfg = _cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
                 "episode.time_limit_s=40",
@@ -101,47 +98,57 @@ def test_a_crashing_run_is_recorded_as_failed(tmp_path):
     assert "RuntimeError: injected crash" in (run / "error.txt").read_text()
 
 
+BLOCKED = ["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
+           "episode.time_limit_s=5",
+           "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 0.0}]"]
+
+
 def test_all_rollouts_in_collision_stop_and_abort_after_the_failure_tolerance():
     # a standing pedestrian 0.55 m ahead of the robot (no contact: 0.2 + 0.25 m bodies), well inside
     # the 0.8 m lethal zone even with the detection noise (std 0.05 m),
     # from the first rollout step on, so every rollout collides (Nav2's fail_flag); each
     # cycle resets + retries once (retry_attempt_limit 1), then brakes (from rest: zero).
-    # 0.3 s tolerance at dt 0.05: the 7th consecutive failed cycle (0.35 s > 0.3 s) aborts
-    # FollowPath; with follow_path_attempts 1 that ends the navigation (the navigator's retries
-    # are tested below).
-    cfg = _cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
-                "episode.time_limit_s=5", "episode.follow_path_attempts=1",
-                "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 0.0}]"])
+    # FollowPath starts at t = 0 (the controller server's last valid command time); 0.3 s
+    # tolerance at dt 0.05: the cycle at t = 0.35 s (the 8th) is past it: PatienceExceeded.
+    # Without the tree's retries that ends the navigation (the retries are tested below).
+    cfg = _cfg(BLOCKED + ["navigator.navigate_retries=0", "navigator.follow_path_retries=0"])
     ep = Episode(cfg)
     while not ep.done:
         ep.step()
     summary = ep.summary()
-    assert summary["outcome"] == "aborted" and summary["success"] is False
-    assert summary["n_steps"] == 7 and summary["n_failed_cycles"] == 7 and summary["n_retries"] == 7
-    assert all(r["failed"] and r["retries"] == 1 and r["v_cmd"] == 0.0 for r in ep.rows)
-    # SF: sf sums every step's sf_step; sf_1hz only the 1 Hz ticks (t = 0.05 s only, in 0.35 s)
+    assert summary["outcome"] == "aborted" and summary["success"] is False and summary["nav_result"] == "failed"
+    assert summary["n_steps"] == 8 and summary["n_failed_cycles"] == 8 and summary["n_retries"] == 8
+    assert summary["n_follow_path_patience_exceeded"] == 1 and summary["n_recoveries"] == 0
+    assert all(r["failed"] and r["retries"] == 1 and r["v_cmd"] == 0.0 and r["nav_mode"] == "follow_path"
+               for r in ep.rows)
+    assert ep.rows[-1]["nav_events"] == "follow_path:failure(patience_exceeded);navigate:failure"
+    # SF: sf sums every step's sf_step; sf_1hz only the 1 Hz ticks (t = 0.05 s only, in 0.4 s)
     sf_step = [r["sf_step"] for r in ep.rows]
     assert min(sf_step) > 0.0
     assert summary["sf"] == pytest.approx(sum(sf_step)) and summary["sf_1hz"] == pytest.approx(sf_step[0])
 
 
-def test_the_navigator_retries_follow_path_until_its_attempts_are_spent():
-    """Nav2's default navigator retries an aborted FollowPath. The blocked scene above aborts
-    the controller every 7 failed cycles (the streak restarts after each abort): with 2
-    attempts the navigation fails at the 2nd abort, 14 cycles in; with 3 the third attempt
-    finds a way out (a reversing rollout clears the lethal zone) and the episode goes on."""
-    base = ["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
-            "episode.time_limit_s=5",
-            "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 0.0}]"]
-    out = {}
-    for attempts in (2, 3):
-        ep = Episode(_cfg(base + [f"episode.follow_path_attempts={attempts}"]))
-        while not ep.done:
-            ep.step()
-        out[attempts] = ep.summary()
-    assert out[2]["outcome"] == "aborted" and out[2]["n_controller_aborts"] == 2
-    assert out[2]["n_steps"] == 14 and out[2]["n_failed_cycles"] == 14
-    assert out[3]["outcome"] == "timeout" and out[3]["n_controller_aborts"] == 2 and out[3]["n_steps"] == 100
+def test_the_navigator_retries_follow_path_then_recovers():
+    """Nav2's tree: FollowPath's RecoveryNode(1) clears the local costmap and restarts it (its
+    first cycle one step later, at t = 0.40 s: the tolerance runs from the restart at 0.35 s,
+    so it fails again at 0.70 s); that fails the pipeline, and with navigate_retries 0 the
+    navigation, 15 steps in. With bringup's 6 retries the RoundRobin's first recovery (clear
+    both costmaps) runs at once, the tree replans and FollowPath starts a third time."""
+    short = Episode(_cfg(BLOCKED + ["navigator.navigate_retries=0"]))
+    while not short.done:
+        short.step()
+    s = short.summary()
+    assert s["outcome"] == "aborted" and s["n_steps"] == 15 and s["n_follow_path_failures"] == 2
+    assert [r["t"] for r in short.rows if "follow_path:failure" in r["nav_events"]] == pytest.approx([0.35, 0.70])
+    ep = Episode(_cfg(BLOCKED + ["episode.time_limit_s=1.0"]))
+    while not ep.done:
+        ep.step()
+    events = [r["nav_events"] for r in ep.rows]
+    assert events[7] == "follow_path:failure(patience_exceeded);clear_local:success(context)"
+    assert events[14] == ("follow_path:failure(patience_exceeded);clear_local:success(subtree);"
+                          "clear_global:success(subtree);compute_path:success")
+    summary = ep.summary()
+    assert summary["outcome"] == "timeout" and summary["nav_result"] == "running" and summary["n_recoveries"] == 1
 
 
 def test_progress_lines_for_a_pipe(capsys):

@@ -176,3 +176,17 @@ def test_the_belief_outline_is_drawn_above_the_robot_glyph():
     from viewer.scene import Z
 
     assert Z["est_cov"] > Z["robot"]
+
+
+def test_global_plan_in_force_and_the_active_recovery(run_data):
+    from viewer.app import status_line
+
+    opts = ViewOptions()
+    early, late = run_data.snapshot(10), run_data.snapshot(45)  # t = 0.5 s, 2.25 s (dt 0.05)
+    assert len(early.global_plan) == 10 and len(late.global_plan) == 7  # the plans made at t = 0 and 1.0 s
+    seg = build_frame(late, run_data.info, opts).nodes["/nav/global_plan"].points
+    assert seg.shape == (6, 2, 3) and seg[:, :, 1].max() == pytest.approx(3.5)
+    assert "navigator: SPIN" in status_line(build_frame(late, run_data.info, opts).status)
+    assert "navigator" not in status_line(build_frame(early, run_data.info, opts).status)
+    hidden = ViewOptions(layers={k: k != "global_plan" for k in LAYERS})
+    assert build_frame(late, run_data.info, hidden).nodes["/nav/global_plan"] is None

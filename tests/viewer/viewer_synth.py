@@ -135,6 +135,13 @@ def write_synthetic_run(run_dir: str | Path, n_steps: int = 120, n_peds: int = 6
         rows.append(row)
 
     steps = pd.DataFrame(rows)
+    # the navigator: a spin from step 40 to 49, and two global plans (t = 0: the centre line;
+    # t = 1.0 s: bent 0.5 m to the left around x = 20), as Episode.save writes them
+    steps["nav_mode"] = np.where((steps.index >= 40) & (steps.index < 50), "spin", "follow_path")
+    plan0 = np.stack((np.linspace(2.0, 38.0, 10), np.full(10, 3.0)), axis=1)
+    plan1 = np.stack((np.linspace(2.0, 38.0, 7), 3.0 + 0.5 * (np.abs(np.linspace(-1, 1, 7)) < 0.5)), axis=1)
+    np.savez_compressed(run_dir / "navigator.npz", plan_t=np.array([0.0, 1.0]), plan_len=np.array([10, 7]),
+                        plan_xy=np.concatenate((plan0, plan1)).astype(np.float32))
     write_parquet(run_dir / "steps.parquet", steps, run_id)
     log.save(run_dir / "record.npz", run_id)
     (run_dir / ".hydra" / "config.yaml").write_text(

@@ -15,7 +15,10 @@ failed``):
   the first failed cycle and how many of the ``lookback_s`` before it were all-rejected
   (a robot the fallback drove into a wall's lethal zone shows y near a wall and a high
   count);
-- ``x_end``, ``y_end`` [m]: the final position.
+- ``x_end``, ``y_end`` [m]: the final position;
+- from ``episode.json``, the navigator's outcome and counts (``NAV_COLUMNS``): replans,
+  FollowPath failures by reason, the recoveries the behaviour tree ran (Spin / Wait /
+  BackUp, and how many stopped on a collision ahead) and the time spent in them.
 """
 
 from __future__ import annotations
@@ -26,6 +29,10 @@ import numpy as np
 import pandas as pd
 
 STEP_COLUMNS = ["t", "x", "y", "v", "min_dist", "all_rejected", "failed"]
+# the navigator's counts from episode.json (ducct/navigation/navigator.py: Navigator.summary)
+NAV_COLUMNS = ("nav_result", "n_replans", "n_replan_failures", "n_follow_path_failures",
+               "n_follow_path_patience_exceeded", "n_follow_path_failed_to_make_progress", "n_recoveries",
+               "n_spin", "n_wait", "n_backup", "n_spin_collision_ahead", "n_backup_collision_ahead", "recovery_s")
 
 
 def runs_of(mask: np.ndarray) -> np.ndarray:
@@ -68,7 +75,7 @@ def streak_table(summary: pd.DataFrame, corrupt: list | None = None) -> pd.DataF
 
     rows = []
     keys = [c for c in ("scenario", "controller", "loc_setup", "pred_setup", "online_setup", "seed", "outcome",
-                        "td_s", "n_controller_aborts", "run_dir") if c in summary]
+                        "td_s", *NAV_COLUMNS, "run_dir") if c in summary]
     for _, r in summary[summary["status"].isin(("success", "timeout", "aborted"))].iterrows():
         path = Path(r["run_dir"]) / "steps.parquet"
         try:
