@@ -26,16 +26,16 @@ class BehaviorConfig:
     [rad/s^2]; spin_dist [rad], backup_dist [m], backup_speed [m/s], wait_duration [s];
     time_allowance [s] (the Spin / BackUp BT nodes' default)."""
 
-    cycle_frequency: float = 10.0
-    simulate_ahead_time: float = 2.0
-    max_rotational_vel: float = 1.0
-    min_rotational_vel: float = 0.4
-    rotational_acc_lim: float = 3.2
-    spin_dist: float = 1.57
-    backup_dist: float = 0.30
-    backup_speed: float = 0.15
-    wait_duration: float = 5.0
-    time_allowance: float = 10.0
+    cycle_frequency: float = 10.0  # behaviour server: a new command this often [Hz]
+    simulate_ahead_time: float = 2.0  # Spin / BackUp collision check looks this far ahead [s]
+    max_rotational_vel: float = 1.0  # Spin's speed cap [rad/s]
+    min_rotational_vel: float = 0.4  # Spin's speed floor [rad/s]
+    rotational_acc_lim: float = 3.2  # Spin's deceleration profile sqrt(2 a remaining) [rad/s^2]
+    spin_dist: float = 1.57  # the BT's Spin: angle to turn [rad]
+    backup_dist: float = 0.30  # the BT's BackUp: distance to drive back [m]
+    backup_speed: float = 0.15  # the BT's BackUp: speed [m/s]
+    wait_duration: float = 5.0  # the BT's Wait [s]
+    time_allowance: float = 10.0  # Spin / BackUp fail (timeout) after this long [s]
 
     def __post_init__(self):
         for key in ("cycle_frequency", "simulate_ahead_time", "max_rotational_vel", "min_rotational_vel",

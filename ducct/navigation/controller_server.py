@@ -17,11 +17,11 @@ class ControllerServerConfig:
     [m] and movement_time_allowance [s]; general_goal_checker xy_goal_tolerance [m],
     yaw_goal_tolerance [rad], stateful. (failure_tolerance is controller.failure_tolerance_s.)"""
 
-    required_movement_radius: float = 0.5
-    movement_time_allowance: float = 10.0
-    xy_goal_tolerance: float = 0.25
-    yaw_goal_tolerance: float = 0.25
-    stateful: bool = True
+    required_movement_radius: float = 0.5  # progress checker: the robot must leave this radius [m]
+    movement_time_allowance: float = 10.0  # progress checker: ... within this long, else FollowPath fails [s]
+    xy_goal_tolerance: float = 0.25  # goal checker: believed position this close to the goal [m]
+    yaw_goal_tolerance: float = 0.25  # goal checker: believed yaw this close to the goal's [rad]
+    stateful: bool = True  # goal checker: once the position is in, only the yaw is checked
 
     def __post_init__(self):
         for key in ("required_movement_radius", "movement_time_allowance", "xy_goal_tolerance", "yaw_goal_tolerance"):

@@ -37,13 +37,13 @@ class CostmapConfig:
     cost_scaling_factor [1/m], update_frequency [Hz], the scan source's
     obstacle_max_range and raytrace_max_range [m]."""
 
-    resolution: float = 0.05
-    robot_radius: float = 0.22
-    inflation_radius: float = 0.7
-    cost_scaling_factor: float = 3.0
-    update_frequency: float = 1.0
-    obstacle_max_range: float = 2.5
-    raytrace_max_range: float = 3.0
+    resolution: float = 0.05  # global costmap cell size [m]
+    robot_radius: float = 0.22  # the circular robot's radius, the inscribed radius of the inflation [m]
+    inflation_radius: float = 0.7  # inflation layer: cost falls to 0 beyond this distance from a lethal cell [m]
+    cost_scaling_factor: float = 3.0  # inflation layer: exp(-factor (d - inscribed)) [1/m]
+    update_frequency: float = 1.0  # global costmap updates (scan into the obstacle layer, re-inflation) [Hz]
+    obstacle_max_range: float = 2.5  # scan hits farther than this are not marked [m]
+    raytrace_max_range: float = 3.0  # beams clear the cells they cross up to this range [m]
 
     def __post_init__(self):
         for key in ("resolution", "robot_radius", "inflation_radius", "cost_scaling_factor", "update_frequency",

@@ -52,10 +52,10 @@ class NavigatorConfig:
     (bringup's tree: 6, 1, 1); costmap / planner / behavior / controller_server: their
     nav2_bringup sections."""
 
-    replan_hz: float = 1.0
-    navigate_retries: int = 6
-    follow_path_retries: int = 1
-    compute_path_retries: int = 1
+    replan_hz: float = 1.0  # RateController around ComputePathToPose [Hz]
+    navigate_retries: int = 6  # NavigateRecovery's number_of_retries (the RoundRobin recoveries)
+    follow_path_retries: int = 1  # FollowPath's RecoveryNode (clear the local costmap, retry)
+    compute_path_retries: int = 1  # ComputePathToPose's RecoveryNode (clear the global costmap, retry)
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     behavior: BehaviorConfig = field(default_factory=BehaviorConfig)

@@ -31,8 +31,8 @@ class PlannerConfig:
     """nav2_bringup ``planner_server.GridBased`` (NavfnPlanner): tolerance [m]; use_astar:
     A* with the admissible heuristic COST_NEUTRAL x Euclidean cell distance (bringup: false)."""
 
-    tolerance: float = 0.5
-    use_astar: bool = False
+    tolerance: float = 0.5  # NavFn: an unreachable goal is replaced by the nearest reachable cell this close [m]
+    use_astar: bool = False  # NavFn: A* order instead of Dijkstra (bringup: false)
 
     def __post_init__(self):
         if not self.tolerance >= 0:

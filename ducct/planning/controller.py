@@ -34,7 +34,8 @@ class ControllerConfig:
     belief, DUCCT); ``failure_tolerance_s``: Nav2
     controller server's ``failure_tolerance`` (nav2_bringup's 0.3 s; -1 = never abort): how
     long consecutive failed cycles (every rollout in collision, see ``Controller.step``)
-    may last before the episode ends as ``aborted``; ``compile``: run the critic kernels
+    may last before FollowPath fails (the navigator's behaviour tree, ducct/navigation,
+    then recovers or ends the navigation as ``aborted``); ``compile``: run the critic kernels
     that measurably gain from it (costmap, path align) through torch.compile
     (``ducct.planning.kernels``: faster cycles after a one-off compile per process, the
     same results to float rounding)."""
