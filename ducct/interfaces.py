@@ -155,6 +155,38 @@ class OnlineCalibrator(Protocol):
 
 
 @runtime_checkable
+class Navigator(Protocol):
+    """What drives the controller inside an episode (ours: Nav2's BT navigator, ducct/navigation).
+
+    CONTEXT: corridor (CorridorMap), goal ((2,) or (3,) pose), controller (the episode's
+    Controller, which the navigator calls and re-plans for through ``set_path``),
+    failure_tolerance_s (controller_server's, [s]).
+
+    ``tick(t, belief, frame, inp) -> (2,) command [v m/s, w rad/s]``, once per control step:
+    after it, ``record`` is the controller's CycleRecord of this step or None (a recovery or
+    the end commanded: the episode then runs the controller for the log only),
+    ``controller_ms`` that cycle's wall time [ms], ``mode`` who commanded ("follow_path",
+    "spin", "wait", "backup", "none"), ``step_events`` this step's finished actions as
+    "kind:outcome(reason)" strings, ``plan_ms`` / ``costmap_ms`` the planner's and the
+    global costmap's time this step [ms], and ``result`` None while navigating, then
+    "succeeded" or "failed" (the episode ends as aborted). ``plan_log()``: the global plans
+    for navigator.npz (sim/harness/runfolder.py NAVIGATOR_ARRAYS_DOC); ``summary()``: keys for
+    episode.json."""
+
+    record: CycleRecord | None
+    result: str | None
+
+    def tick(self, t: float, belief: PoseBelief, frame, inp: PlannerInput) -> np.ndarray:
+        ...
+
+    def plan_log(self) -> dict[str, np.ndarray]:
+        ...
+
+    def summary(self) -> dict:
+        ...
+
+
+@runtime_checkable
 class EpisodeHook(Protocol):
     """Called by the episode loop once per step (the live viewer is one).
 
@@ -193,4 +225,5 @@ ROLE_METHODS: dict[type, tuple[str, ...]] = {
     Predictor: ("predict", "set_cov_scale"),
     Controller: ("step", "reset", "set_risk_threshold"),
     OnlineCalibrator: ("before_prediction", "after_prediction", "row", "summary"),
+    Navigator: ("tick", "plan_log", "summary"),
 }

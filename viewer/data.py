@@ -86,6 +86,8 @@ class Snapshot:
     p_hat: float = float("nan")
     c_t: bool = False
     min_dist: float = float("inf")
+    global_plan: np.ndarray | None = None  # (M, 2) the navigator's plan in force (navigator.npz)
+    nav_mode: str = ""  # what commanded the step: follow_path, spin, wait, backup (steps' nav_mode)
 
 
 @dataclass
@@ -200,6 +202,8 @@ class RunData:
                         if c.startswith("p_hat_h") and c[7:].isdigit()}
         self.c_t = _col(steps, "c_t", False).astype(bool)
         self.min_dist = _col(steps, "min_dist", np.inf)
+        self.nav_mode = _col(steps, "nav_mode", "")
+        self.plans = runfolder.read_plans(self.run_dir)  # [(t, (M, 2))], possibly empty
 
     @property
     def n_peds(self) -> int:
@@ -253,7 +257,14 @@ class RunData:
             p_hat=float(self.p_hat[step]),
             c_t=bool(self.c_t[step]),
             min_dist=float(self.min_dist[step]),
+            global_plan=self.plan_at(float(self.t[step])),
+            nav_mode=str(self.nav_mode[step]),
         )
+
+    def plan_at(self, t: float) -> np.ndarray | None:
+        """The latest plan made at or before ``t`` (None before the first, or without navigator.npz)."""
+        i = int(np.searchsorted([p[0] for p in self.plans], t + 1e-9, side="right")) - 1
+        return self.plans[i][1] if i >= 0 else None
 
 
 def _col(steps, name: str, default):

@@ -35,7 +35,8 @@ class ControllerConfig:
     belief, DUCCT); ``failure_tolerance_s``: Nav2
     controller server's ``failure_tolerance`` (nav2_bringup's 0.3 s; -1 = never abort): how
     long consecutive failed cycles (every rollout in collision, see ``Controller.step``)
-    may last before the episode ends as ``aborted``; ``compile``: run the critic kernels
+    may last before FollowPath fails (the navigator's behaviour tree, ducct/navigation,
+    then recovers or ends the navigation as ``aborted``); ``compile``: run the critic kernels
     that measurably gain from it (costmap, path align) through torch.compile
     (``ducct.planning.kernels``: faster cycles after a one-off compile per process, the
     same results to float rounding)."""
@@ -82,7 +83,8 @@ class Controller:
             generator = torch.Generator(device=self.device).manual_seed(0)
         self.mppi = Mppi(cfg.mppi, self.device, generator)
         self.goal = torch.as_tensor(np.asarray(goal, dtype=np.float32)[:2], device=self.device)
-        self.goal_yaw = goal_heading(goal, path)
+        self.goal_xy = np.asarray(goal, dtype=np.float64)
+        self.set_path(path)
         walls = torch.as_tensor(np.asarray(corridor.walls, dtype=np.float32), device=self.device)
         self.critics = []
         for name, params in cfg.critics.items():
@@ -106,6 +108,14 @@ class Controller:
 
     def reset(self) -> None:
         self.mppi.reset()
+
+    def set_path(self, path) -> None:
+        """A new global plan (P, 2) (the navigator replans at 1 Hz; Nav2's setPlan): from
+        the next cycle on the path critics follow it, a point every cfg.path.resolution m."""
+        self.plan = PlanHandler(densify(torch.as_tensor(np.asarray(path, dtype=np.float32), device=self.device),
+                                        self.cfg.path.resolution), self.cfg.path,
+                                self.cfg.risk.l_robot + self.cfg.risk.l_person)
+        self.goal_yaw = goal_heading(self.goal_xy, path)  # GoalAngleCritic's target (the plan's end heading)
 
     def set_risk_threshold(self, threshold: float) -> None:
         """Set the chance-constraint rejection threshold 1 - sigma (online CDT, issue 14)."""

@@ -47,10 +47,12 @@ class Episode:
         self.device = torch.device(cfg.device)
         gen = torch.Generator(device=self.device).manual_seed(int(cfg.seed))
         self.goal = np.asarray(cfg.world.goal, float)[:2]
-        # the components, from the config's _target_s (online: issue 14's tube ACI + CDT, or None)
+        # the components, from the config's _target_s (online: issue 14's tube ACI + CDT, or None);
+        # the navigator wraps the controller: its first plan replaces the controller's placeholder path
         self.stack: Stack = build_stack(cfg, self.world, self.device, np.random.default_rng(seeds[1]), gen)
         self.localizer, self.tracker, self.predictor = self.stack.localizer, self.stack.tracker, self.stack.predictor
         self.controller, self.online = self.stack.controller, self.stack.online
+        self.navigator = self.stack.navigator
         self.consistency = ConsistencyAccumulator(cfg.prediction.T, cfg.prediction.dt)
         self.guard = StackGuard(cfg.prediction.T, cfg.prediction.dt, cfg.prediction.max_speed)
         self.l_combined = cfg.evaluation.l_combined  # the label: the evaluation's, not the controller's footprint
@@ -61,9 +63,7 @@ class Episode:
         self.next_sf_t = 0.0
         self.success = False
         self.false_arrival = False  # believed arrived, truly outside the goal region (evaluation.py)
-        self.aborted = False  # the navigation failed: episode.follow_path_attempts controller aborts
-        self.n_aborts = 0  # controller aborts (Nav2 FollowPath: failed cycles beyond failure_tolerance_s)
-        self.n_failing = 0  # consecutive failed cycles
+        self.aborted = False  # the navigator's behaviour tree failed (its recoveries spent)
         self.done = False
         self.step_index = 0
 
@@ -98,9 +98,16 @@ class Episode:
         self.consistency.add(truth_now, belief, tube)
         det = frame.detections
         obstacles = float32_tensor(np.reshape(det.positions, (-1, 2)), self.device)
-        t_ctrl = time.perf_counter()
-        u, record = self.controller.step(PlannerInput(belief, obstacles, tube if cfg.controller.use_risk else None))
-        ctrl_ms = (time.perf_counter() - t_ctrl) * 1e3
+        inp = PlannerInput(belief, obstacles, tube if cfg.controller.use_risk else None)
+        nav = self.navigator
+        t_nav = time.perf_counter()
+        u = nav.tick(frame.odometry.t, belief, frame, inp)
+        nav_ms = (time.perf_counter() - t_nav) * 1e3 - nav.controller_ms  # the navigator's own time
+        record, ctrl_ms = nav.record, nav.controller_ms
+        if record is None:  # a recovery (or the end) commanded: the controller runs for the log only
+            t_ctrl = time.perf_counter()
+            _, record = self.controller.step(inp)
+            ctrl_ms = (time.perf_counter() - t_ctrl) * 1e3
         self.frame = world.step(u)
         truth = world.truth
 
@@ -130,6 +137,9 @@ class Episode:
             "all_rejected": record.all_rejected, "failed": record.failed, "retries": record.retries,
             "n_nonfinite_inputs": self.guard.n_flagged, "n_nonfinite_rollouts": record.n_nonfinite_rollouts,
             "n_warm_start_resets": int(record.warm_start_reset), "sf_step": sf_step,
+            # the navigator: who commanded, this step's finished BT actions ("kind:outcome(reason)"; ...)
+            "nav_mode": nav.mode, "nav_events": ";".join(nav.step_events), "nav_ms": nav_ms,
+            "nav_plan_ms": nav.plan_ms, "nav_costmap_ms": nav.costmap_ms,
         }
         # weighted per-horizon executed risk (NaN without risk or beyond T) and critic costs:
         # one (rows, K) product summed along K (each row's sum is bitwise the 1-D sum's)
@@ -158,14 +168,7 @@ class Episode:
             self.cycles.add_cycle(self.step_index, record, tube)
         self.step_index += 1
         self.success = bool(np.linalg.norm(truth.robot_pose[:2] - self.goal) < cfg.episode.goal_radius)
-        self.n_failing = self.n_failing + 1 if record.failed else 0
-        tol = cfg.controller.failure_tolerance_s  # Nav2: the controller aborts once failing for longer than it
-        if not self.success and tol >= 0 and self.n_failing * cfg.world.dt > tol + 1e-9:
-            # the navigator retries FollowPath (its recovery actions are not simulated: the
-            # robot has braked, the controller starts again from a zero warm start)
-            self.n_aborts += 1
-            self.n_failing = 0
-        self.aborted = self.n_aborts >= cfg.episode.follow_path_attempts
+        self.aborted = nav.result == "failed"
         self.false_arrival = not self.success and evaluation.believed_arrival(belief.mean, self.goal, cfg.evaluation)
         self.done = self.success or self.false_arrival or self.aborted or truth.t >= cfg.episode.time_limit_s - 1e-9
         self.last_record, self.last_tube = record, tube
@@ -193,9 +196,12 @@ class Episode:
             "localization_ms_median": float(steps["localization_ms"].median()),
             "prediction_ms_median": float(steps["prediction_ms"].median()),
             "n_all_rejected": int(steps["all_rejected"].sum()),
-            "n_failed_cycles": int(steps["failed"].sum()),
-            "n_controller_aborts": self.n_aborts,
-            "n_retries": int(steps["retries"].sum()),
+            "n_failed_cycles": int((steps["failed"] & (steps["nav_mode"] == "follow_path")).sum()),
+            "n_retries": int(steps["retries"].where(steps["nav_mode"] == "follow_path", 0).sum()),
+            **self.navigator.summary(),
+            "nav_ms_median": float(steps["nav_ms"].median()),
+            "nav_ms_p95": float(steps["nav_ms"].quantile(0.95)),
+            "nav_plan_ms_median": float(steps.loc[steps["nav_plan_ms"] > 0, "nav_plan_ms"].median()),
             **{k: int(steps[k].sum()) for k in ("n_nonfinite_inputs", "n_nonfinite_rollouts", "n_warm_start_resets")},
             "nonfinite_inputs_by_channel": dict(self.guard.totals),
         }
@@ -215,6 +221,7 @@ class Episode:
             runfolder.write_nees(self.out_dir, self.consistency.samples())
             if self.cycles is not None:
                 runfolder.write_record(self.out_dir, self.cycles.arrays(), run_id)
+            runfolder.write_navigator(self.out_dir, self.navigator.plan_log())  # the global plans
         summary = self.summary()
         if extra:
             summary.update(extra)

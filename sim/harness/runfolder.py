@@ -15,6 +15,7 @@ Files:
 - ``steps.parquet`` (:data:`STEPS`): one row per control step, :data:`STEP_COLUMNS_DOC`.
 - ``nees.parquet`` (:data:`NEES`): one row per NEES sample, :data:`NEES_COLUMNS_DOC`.
 - ``record.npz`` (:data:`RECORD`): what the viewer replays, :data:`RECORD_ARRAYS_DOC`.
+- ``navigator.npz`` (:data:`NAVIGATOR`): the navigator's global plans, :data:`NAVIGATOR_ARRAYS_DOC`.
 - ``.hydra/config.yaml`` (:data:`HYDRA_CONFIG`): the composed config (written by Hydra).
 """
 
@@ -32,8 +33,9 @@ import pandas as pd
 from sim.harness.evaluation import OUTCOMES as EVALUATION_OUTCOMES
 
 EPISODE, STEPS, NEES, RECORD, ERROR = "episode.json", "steps.parquet", "nees.parquet", "record.npz", "error.txt"
+NAVIGATOR = "navigator.npz"
 HYDRA_CONFIG = ".hydra/config.yaml"
-RUN_FILES = (EPISODE, STEPS, NEES, RECORD, ERROR)  # what a rerun into the same folder removes first
+RUN_FILES = (EPISODE, STEPS, NEES, RECORD, NAVIGATOR, ERROR)  # what a rerun into the same folder removes first
 COMPLETE = EVALUATION_OUTCOMES  # navigation outcomes (sim/harness/evaluation.py decides which)
 OUTCOMES = (*COMPLETE, "failed")  # failed: the run crashed
 
@@ -95,6 +97,10 @@ robot_tube_mean (C, T+1, 3), robot_tube_cov (C, T+1, 3, 3) (NaN without a tube);
 (-1: none), tube_mean (C, P, T, 2), tube_cov (C, P, T, 2, 2): the pedestrian tubes the planner used,
 NaN-padded to the scenario's P; critic_names (n,), critic_costs (C, n, R); p_exec (C,);
 all_rejected (C,); run_id. Poses in the map frame [m, m, rad].
+"""
+NAVIGATOR_ARRAYS_DOC = """
+plan_t (P,) [s] the times of the P global plans; plan_len (P,) points in each; plan_xy (sum plan_len, 2)
+[m] their points, concatenated (every few of the planner's points, map frame).
 """
 STEP_ARRAYS = ("step_t", "robot_pose", "est_pose", "est_cov", "ped_ids", "ped_pos")
 CYCLE_ARRAYS = ("cycle_step", "rollouts", "weights", "rejected", "risk", "nominal", "robot_tube_mean",
@@ -199,6 +205,25 @@ def write_nees(run_dir: Path, samples: pd.DataFrame) -> None:
 def write_record(run_dir: Path, arrays: dict[str, np.ndarray], rid: str | None) -> None:
     """record.npz (:data:`RECORD_ARRAYS_DOC`), compressed, atomically."""
     write_npz(Path(run_dir) / RECORD, arrays, rid)
+
+
+def write_navigator(run_dir: Path, arrays: dict[str, np.ndarray]) -> None:
+    """navigator.npz (:data:`NAVIGATOR_ARRAYS_DOC`), compressed, atomically."""
+    write_npz(Path(run_dir) / NAVIGATOR, arrays)
+
+
+def read_plans(run_dir: Path) -> list[tuple[float, np.ndarray]]:
+    """The global plans of navigator.npz as [(t, (M, 2))], empty without the file."""
+    path = Path(run_dir) / NAVIGATOR
+    if not path.exists():
+        return []
+    try:
+        with np.load(path) as z:
+            ends = np.cumsum(z["plan_len"])
+            return [(float(t), z["plan_xy"][e - n:e].astype(float))
+                    for t, n, e in zip(z["plan_t"], z["plan_len"], ends)]
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        raise ValueError(f"{path}: unreadable ({_short(exc)})") from None
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray], rid: str | None = None) -> None:

@@ -13,19 +13,19 @@ built (``sim.harness.schema.to_config``), before anything runs.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import torch
 from hydra.utils import instantiate
 
-from ducct.interfaces import Controller, EpisodeHook, Localizer, OnlineCalibrator, Predictor, Tracker
+from ducct.interfaces import Controller, EpisodeHook, Localizer, Navigator, OnlineCalibrator, Predictor, Tracker
 from ducct.messages import PoseBelief
 from sim.harness.schema import COMPONENTS, Config, component_cfg, constructor_kwargs
 
 
 def corridor_path(start, goal, n: int = 2) -> np.ndarray:
-    """The global plan: the straight centre line from start to goal, (n, 2)."""
+    """The straight line from start to goal, (n, 2): the controller's path until the
+    navigator's first plan replaces it (before the first cycle), and ``ducct-bench``'s plan."""
     return np.linspace(np.asarray(start[:2], float), np.asarray(goal[:2], float), n)
 
 
@@ -43,15 +43,15 @@ class GroundTruthLocalizer:
 @dataclass
 class Stack:
     """The components of one episode (ducct/interfaces.py). ``online`` is None without
-    online calibration. ``navigator``: the place for a Nav2-like navigator that wraps the
-    controller (ducct/navigation/, issue 29); None: the controller follows the fixed plan."""
+    online calibration; the navigator (Nav2's BT navigator by default, ducct/navigation)
+    plans the global path and calls the controller."""
 
     localizer: Localizer
     tracker: Tracker
     predictor: Predictor
     controller: Controller
+    navigator: Navigator
     online: OnlineCalibrator | None = None
-    navigator: Any = None
 
 
 def build(group: str, cfg: Config, **context):
@@ -73,7 +73,8 @@ def build_stack(cfg: Config, world, device: torch.device, loc_rng: np.random.Gen
                 generator: torch.Generator) -> Stack:
     """Every component of an episode in ``world`` (already reset): the localizer (with
     ``loc_rng``), tracker, predictor, controller (with the torch ``generator``) and the
-    online calibrator when ``calibration.online.mode`` is not ``none``."""
+    online calibrator when ``calibration.online.mode`` is not ``none``, and the navigator
+    around the controller."""
     start, goal = np.asarray(cfg.world.robot_start, float), np.asarray(cfg.world.goal, float)
     localizer = build("localization", cfg, calib=cfg.calibration.localization, corridor=world.map,
                       initial_pose=world.truth.robot_pose.copy(), rng=loc_rng, world=world)
@@ -84,7 +85,9 @@ def build_stack(cfg: Config, world, device: torch.device, loc_rng: np.random.Gen
     online = None if oc.mode == "none" else build(
         "calibration.online", cfg, T=cfg.prediction.T, dt=cfg.prediction.dt, threshold0=cfg.controller.risk.threshold,
         l_combined=cfg.evaluation.l_combined)  # the evaluation's label (sim/harness/evaluation.py)
-    return Stack(localizer, tracker, predictor, controller, online)
+    navigator = build("navigator", cfg, corridor=world.map, goal=goal, controller=controller,
+                      failure_tolerance_s=cfg.controller.failure_tolerance_s)
+    return Stack(localizer, tracker, predictor, controller, navigator, online)
 
 
 def build_live_hook(cfg: Config) -> EpisodeHook | None:
