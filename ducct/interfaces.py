@@ -85,8 +85,9 @@ class Predictor(Protocol):
 class Controller(Protocol):
     """Plans one velocity command per control step.
 
-    CONTEXT: corridor (CorridorMap), goal ((2,) map frame), path ((n, 2) the global plan:
-    the corridor's centre line), device (torch.device), generator (torch.Generator seeded
+    CONTEXT: corridor (CorridorMap), goal ((2,) map frame), path ((n, 2) a first plan: the
+    straight start-goal line until the navigator's first plan arrives through
+    ``set_path``), device (torch.device), generator (torch.Generator seeded
     from the episode seed: the controller's only source of randomness).
 
     ``critics``: the cost terms it evaluates (a list, empty for a controller without
@@ -113,6 +114,11 @@ class Controller(Protocol):
 
     def reset(self) -> None:
         """Forget the warm start (a new navigation attempt)."""
+        ...
+
+    def set_path(self, path: np.ndarray) -> None:
+        """A new global plan (n, 2) [m], map frame (the navigator replans at 1 Hz, Nav2's
+        setPlan); a controller that does not follow a path ignores it."""
         ...
 
     def set_risk_threshold(self, threshold: float) -> None:
@@ -223,7 +229,7 @@ ROLE_METHODS: dict[type, tuple[str, ...]] = {
     Localizer: ("update",),
     Tracker: ("update", "arrays"),
     Predictor: ("predict", "set_cov_scale"),
-    Controller: ("step", "reset", "set_risk_threshold"),
+    Controller: ("step", "reset", "set_path", "set_risk_threshold"),
     OnlineCalibrator: ("before_prediction", "after_prediction", "row", "summary"),
     Navigator: ("tick", "plan_log", "summary"),
 }

@@ -9,6 +9,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from ducct.navigation.navigator import Navigator
 from ducct.estimation.localization import AmclLocalizer
 from ducct.estimation.prediction import GoalDirectedPredictor
 from ducct.estimation.tracking import PedestrianTracker
@@ -35,11 +36,11 @@ def _stack(overrides):
     return build_stack(cfg, world, torch.device("cpu"), np.random.default_rng(1), torch.Generator().manual_seed(0))
 
 
-def test_defaults_build_our_classes_and_leave_the_navigator_slot_empty():
+def test_defaults_build_our_classes_with_the_navigator_around_the_controller():
     st = _stack(["scenario=empty"])
     assert type(st.localizer) is AmclLocalizer and type(st.tracker) is PedestrianTracker
     assert type(st.predictor) is GoalDirectedPredictor and type(st.controller) is Controller
-    assert st.online is None and st.navigator is None
+    assert st.online is None and type(st.navigator) is Navigator and st.navigator.controller is st.controller
     gt = _stack(["scenario=empty", "localization=ground_truth", "calibration/online=aci"])
     assert type(gt.localizer) is GroundTruthLocalizer and gt.online is not None
 

@@ -57,5 +57,8 @@ class StraightToGoal:
     def reset(self):
         pass
 
+    def set_path(self, path):
+        pass  # straight to the goal: the navigator's plan is not followed
+
     def set_risk_threshold(self, threshold):
         pass  # no chance constraint
