@@ -68,8 +68,9 @@ MEANINGS = {
     "localization.amcl.initial_cov": "initial particle spread (x, y, yaw variances) [m^2, m^2, rad^2]",
     "localization.amcl.alpha_scale": "per-alpha unit scale of the motion model (alpha_i · alpha_scale_i)",
     "localization.amcl.force_first_update": "update on the first scan even before update_min_d / _a",
-    "scenario.name": "scenario label (c3p3 | c6p6 | c9p9 | empty)",
-    "scenario.pedestrians": "pedestrian specs: kind, start, waypoints (walked cyclically), speed, phase_s",
+    "scenario.pedestrians": "pedestrian specs: kind (passing | crossing), start [x, y], waypoints (walked "
+                            "cyclically), speed (> 0, in m/s), phase_s (>= 0); every start and waypoint inside the "
+                            "corridor, one world.ped_radius off each wall",
     "world.goal": "robot goal (x, y) [m]",
     "world.solver_iterations": "pymunk solver iterations per sub-step",
     "world.lidar.beams": "beams per scan over 360°",
@@ -437,7 +438,9 @@ def render(conf_dir: Path | None = None) -> str:
              "**schema default**: the dataclass default (what a key not set in conf/ gets).",
              "- **allowed**: the checks of the owning dataclass' `__post_init__` (a bad value stops the run "
              "before it starts with a one-line error); empty: only the type is checked.",
-             "- Set any key on the command line: `ducct-run controller.mppi.K=800 episode.time_limit_s=60`.", ""]
+             "- Set any key on the command line: `ducct-run controller.mppi.K=800 episode.time_limit_s=60`.",
+             "- **Free-form values** (any string is accepted, nothing is looked up by it): `scenario.name` "
+             "(a label; the layout is `scenario.pedestrians`).", ""]
     group = None
     for r in rs:
         top = r.key.split(".")[0] if "." in r.key else "(top level)"

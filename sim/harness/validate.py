@@ -4,7 +4,7 @@ One mechanism over the typed config tree: every number anywhere in it (nested
 dataclasses, critic dicts, lists such as ``world.goal``) must be finite, and the keys
 matched by ``RULES`` (dotted paths, ``fnmatch`` patterns) must be in range; then the
 cross-key checks (dt written once, planner horizon within the predictor's, start and
-goal inside the corridor, seed within numpy's SeedSequence/torch range, device
+goal inside the corridor, pedestrian starts and waypoints inside it and off the walls, seed within numpy's SeedSequence/torch range, device
 present) and a memory estimate against ``memory_budget_gib``. Each failure is one
 ``ValueError`` line naming the key and the valid range.
 """
@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import fields, is_dataclass
 from fnmatch import fnmatch
+
+from sim.world.scenario import check_layout
 
 SEED_MAX = 2**32 - 1  # numpy SeedSequence / torch manual_seed accept any int in 0..2**64-1; keep 32-bit
 
@@ -92,6 +94,7 @@ def check_cross(cfg) -> None:
             raise ValueError(f"{key} must have {n} numbers ({'x, y, yaw' if n == 3 else 'x, y'}), got {list(val)}")
         if not (0 < val[0] < L and 0 < val[1] < W):
             raise ValueError(f"{key} must be inside the corridor (0, {L}) x (0, {W}), got {list(val)}")
+    check_layout(cfg.scenario, L, W, cfg.world.ped_radius)
     check_device(cfg.device)
 
 

@@ -74,7 +74,7 @@ def test_empty_corridor_reaches_the_goal():
 def test_static_pedestrian_on_centre_line_is_passed_without_contact():
     cfg = _cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
                 "episode.time_limit_s=40",
-                "+scenario.pedestrians=[{kind: crossing, start: [12.0, 3.0], waypoints: [[12.0, 3.0]], speed: 0.0}]"])
+                "+scenario.pedestrians=[{kind: crossing, start: [12.0, 3.0], waypoints: [[12.0, 3.0]], speed: 1.0}]"])
     ep = Episode(cfg)
     min_d = np.inf
     while not ep.done and ep.world.truth.robot_pose[0] < 16.0:
@@ -111,7 +111,7 @@ def test_all_rollouts_in_collision_stop_and_abort_after_the_failure_tolerance():
     # are tested below).
     cfg = _cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
                 "episode.time_limit_s=5", "episode.follow_path_attempts=1",
-                "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 0.0}]"])
+                "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 1.0}]"])
     ep = Episode(cfg)
     while not ep.done:
         ep.step()
@@ -132,7 +132,7 @@ def test_the_navigator_retries_follow_path_until_its_attempts_are_spent():
     finds a way out (a reversing rollout clears the lethal zone) and the episode goes on."""
     base = ["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
             "episode.time_limit_s=5",
-            "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 0.0}]"]
+            "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 1.0}]"]
     out = {}
     for attempts in (2, 3):
         ep = Episode(_cfg(base + [f"episode.follow_path_attempts={attempts}"]))

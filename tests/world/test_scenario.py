@@ -87,11 +87,64 @@ def test_jitter_statistics():
 
 
 def test_bad_kind_rejected():
-    sc = ScenarioConfig(pedestrians=[PedestrianSpec(kind="loitering", waypoints=[[1.0, 1.0]])])
-    with pytest.raises(ValueError):
-        sample_pedestrians(sc, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="kind must be one of"):
+        PedestrianSpec(kind="loitering", waypoints=[[1.0, 1.0]])
 
 
-def test_nominal_speed_fallback():
-    sc = ScenarioConfig(pedestrians=[PedestrianSpec(waypoints=[[1.0, 1.0]], speed=0.0)])
-    assert sample_pedestrians(sc, np.random.default_rng(0), nominal_speed=1.2)[0].speed == 1.2
+# ----------------------------------------------------------------------------- validation up front (issue 31 §5)
+
+@pytest.mark.parametrize("spec,needle", [
+    (dict(kind="walking"), "kind must be one of passing | crossing, got 'walking'"),
+    (dict(speed=0.0), "speed must be > 0 [m/s], got 0.0"),
+    (dict(speed=-0.5), "speed must be > 0 [m/s], got -0.5"),
+    (dict(phase_s=-1.0), "phase_s must be >= 0"),
+    (dict(waypoints=[]), "waypoints must be one or more"),
+])
+def test_pedestrian_spec_refuses_bad_values(spec, needle):
+    base = dict(kind="passing", start=[10.0, 3.0], waypoints=[[5.0, 3.0]], speed=1.0)
+    with pytest.raises(ValueError) as exc:
+        PedestrianSpec(**{**base, **spec})
+    assert needle in str(exc.value) and "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("start,wps,needle", [
+    ([80.0, 3.0], [[5.0, 3.0]], "pedestrians[0].start = [80, 3]"),
+    ([10.0, 3.0], [[5.0, 6.1]], "pedestrians[0].waypoints[0] = [5, 6.1]"),
+    ([10.0, 0.1], [[5.0, 3.0]], "pedestrians[0].start = [10, 0.1]"),          # inside the wall's radius
+    ([10.0, 3.0], [[5.0, 3.0], [39.9, 3.0]], "pedestrians[0].waypoints[1] = [39.9, 3]"),
+])
+def test_layout_outside_the_corridor_or_in_a_wall(start, wps, needle):
+    from sim.world.scenario import check_layout
+
+    sc = ScenarioConfig(pedestrians=[PedestrianSpec(start=start, waypoints=wps)])
+    with pytest.raises(ValueError) as exc:
+        check_layout(sc, 40.0, 6.0, 0.25)
+    assert needle in str(exc.value) and "[0.25, 39.75] x [0.25, 5.75]" in str(exc.value)
+    # the edge itself (one radius from the wall) is allowed
+    check_layout(ScenarioConfig(pedestrians=[PedestrianSpec(start=[0.25, 5.75], waypoints=[[39.75, 0.25]])]),
+                 40.0, 6.0, 0.25)
+
+
+@pytest.mark.parametrize("name", ["c3p3", "c6p6", "c9p9"])
+def test_shipped_layouts_pass(name):
+    from sim.world.scenario import check_layout
+
+    check_layout(_load(name), 40.0, 6.0, WorldConfig().ped_radius)
+
+
+@pytest.mark.parametrize("arg,needle", [
+    ("scenario.pedestrians.0.start=[80.0,3.0]", "outside the corridor"),
+    ("scenario.pedestrians.0.speed=-1.0", "speed must be > 0"),
+    ("scenario.pedestrians.0.kind=walking", "kind must be one of"),
+    ("scenario.pedestrians.0.waypoints=[[10.0,6.0]]", "inside a wall"),
+])
+def test_cli_bad_scenario_exits_2_and_writes_nothing(arg, needle, tmp_path):
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-m", "sim.harness.app", arg, f"hydra.run.dir={tmp_path}/run"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ducct-run: error:") and needle in lines[0]
+    assert not (tmp_path / "run").exists()
