@@ -99,7 +99,14 @@ def fake_nees(rng: np.random.Generator, scale_loc=1.0, scale_pred=1.0, n=300, T=
 
 
 def table_cell(table, row_keys, col_label, nth=0):
-    """The Cell of the row whose key cells read row_keys, in the nth column labelled col_label."""
+    """The Cell of the row whose key cells read row_keys, in the nth column labelled col_label.
+    ``col_label="paper"``: the paper's value of the nth metric, from the companion table
+    (``table.companion``, the paper's values in the same layout); KeyError when the paper
+    has no such row."""
+    if col_label == "paper":
+        if table.companion is None:
+            raise KeyError(row_keys)
+        return table_cell(table.companion, row_keys, table.companion.columns[table.companion.n_keys + nth][0])
     cols = [i for i, c in enumerate(table.columns) if c[0] == col_label]
     for row in table.rows:
         if [c.text for c in row[:len(row_keys)]] == list(row_keys):

@@ -129,7 +129,8 @@ def test_baseline_table_bold_and_paper(sweep):
     assert _cell(t, ["c3p3", "DUCCT-MPPI"], "paper", 4).text == "97.17"  # SR's paper column
     assert _cell(t, ["c3p3", "DRA-MPPI"], "n").text == "3/4 (+1 failed)"
     md = t.to_markdown()
-    assert "| c3p3 | DRA-MPPI | 44.00 (4.00) | 43.62 (14.66) | **0.90 (0.10)** |" in md
+    assert "| c3p3 | DRA-MPPI | 44.00 (4.00) | **0.90 (0.10)** |" in md  # the paper's columns, in its order
+    assert "| c3p3 | DRA-MPPI | 43.62 (14.66) | 0.88 (0.12) |" in t.companion.to_markdown()
     assert "**42.50 (0.71)**" in md
     tex = t.to_latex()
     assert "\\toprule" in tex and "\\bottomrule" in tex and "\\multirow{2}{*}{c3p3}" in tex

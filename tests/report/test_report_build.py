@@ -72,8 +72,9 @@ def test_everything_written_and_counts_printed(tmp_path, capsys):
     # the tables were printed, with the paper's values
     assert "Baseline comparison" in out and "Confidence ablation" in out and "Risk-model variants" in out
     md = (rep / "baseline.md").read_text()
-    assert "| c3p3 | Vanilla-MPPI | **40.00 (—)** | 49.69 (7.62) |" in md  # 1 success (ties bold), SR 50 %
-    assert "| 50.00 | 91.18 |" in md
+    assert "| c3p3 | Vanilla-MPPI | **40.00 (—)** |" in md  # 1 success (ties bold), SR 50 %
+    assert "| c3p3 | Vanilla-MPPI | 49.69 (7.62) |" in md  # the paper's row, in the table after ours
+    assert "| 50.00 | 1/2 |" in md and "| 91.18 |" in md
     assert "risk.model=exact" in (rep / "ablation.md").read_text()
     comp = pd.read_csv(rep / "comparison.csv")
     assert set(comp["variant"]) == {"DRA-MPPI, risk.model=paper", "DUCCT-MPPI, risk.model=paper",

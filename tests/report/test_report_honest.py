@@ -13,7 +13,7 @@ from sim.harness.report.aggregate import aggregate
 from sim.harness.report.build import build_report
 from sim.harness.report.cli import main
 from sim.harness.report.collect import collect_runs, setup_diff
-from sim.harness.report.tables import NO_RISK, NOT_PAPER, ablation_table, baseline_table
+from sim.harness.report.tables import NO_RISK, ablation_table, baseline_table
 
 SHORT = {"world": {"goal": [7.0, 3.0]}, "episode": {"time_limit_s": 8.0}}
 PAPER = {"world": {"goal": [38.0, 3.0]}, "episode": {"time_limit_s": 150.0}, "controller": {"mppi": {"K": 400}}}
@@ -62,9 +62,12 @@ def test_over_all_averages_the_timeouts(timed_out):
 def test_paper_values_only_beside_the_papers_setup(timed_out):
     runs = collect_runs([timed_out]).summary
     t = baseline_table(runs, reference.baseline())
-    assert _cell(t, ["c3p3", "DUCCT-MPPI"], "paper", 0).text == NOT_PAPER
-    assert _cell(t, ["c6p6", "DUCCT-MPPI"], "paper", 0).text != NOT_PAPER  # the paper's c6p6 TD
-    note = next(n for n in t.notes if n.startswith("—‡"))
+    paper = t.companion  # the paper's values: same columns, only rows of the paper's setup
+    assert [c[0] for c in paper.columns] == [c[0] for c in t.columns[:-1]] and t.columns[-1][0] == "n"
+    assert [[c.text for c in r[:2]] for r in paper.rows] == [["c6p6", "DUCCT-MPPI"]]
+    assert _cell(paper, ["c6p6", "DUCCT-MPPI"], "TD [s] ↓").text == "46.28 (4.75)"  # paper tab:experiment_metrics
+    assert "paper" not in [c[0] for c in t.columns]
+    note = next(n for n in t.notes if n.startswith("the paper's values are left out"))
     assert "world.goal=[7, 3] (paper: [38, 3])" in note and "episode.time_limit_s=8 (paper: 150)" in note
     assert "1 of 3 rows" not in note and "2 of 3 rows" in note
 
@@ -118,7 +121,8 @@ def test_two_sweeps_side_by_side(tmp_path, capsys):
     make_run(b, 3, "vanilla", "c3p3", 0, config=SHORT, ep=episode("timeout", td=8.0))
     rep = build_report([a, b], tmp_path / "out", by="sweep")
     t = rep.tables["sweeps"]
-    assert list(rep.tables) == ["sweeps"] and not list((tmp_path / "out").glob("*.png"))
+    assert list(rep.tables) == ["sweeps"]
+    assert sorted(f.name for f in (tmp_path / "out").glob("*.png")) == ["sweeps_boxplots.png"]  # no p_hat: no diagram
     assert _cell(t, ["c3p3", "DUCCT-MPPI"], "A: TD [s]").text == "41.00 (1.41)"
     assert _cell(t, ["c3p3", "DUCCT-MPPI"], "B: TD [s]").text == "4.10 (0.14)"
     assert _cell(t, ["c3p3", "DUCCT-MPPI"], "B−A: TD [s]").text == "−36.90"
@@ -142,8 +146,7 @@ def test_pooled_sweeps_of_two_setups_are_not_averaged(tmp_path):
     short = "setup=world.goal=[7, 3], episode.time_limit_s=8"
     assert sorted(c.text for c in (r[2] for r in t.rows)) == ["setup=paper", short]
     assert _cell(t, ["c3p3", "DUCCT-MPPI", short], "TD [s] ↓").text == "4.00 (—)"
-    assert _cell(t, ["c3p3", "DUCCT-MPPI", short], "paper", 0).text == NOT_PAPER
-    assert _cell(t, ["c3p3", "DUCCT-MPPI", "setup=paper"], "paper", 0).text != NOT_PAPER
+    assert [[c.text for c in r[:3]] for r in t.companion.rows] == [["c3p3", "DUCCT-MPPI", "setup=paper"]]
 
 
 def test_aborted_counts_for_sr_and_is_warned(tmp_path):

@@ -10,7 +10,10 @@ APR [%], Brier score and log loss. Both are copied verbatim from the paper's sou
 
 from __future__ import annotations
 
+import json
+from functools import lru_cache
 from importlib import resources
+from pathlib import Path
 
 import pandas as pd
 
@@ -35,6 +38,11 @@ PAPER_SETUP = {
     "controller.risk.model": "paper",
     "controller.risk.footprint": "paper",
 }
+# The paper's scenarios (fig:scenarios): a run has the paper's setup only with one of these
+# names AND its shipped layout (conf/scenario/<name>.yaml: pedestrians, jitter), so a user's
+# own scenario (any name, any layout) never carries the paper's values.
+PAPER_SCENARIOS = ("c3p3", "c6p6", "c9p9")
+_SCENARIO_DIR = Path(__file__).resolve().parents[3] / "conf" / "scenario"
 BASELINE_CSV = "table_baseline.csv"
 ABLATION_CSV = "table_ablation.csv"
 
@@ -52,3 +60,45 @@ def baseline() -> pd.DataFrame:
 def ablation() -> pd.DataFrame:
     """Columns: scenario, pred, loc, {td,av,cr,sf,apr,brier,ll}_{mean,std}, sr."""
     return _read(ABLATION_CSV)
+
+
+@lru_cache(maxsize=None)
+def _paper_scenario(name: str) -> str | None:
+    """The shipped layout of a paper scenario as canonical JSON (None for another name
+    or when conf/ is not there)."""
+    import dataclasses
+
+    from sim.world.scenario import load_scenario
+
+    path = _SCENARIO_DIR / f"{name}.yaml"
+    if name not in PAPER_SCENARIOS or not path.is_file():
+        return None
+    return json.dumps(_numbers(dataclasses.asdict(load_scenario(path))), sort_keys=True)
+
+
+def _numbers(v):
+    """Ints as floats, recursively (a stored 1 equals the shipped 1.0)."""
+    if isinstance(v, (list, tuple)):
+        return [_numbers(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _numbers(x) for k, x in v.items()}
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+
+
+def scenario_diff(scenario) -> str:
+    """"" when ``scenario`` (a stored config's ``scenario`` mapping) is a paper scenario
+    with its shipped layout, else why not ("scenario.name=x4 (paper: c3p3 | c6p6 | c9p9)"
+    or "scenario layout of c3p3 changed (paper: conf/scenario/c3p3.yaml)"). Keys the stored
+    mapping lacks are not compared (as :data:`PAPER_SETUP`'s)."""
+    if not isinstance(scenario, dict):
+        return ""
+    name = str(scenario.get("name"))
+    if name not in PAPER_SCENARIOS:
+        return f"scenario.name={name} (paper: {' | '.join(PAPER_SCENARIOS)})"
+    ref = _paper_scenario(name)
+    if ref is None:
+        return ""
+    ref = json.loads(ref)
+    if any(_numbers(v) != ref[k] for k, v in scenario.items() if k in ref):
+        return f"scenario layout of {name} changed (paper: conf/scenario/{name}.yaml)"
+    return ""

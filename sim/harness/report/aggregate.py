@@ -22,6 +22,24 @@ from sim.harness.report.collect import COMPLETE, COUNTED
 DDOF = 1
 
 
+class Sig:
+    """A ``"{:.2f}"``-like number format that never rounds a small value to zero: ``decimals``
+    fixed decimals while they show at least ``digits`` significant digits, else ``digits``
+    significant digits (APR 0.0017, not 0.00; 42.13 stays 42.13). ``Sig(2).format(x)``."""
+
+    def __init__(self, decimals: int = 2, digits: int = 2):
+        self.decimals, self.digits = decimals, digits
+
+    def format(self, x) -> str:
+        x = float(x)
+        if x == 0 or not np.isfinite(x) or abs(x) >= 10.0 ** (self.digits - 1 - self.decimals):
+            return f"{x:.{self.decimals}f}"
+        return f"{x:.{self.digits - 1 - int(np.floor(np.log10(abs(x))))}f}"
+
+    def __repr__(self) -> str:
+        return f"Sig({self.decimals}, {self.digits})"
+
+
 @dataclass(frozen=True)
 class Metric:
     """One table column: summary-frame column, header, better direction (+1 higher,
@@ -41,12 +59,12 @@ class Metric:
 METRICS = {
     "td": Metric("td", "td_s", "TD [s] ↓", r"TD [s] $\downarrow$", -1, "{:.2f}", "td"),
     "av": Metric("av", "av_mps", "AV [m/s] ↑", r"AV [m/s] $\uparrow$", +1, "{:.2f}", "av"),
-    "cr": Metric("cr", "cr_pct", "CR [%] ↓", r"CR [\%] $\downarrow$", -1, "{:.2f}", "cr"),
+    "cr": Metric("cr", "cr_pct", "CR [%] ↓", r"CR [\%] $\downarrow$", -1, Sig(2), "cr"),
     "sf": Metric("sf", "sf", "SF [per-sample sum] ↓", r"SF [$\Sigma$ per sample] $\downarrow$", -1, "{:.2f}", "sf"),
     "sr": Metric("sr", "sr", "SR [%] ↑", r"SR [\%] $\uparrow$", +1, "{:.2f}", "sr", std=False),
-    "apr": Metric("apr", "apr_pct", "APR [%]", r"APR [\%]", 0, "{:.2f}", "apr", risk=True),
-    "brier": Metric("brier", "brier", "BS [1] ↓", r"BS [1] $\downarrow$", -1, "{:.4f}", "brier", risk=True),
-    "ll": Metric("ll", "log_loss", "LL [nats] ↓", r"LL [nats] $\downarrow$", -1, "{:.4f}", "ll", risk=True),
+    "apr": Metric("apr", "apr_pct", "APR [%]", r"APR [\%]", 0, Sig(2), "apr", risk=True),
+    "brier": Metric("brier", "brier", "BS [1] ↓", r"BS [1] $\downarrow$", -1, Sig(4), "brier", risk=True),
+    "ll": Metric("ll", "log_loss", "LL [nats] ↓", r"LL [nats] $\downarrow$", -1, Sig(4), "ll", risk=True),
     # online calibration (calibration/online; episode.json online_*): coverage and NEES aim at a
     # value (1 - alpha, 2), not an extreme, so they are not ranked
     "ocov": Metric("ocov", "online_coverage", "cov [1]", "cov [1]", 0, "{:.3f}", None),

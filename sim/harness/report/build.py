@@ -35,15 +35,16 @@ from pathlib import Path
 
 from sim.harness import reference
 from sim.harness.report import compare as cmp
-from sim.harness.report import figures
+from sim.harness.report import figures, variants
 from sim.harness.report.aggregate import DDOF
 from sim.harness.report.calibration import BIN_SCHEMES
 from sim.harness.report.collect import Collection, collect_runs
 from sim.harness.report.nees import NeesPool, read_nees
 from sim.harness.report.online import online_section
 from sim.harness.report.streaks import streak_table
-from sim.harness.report.tables import (TableData, ablation_table, baseline_population, baseline_table, sweep_table,
-                                       variant_columns, variant_label)
+from sim.harness.report.collect import COMPLETE
+from sim.harness.report.tables import (CONTROLLER_NAMES, TableData, ablation_table, baseline_population, baseline_table,
+                                       sort_groups, sweep_table, variant_columns, variant_label)
 
 
 @dataclass
@@ -54,6 +55,7 @@ class Report:
     files: list[Path] = field(default_factory=list)
     skipped: dict[str, str] = field(default_factory=dict)  # output -> why not written
     notes: list[str] = field(default_factory=list)
+    differences: list[str] = field(default_factory=list)  # "key: value (where), ..." per differing config key
     warnings: list[str] = field(default_factory=list)  # every table's warnings, printed loudly
 
     @property
@@ -72,23 +74,39 @@ def default_out(dirs: list[Path]) -> Path:
 def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", n_bins: int = 12,
                  paper: bool = True, make_figures: bool = True, compare: str = "auto",
                  nees_scenario: str | None = None, over: str = "success", by: str | None = None,
-                 only: list[tuple[str, str]] | None = None) -> Report:
+                 only: list[tuple[str, str]] | None = None, pool: bool = False, progress=None) -> Report:
     """Collect the runs below ``dirs`` and write the report into ``out``
     (default ``dirs[0]/report``). ``compare``: auto (when a risk setting varies among
     one controller's runs), yes, no. ``over``: the runs the means are over (success |
     all). ``by="sweep"``: only the side-by-side table of the DIRs (``sweeps.{md,tex,csv}``)
     — pooling sweeps of different setups into one table or figure would mix them.
-    ``only``: (KEY, VALUE) pairs; the report covers the runs whose overrides set each."""
+    ``only``: (KEY, VALUE) pairs; the report covers the runs whose overrides set each.
+    Runs whose configs differ in a key but the seed are split into variants
+    (:mod:`.variants`) everywhere; ``pool=True`` averages them (the keys are still listed).
+    ``progress(step: str)``: called before each stage (the CLI's progress bar)."""
+    step = progress or (lambda _s: None)
     if bins not in BIN_SCHEMES:
         raise ValueError(f"unknown binning {bins!r}")
     dirs = [Path(d) for d in dirs]
     out = Path(out) if out is not None else default_out(dirs)
     out.mkdir(parents=True, exist_ok=True)
+    step("reading run folders")
     col = collect_runs(dirs)
     if only:
         col = col.only(only)
     rep = Report(out, col)
-    summary = col.summary
+    complete_dirs = set(col.complete["run_dir"].astype(str)) if len(col.summary) else set()
+    summary, diff_keys = variants.add_config_columns(col.summary, col.configs, among=complete_dirs)
+    if diff_keys:
+        col.summary = summary
+        rep.differences = variants.describe_differences(
+            summary[summary["run_dir"].astype(str).isin(complete_dirs)], diff_keys)  # --by sweep: per sweep
+        if pool:
+            col.summary = summary = summary.drop(columns=[variants.PREFIX + k for k in diff_keys])
+            rep.notes.append("--pool: runs of different setups are averaged together (keys listed above)")
+        else:
+            rep.notes.append("runs whose configs differ in a key other than the seed (listed above) are split "
+                             "into variants in every table and figure (--pool averages them)")
 
     def wrote(p):
         if p is not None:
@@ -98,20 +116,26 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
     summary.to_csv(out / "summary.csv", index=False)
     wrote(out / "summary.csv")
     if by == "sweep":
-        t = sweep_table(summary, over=over, roots=[str(r) for r in col.roots]) if len(summary) else None
+        step("sweeps side by side")
+        t = sweep_table(summary, over=over, roots=[str(r) for r in col.roots], pool=pool) if len(summary) else None
         if t is None:
             rep.skipped["sweeps.md"] = "fewer than two sweeps with complete runs"
         else:
+            rep.differences = list(t.differences)
             _write_table(rep, t)
-        rep.skipped["baseline.md and the figures"] = "--by sweep: the side-by-side table replaces the pooled ones"
+            if make_figures:
+                step("figures")
+                _sweep_figures(rep, t, bins, n_bins)
+        rep.skipped["baseline.md"] = "--by sweep: the side-by-side table replaces the pooled ones"
         _write_corrupt(rep)
         write_index(rep)
         return rep
 
     # ---- tables
+    step("tables")
     for name, fn, ref in (("baseline", baseline_table, reference.baseline()),
                           ("ablation", ablation_table, reference.ablation())):
-        t = fn(summary, ref, paper=paper, over=over) if len(summary) else None
+        t = fn(summary, ref, paper=paper, over=over, pool=pool) if len(summary) else None
         if t is None:
             rep.skipped[f"{name}.md"] = ("no runs with a non-standard calibration setup" if name == "ablation"
                                          else "no complete runs with scenario and controller")
@@ -120,20 +144,26 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
 
     # ---- boxplots
     if make_figures:
-        runs = summary[summary["status"] == "success"] if len(summary) else summary
+        step("boxplots")
+        runs = summary[summary["status"].isin(COMPLETE)] if len(summary) else summary
         runs, _ = baseline_population(runs) if len(runs) else (runs, None)
-        hue = "controller"
+        hue, order = "controller", None
         if len(runs) and "controller" in runs:
             runs = runs.copy()
-            vcols = variant_columns(runs, ["scenario", "controller"], ("loc_setup", "pred_setup"))
-            if vcols:
-                runs["box_group"] = runs["controller"].astype(str) + " [" + variant_label(runs, vcols) + "]"
+            keys = ["scenario", "controller"]
+            vcols = [] if pool else variant_columns(runs, keys, ("pred_setup", "loc_setup"))
+            if vcols:  # legend in the tables' order: controller, then the variant columns (C_pred before C_loc)
+                runs["box_group"] = runs["controller"].map(lambda c: CONTROLLER_NAMES.get(str(c), str(c))) + \
+                    " [" + variant_label(runs, vcols) + "]"
                 hue = "box_group"
-        p = figures.baseline_boxplots(runs, out / "baseline_boxplots.png", hue=hue) if len(runs) else None
+                order = sort_groups(runs.drop_duplicates("box_group"), ["controller", *vcols])["box_group"].tolist()
+        p = figures.baseline_boxplots(runs, out / "baseline_boxplots.png", hue=hue, expected=runs,
+                                      hue_order=order) if len(runs) else None
         if wrote(p) is None:
             rep.skipped["baseline_boxplots.png"] = "no successful runs with scenario and controller"
 
     # ---- NEES
+    step("NEES")
     complete = col.complete
     pool = NeesPool()
     nees_runs = complete
@@ -168,6 +198,7 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
         wrote(out / "streaks.csv")
 
     # ---- reliability / calibration
+    step("calibration")
     cache = cmp.StepCache(corrupt=col.corrupt)
     groups = cmp.calibration_groups(summary) if len(summary) else []
     cal = cmp.pooled_calibration(summary, groups, cache, bins, n_bins) if len(summary) else None
@@ -236,10 +267,48 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
 def _write_table(rep: Report, t: TableData) -> None:
     rep.tables[t.name] = t
     rep.warnings += [f"{t.name}: {w}" for w in t.warnings]
-    (rep.out / f"{t.name}.md").write_text(t.to_markdown())
-    (rep.out / f"{t.name}.tex").write_text(t.to_latex())
+    (rep.out / f"{t.name}.md").write_text(t.to_markdown() + (f"\n{t.companion.to_markdown()}" if t.companion else ""))
+    (rep.out / f"{t.name}.tex").write_text(t.to_latex() + (f"\n{t.companion.to_latex()}" if t.companion else ""))
     t.frame.to_csv(rep.out / f"{t.name}.csv", index=False)
     rep.files += [rep.out / f"{t.name}.{ext}" for ext in ("md", "tex", "csv")]
+    if t.companion is not None:  # the paper's values, same layout, printed right after ours
+        rep.tables[t.companion.name] = t.companion
+
+
+def _sweep_figures(rep: Report, t: TableData, bins: str, n_bins: int) -> None:
+    """``--by sweep``: the boxplots with one box per sweep × controller (× variant) and the
+    reliability diagrams one panel per sweep, side by side."""
+    from sim.harness.report.tables import sweep_labels
+
+    summary = rep.collection.summary
+    runs = summary[summary["status"].isin(COMPLETE)].copy()
+    if runs.empty or "controller" not in runs:
+        return
+    runs["sweep"] = sweep_labels(runs)
+    order = list(dict.fromkeys(runs.set_index(runs["sweep_dir"].astype(str))["sweep"].loc[
+        [str(r) for r in rep.collection.roots if str(r) in set(runs["sweep_dir"].astype(str))]]))
+    tags = {sw: chr(ord("A") + i) for i, sw in enumerate(order)}
+    runs["sweep"] = runs["sweep"].map(lambda sw: f"{tags.get(sw, '?')} = {sw}")
+    runs["box_group"] = runs["sweep"].str.split(" = ").str[0] + ": " + runs["controller"].map(
+        lambda c: CONTROLLER_NAMES.get(str(c), str(c)))
+    order = sort_groups(runs.drop_duplicates("box_group"), ["sweep", "controller"])["box_group"].tolist()
+    p = figures.baseline_boxplots(runs, rep.out / "sweeps_boxplots.png", hue="box_group", expected=runs,
+                                  hue_order=order)
+    if p is None:
+        rep.skipped["sweeps_boxplots.png"] = "no successful runs"
+    else:
+        rep.files.append(p)
+    cache = cmp.StepCache(corrupt=rep.collection.corrupt)
+    cal = cmp.pooled_calibration(runs, ["sweep", "controller"], cache, bins, n_bins, facet_cols=("sweep",))
+    if cal is None:
+        rep.skipped["sweeps_reliability.png"] = "no complete run of a risk-aware controller with p_hat"
+        return
+    cal.scores.to_csv(rep.out / "sweeps_calibration.csv", index=False)
+    rep.files.append(rep.out / "sweeps_calibration.csv")
+    p = figures.reliability_figure(cal.panels, rep.out / "sweeps_reliability.png",
+                                   f"Reliability of P̂_t per sweep; bins {cal.binning}")
+    if p is not None:
+        rep.files.append(p)
 
 
 def _write_corrupt(rep: Report) -> None:
@@ -258,6 +327,9 @@ def write_index(rep: Report) -> None:
              f"- corrupt runs (episode.json or config unreadable; skipped): {c['corrupt']}",
              f"- unreadable files: {len(rep.corrupt)}"]
     lines += [f"  - `{f}`: {why}" for f, why in rep.corrupt]
+    if rep.differences:
+        lines += ["", "## Setups: config keys in which the runs differ (the seed aside)", ""]
+        lines += [f"- `{d.split(': ', 1)[0]}`: {d.split(': ', 1)[1]}" for d in rep.differences]
     lines += [""] + [f"> **WARNING:** {w}" for w in rep.warnings]
     lines += [""] + [f"- {n}" for n in rep.notes] + [""]
     for t in rep.tables.values():

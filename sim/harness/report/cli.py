@@ -39,6 +39,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--by", choices=("sweep",), default=None,
                    help="sweep: one table with a column group per DIR and the differences to the first DIR "
                         "(instead of pooling the DIRs)")
+    p.add_argument("--pool", action="store_true",
+                   help="average runs whose configs differ in keys other than the seed (default: they are split "
+                        "into variants named by the differing keys)")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="print every table and note (default: a short summary pointing at the files)")
     p.add_argument("--record-every", type=int, default=None, metavar="N",
                    help="one run folder: re-score every N-th control cycle of record.npz (a multiple of the "
                         "run's log.record_every; default: every recorded cycle)")
@@ -73,9 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     if len(args.dirs) == 1 and is_run_dir(Path(args.dirs[0])) and args.by is None:
         return _run_main(args)
 
-    rep = build_report(args.dirs, args.out, bins=args.bins, n_bins=args.n_bins, paper=not args.no_paper,
-                       make_figures=not args.no_figures, compare=args.compare, nees_scenario=args.nees_scenario,
-                       over=args.over, by=args.by, only=only)
+    with _progress() as step:
+        rep = build_report(args.dirs, args.out, bins=args.bins, n_bins=args.n_bins, paper=not args.no_paper,
+                           make_figures=not args.no_figures, compare=args.compare, nees_scenario=args.nees_scenario,
+                           over=args.over, by=args.by, only=only, pool=args.pool, progress=step)
     con = Console(highlight=False)
     # wide tables are printed whole (wider than the terminal if need be), never truncated
     need = max([len(line) for t in rep.tables.values() for line in t.to_markdown().splitlines()] or [0])
@@ -91,8 +97,14 @@ def main(argv: list[str] | None = None) -> int:
               f"(found runs below {len({str(r) for r in rep.collection.summary.get('sweep_dir', [])})})",
               file=sys.stderr)
         return 2
-    if not args.quiet:
+    if rep.differences and not args.quiet:
+        con.print("[bold]runs differ in[/bold] (the seed aside):")
+        for d in rep.differences:
+            con.print(f"  {_esc(d)}")
+    if args.verbose:
         for t in rep.tables.values():
+            for line in t.preface:
+                con.print(_esc(line))
             con.print(t.to_rich())
             for n in t.notes:
                 con.print(f"  [dim]{_esc(n)}[/dim]")
@@ -101,6 +113,8 @@ def main(argv: list[str] | None = None) -> int:
             con.print(f"[dim]{_esc(n)}[/dim]")
         for k, why in rep.skipped.items():
             con.print(f"[dim]not produced: {k} ({_esc(why)})[/dim]")
+    elif not args.quiet:
+        _short_summary(con, rep)
     for w in rep.warnings:
         con.print(f"[bold red]WARNING:[/bold red] {_esc(w)}")
     con.print(f"runs: {c['found']} found, {c['used']} used (success {c['success']}, timeout {c['timeout']}"
@@ -119,17 +133,62 @@ def _run_main(args) -> int:
     from sim.harness.report.run import run_report
 
     try:
-        rep = run_report(args.dirs[0], args.out, bins=args.bins, n_bins=args.n_bins,
-                         make_figures=not args.no_figures, record_every=args.record_every)
+        with _progress() as step:
+            rep = run_report(args.dirs[0], args.out, bins=args.bins, n_bins=args.n_bins,
+                             make_figures=not args.no_figures, record_every=args.record_every, progress=step)
     except ValueError as exc:
         print(f"ducct-report: error: {exc}", file=sys.stderr)
         return 2
-    if not args.quiet:
+    if args.verbose:
         print((rep.out / "run.md").read_text())
+    elif not args.quiet:
+        from sim.harness.report.run import EPISODE_UNITS
+
+        ep = rep.episode
+        shown = [f"{label or key} {ep[key]:.4g}" if isinstance(ep[key], float) else f"{label or key} {ep[key]}"
+                 for key, label in EPISODE_UNITS[:8] if key in ep]
+        print("  " + ", ".join(shown))
+        for n in rep.notes:
+            print(f"  {n}")
+        figs = [f.name for f in rep.files if f.suffix == ".png"]
+        if figs:
+            print(f"  figures: {', '.join(figs)}")
+        print(f"  everything: {rep.out / 'run.md'} (or ducct-report RUN -v)")
     for f, why in rep.corrupt:
         print(f"unreadable: {f} ({why})")
     print(f"report: {rep.out} ({len(rep.files)} files)")
     return 0
+
+
+def _short_summary(con, rep) -> None:
+    """What was written, one line per table (its rows) and the figures, pointing at report.md."""
+    for name, t in rep.tables.items():
+        path = rep.out / f"{name.removesuffix('_paper')}.md"
+        what = "the paper's values" if name.endswith("_paper") else t.title
+        con.print(f"  {_esc(what)}: {len(t.rows)} rows -> {path}", markup=True, soft_wrap=True)
+    figs = [f.name for f in rep.files if f.suffix == ".png"]
+    if figs:
+        con.print(f"  figures: {', '.join(figs)}", soft_wrap=True)
+    if rep.skipped:
+        con.print(f"  not produced: {', '.join(rep.skipped)} (why: report.md)", soft_wrap=True)
+    con.print(f"  every table with its notes: {rep.out / 'report.md'} (or ducct-report ... -v)", soft_wrap=True)
+
+
+class _progress:
+    """A rich progress line on stderr over build_report's stages (silent when not a terminal)."""
+
+    def __enter__(self):
+        from rich.console import Console
+        from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+        self._p = Progress(SpinnerColumn(), TextColumn("ducct-report: {task.description}"), TimeElapsedColumn(),
+                           console=Console(stderr=True), transient=True)
+        self._p.__enter__()
+        self._task = self._p.add_task("starting", total=None)
+        return lambda what: self._p.update(self._task, description=what)
+
+    def __exit__(self, *exc):
+        return self._p.__exit__(*exc)
 
 
 def _esc(s: str) -> str:

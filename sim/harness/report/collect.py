@@ -92,6 +92,7 @@ class Collection:
     summary: pd.DataFrame
     corrupt: list[tuple[str, str]] = field(default_factory=list)
     roots: list[Path] = field(default_factory=list)
+    configs: dict[str, dict] = field(default_factory=dict)  # run_dir -> resolved config (report/variants.py)
 
     def counts(self) -> dict[str, int]:
         s = self.summary["status"] if len(self.summary) else pd.Series([], dtype=str)
@@ -114,7 +115,7 @@ class Collection:
         for key, value in pairs:
             col = f"ov:{key.lstrip('+~')}"
             keep &= self.summary[col].astype(str) == str(value) if col in self.summary else False
-        return Collection(self.summary[keep].reset_index(drop=True), self.corrupt, self.roots)
+        return Collection(self.summary[keep].reset_index(drop=True), self.corrupt, self.roots, self.configs)
 
     @property
     def complete(self) -> pd.DataFrame:
@@ -227,8 +228,14 @@ def _same(a, b) -> bool:
 
 def setup_diff(cfg: dict, reference: dict = PAPER_SETUP) -> str:
     """"key=value (paper: value)" for each reference key the stored config sets to
-    something else, joined by "; "; "" when it matches (missing keys not compared)."""
+    something else, joined by "; "; "" when it matches (missing keys not compared). With the
+    paper's reference the scenario counts too: a paper scenario's name and its shipped
+    layout (:func:`sim.harness.reference.scenario_diff`)."""
     out = []
+    if reference is PAPER_SETUP and "scenario" in cfg:
+        from sim.harness.reference import scenario_diff
+
+        out += [d for d in (scenario_diff(cfg["scenario"]),) if d]
     for key, ref in reference.items():
         v = get_dotted(cfg, key, _MISSING)
         if v is _MISSING or _same(v, ref):
@@ -238,6 +245,7 @@ def setup_diff(cfg: dict, reference: dict = PAPER_SETUP) -> str:
 
 
 _MISSING = object()
+CONFIG_FIELD = "_config"  # read_run hands the resolved config to collect_runs under this row key
 
 
 def setup_label(diff: str) -> str:
@@ -294,6 +302,7 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
         corrupt.append((str(hyd / "config.yaml"), _reason(exc)))
         row["status"] = "corrupt"
         return row, corrupt
+    row[CONFIG_FIELD] = cfg
     row["paper_diff"] = setup_diff(cfg)
     row["setup"] = setup_label(row["paper_diff"])
     choices: dict = {}
@@ -376,10 +385,11 @@ def _reason(exc: Exception) -> str:
 def collect_runs(roots: Iterable[str | os.PathLike]) -> Collection:
     """Read every run folder below ``roots`` into one frame (see the module docstring)."""
     roots = [Path(r) for r in roots]
-    rows, corrupt = [], []
+    rows, corrupt, configs = [], [], {}
     for run_dir in find_run_dirs(roots):
         root = next((r for r in roots if _is_below(run_dir, r)), None)
         row, bad = read_run(run_dir, root)
+        configs[row["run_dir"]] = row.pop(CONFIG_FIELD, None)
         rows.append(row)
         corrupt.extend(bad)
     frame = pd.DataFrame(rows)
@@ -390,7 +400,7 @@ def collect_runs(roots: Iterable[str | os.PathLike]) -> Collection:
         frame = frame[lead + mid + tail]
     else:
         frame = pd.DataFrame(columns=["status", *CONFIG_COLUMNS, "run_dir", "sweep_dir", "job_num", "error"])
-    return Collection(frame, corrupt, roots)
+    return Collection(frame, corrupt, roots, {d: c for d, c in configs.items() if c is not None})
 
 
 def _is_below(path: Path, root: Path) -> bool:

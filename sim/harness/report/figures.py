@@ -53,15 +53,22 @@ def _colors(n: int):
     return [cmap(i % 10) for i in range(n)]
 
 
-def baseline_boxplots(runs: pd.DataFrame, path: Path, hue: str = "controller") -> Path | None:
+def baseline_boxplots(runs: pd.DataFrame, path: Path, hue: str = "controller", expected: pd.DataFrame | None = None,
+                      hue_order: list | None = None) -> Path | None:
     """One panel per metric; scenarios along x, one box per ``hue`` value (controller,
-    or controller + variant). Successful runs only (like the tables)."""
+    or controller + variant) in ``hue_order`` (default: the tables' order for controllers,
+    else as first seen). Successful runs only (like the tables); ``expected``: the complete
+    runs of the same cells (with ``hue``) — a cell whose runs all failed to succeed is
+    written on the panel ("no successful run, 2/2 timeout") instead of left blank."""
     ok = runs[runs["status"] == "success"]
     if ok.empty or "scenario" not in ok or hue not in ok:
         return None
-    scen = sort_groups(ok[["scenario"]].drop_duplicates(), ["scenario"])["scenario"].tolist()
-    hues = sort_groups(ok[[hue]].drop_duplicates(), [hue])[hue].tolist() if hue == "controller" \
-        else sorted(ok[hue].astype(str).unique())
+    every = expected[expected["status"].isin(COMPLETE)] if expected is not None and hue in expected else ok
+    scen = sort_groups(every[["scenario"]].drop_duplicates(), ["scenario"])["scenario"].tolist()
+    if hue_order is None:
+        hue_order = sort_groups(every[[hue]].drop_duplicates(), [hue])[hue].tolist() if hue == "controller" \
+            else list(dict.fromkeys(every[hue].astype(str)))
+    hues = [h for h in hue_order if str(h) in set(every[hue].astype(str))]
     colors = list(_color_map(hues).values())
     fig, axes = _new(4.2 * len(BOX_METRICS), 3.8, 1, len(BOX_METRICS))
     width = 0.8 / max(len(hues), 1)
@@ -74,9 +81,17 @@ def baseline_boxplots(runs: pd.DataFrame, path: Path, hue: str = "controller") -
             for i, s in enumerate(scen):
                 v = pd.to_numeric(ok.loc[(ok["scenario"] == s) & (ok[hue].astype(str) == str(hv)), col],
                                   errors="coerce").dropna().to_numpy()
+                x = i - 0.4 + width * (j + 0.5)
                 if len(v):
                     data.append(v)
-                    pos.append(i - 0.4 + width * (j + 0.5))
+                    pos.append(x)
+                    continue
+                cell = every[(every["scenario"] == s) & (every[hue].astype(str) == str(hv))]
+                if len(cell):
+                    st = cell["status"].value_counts()
+                    why = ", ".join(f"{int(n)}/{len(cell)} {k}" for k, n in st.items())
+                    ax.text(x, 0.5, f"no successful run ({why})", transform=ax.get_xaxis_transform(),
+                            rotation=90, ha="center", va="center", fontsize=7, color=colors[j])
             if data:
                 bp = ax.boxplot(data, positions=pos, widths=width * 0.85, patch_artist=True, showfliers=True,
                                 flierprops={"markersize": 3})

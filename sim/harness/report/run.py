@@ -36,6 +36,7 @@ class RunReport:
     notes: list[str] = field(default_factory=list)
     corrupt: list[tuple[str, str]] = field(default_factory=list)
     rescore: pd.DataFrame | None = None  # rescore.scores of the recorded cycles
+    episode: dict = field(default_factory=dict)  # the run's episode.json
 
 
 def is_run_dir(path: Path) -> bool:
@@ -102,8 +103,11 @@ def timeseries_figure(steps: pd.DataFrame, path: Path, title: str, l_combined: f
 
 
 def run_report(run_dir, out=None, bins: str = "log", n_bins: int = 12, make_figures: bool = True,
-               record_every: int | None = None, rescore: bool = True) -> RunReport:
-    """Write the one-run report of ``run_dir`` into ``out`` (default ``run_dir/report``)."""
+               record_every: int | None = None, rescore: bool = True, progress=None) -> RunReport:
+    """Write the one-run report of ``run_dir`` into ``out`` (default ``run_dir/report``).
+    ``progress(step: str)``: called before each stage (the CLI's progress line)."""
+    step = progress or (lambda _s: None)
+    step("reading the run")
     run_dir = Path(run_dir)
     out = Path(out) if out is not None else run_dir / "report"
     out.mkdir(parents=True, exist_ok=True)
@@ -130,6 +134,7 @@ def run_report(run_dir, out=None, bins: str = "log", n_bins: int = 12, make_figu
     if steps is None:
         rep.skipped["timeseries.png"] = "no readable steps.parquet"
     else:
+        step("time series and reliability")
         if make_figures:
             title = f"{name}: {ep.get('outcome', 'no outcome')}, TD {ep.get('td_s', float('nan')):.1f} s"
             p = timeseries_figure(steps, out / "timeseries.png", title, l_comb)
@@ -155,7 +160,9 @@ def run_report(run_dir, out=None, bins: str = "log", n_bins: int = 12, make_figu
         else:
             rep.skipped["reliability.png"] = "no finite P̂_t (a controller without a risk model)"
     if rescore:
+        step("re-scoring record.npz with every risk model")
         _rescore(rep, record_every)
+    rep.episode = ep
     write_run_index(rep, ep, name)
     return rep
 

@@ -25,6 +25,7 @@ import pandas as pd
 
 from sim.harness.report.aggregate import (ABLATION_METRICS, BASELINE_METRICS, METRICS, UNIT_NOTES, aggregate,
                                           best_rows)
+from sim.harness.report import variants
 from sim.harness.report.collect import CHOICE_COLUMNS, COUNTED, RISK_COLUMNS
 
 DASH = "—"
@@ -70,11 +71,18 @@ class TableData:
     frame: pd.DataFrame  # the aggregated numbers (+ paper_* columns) behind the cells
     notes: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)  # printed loudly (every run of a row timed out, ...)
+    differences: list[str] = field(default_factory=list)  # config keys that differ, printed before the table
+    companion: "TableData | None" = None  # the paper's values in the same layout (written beside this one)
+
+    @property
+    def preface(self) -> list[str]:
+        return [f"differs: {d}" for d in self.differences]
 
     def to_markdown(self) -> str:
         head = "| " + " | ".join(c[0] for c in self.columns) + " |"
         align = "|" + "|".join(":--" if i < self.n_keys else "--:" for i in range(len(self.columns))) + "|"
-        lines = [f"**{self.title}**", ""] + [f"> **WARNING:** {w}" for w in self.warnings]
+        lines = [f"**{self.title}**", ""] + [f"- {p}" for p in self.preface] + ([""] if self.preface else [])
+        lines += [f"> **WARNING:** {w}" for w in self.warnings]
         lines += ([""] if self.warnings else []) + [head, align]
         prev = [None] * self.n_keys
         for row in self.rows:
@@ -197,7 +205,17 @@ def _has(frame: pd.DataFrame, col: str) -> bool:
 
 def variant_columns(runs: pd.DataFrame, keys: list[str], extra: tuple[str, ...] = ()) -> list[str]:
     """Columns (risk settings, swept overrides, ``extra``) that take more than one value
-    inside some group of ``keys`` — factors a table must not average over."""
+    inside some group of ``keys`` — factors a table must not average over. When the frame
+    has the config columns of :mod:`.variants` (``cfg:*``) they decide: the runs of a group
+    are split wherever their configs differ in a key but the seed, and named by the fewest
+    of these columns (``extra``, overrides, risk settings first, then ``cfg:*``) that tell
+    the variants apart."""
+    if any(c.startswith(variants.PREFIX) for c in runs.columns):
+        return variants.split_columns(runs, keys, [c for c in _candidates(runs, keys, extra) if c != "setup"])
+    return _varying(runs, keys, _candidates(runs, keys, extra))
+
+
+def _candidates(runs: pd.DataFrame, keys: list[str], extra: tuple[str, ...]) -> list[str]:
     cands = [c for c in (*extra, *RISK_COLUMNS) if c in runs.columns and c not in keys]
     covered = {f"controller.{c}" for c in cands if c.startswith("risk.")}
     for c in runs.columns:
@@ -207,6 +225,10 @@ def variant_columns(runs: pd.DataFrame, keys: list[str], extra: tuple[str, ...] 
         if k in _NOT_VARIANT or k.startswith("hydra") or k in covered or k in keys or _GROUP_COLUMN.get(k) in keys:
             continue
         cands.append(c)
+    return cands
+
+
+def _varying(runs: pd.DataFrame, keys: list[str], cands: list[str]) -> list[str]:
     if runs.empty or not cands:
         return []
     grp = runs.groupby(keys, dropna=False) if keys else None
@@ -240,15 +262,7 @@ def variant_label(runs: pd.DataFrame, cols: list[str]) -> pd.Series:
     """"risk.model=exact, K=800"-style label per run from the varying ``cols``."""
     if not cols:
         return pd.Series("", index=runs.index, dtype=object)
-
-    def short(c):
-        c = c.removeprefix("ov:").removeprefix("controller.")
-        return {"loc_setup": "C_loc", "pred_setup": "C_pred"}.get(c, c)
-
-    def fmt(v):
-        return "default" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
-
-    parts = [runs[c].astype(object).map(lambda v, c=c: f"{short(c)}={fmt(v)}") for c in cols]
+    parts = [runs[c].astype(object).map(lambda v, c=c: variants.item_label(c, v)) for c in cols]
     lab = parts[0]
     for p in parts[1:]:
         lab = lab + ", " + p
@@ -268,7 +282,6 @@ def _cell(mean, std, m) -> str:
 
 
 NO_RISK = DASH + "†"
-NOT_PAPER = DASH + "‡"
 NO_RISK_NOTE = "—†: the controller has no risk model (Vanilla-MPPI), so it has no P̂_t to score."
 OVER_NOTES = {
     "success": "mean (std) over successful runs (the paper's convention), std with ddof=1; SR over all "
@@ -282,24 +295,25 @@ OVER_NOTES = {
 def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metrics: tuple[str, ...],
                 reference: pd.DataFrame | None, ref_keys: dict[str, str] | None, ref_filter=None,
                 paper: bool = True, notes: list[str] | None = None, variant_extra: tuple[str, ...] = (),
-                over: str = "success", rank_note: str | None = None) -> TableData:
+                over: str = "success", rank_note: str | None = None, pool: bool = False) -> TableData:
     """Aggregate ``runs`` by ``keys`` (+ a variant column if needed) and lay out the cells.
 
     ``reference``: the paper's frame; ``ref_keys`` maps our key column -> its column;
     ``ref_filter(row) -> bool`` says whether a row may carry the paper's value; a row
     whose runs' setup differs from the paper's (``paper_diff``) never does.
     ``over``: "success" (paper) or "all" — the runs the means are over. ``rank_note``:
-    what the bold cells rank, when not the paper tables' directions."""
+    what the bold cells rank, when not the paper tables' directions. ``pool``: average
+    over the variants instead of splitting them (``--pool``)."""
     notes = list(notes or [])
     warnings: list[str] = []
     runs = runs.copy()
-    vcols = _drop_explained_setup(runs, keys, variant_columns(runs, keys, variant_extra))
+    vcols = [] if pool else _drop_explained_setup(runs, keys, variant_columns(runs, keys, variant_extra))
     keys = list(keys)
     if vcols:
         runs["variant"] = variant_label(runs, vcols)
         keys = keys + ["variant"]
-        notes.append("variant: factors that vary inside a group (" + ", ".join(
-            c.removeprefix("ov:") for c in vcols) + ")")
+        notes.append("variant: runs whose configs differ in a key other than the seed are never averaged "
+                     "together; named by " + ", ".join(variants.short_key(c) for c in vcols))
     metrics = tuple(m for m in metrics if m == "sr" or METRICS[m].column in runs.columns)
     agg = sort_groups(aggregate(runs, keys, metrics, over=over), keys)
     agg["paper_diff"] = _group_diffs(runs, keys, agg)
@@ -319,15 +333,14 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
             agg[c] = agg[c].where(ok.astype(bool) & ~differs, np.nan)
         if differs.any():
             diffs = sorted({d for v in agg.loc[differs, "paper_diff"] for d in str(v).split("; ") if d})
-            notes.append(f"—‡: the paper's value is left out for {int(differs.sum())} of {len(agg)} rows because "
+            notes.append(f"the paper's values are left out for {int(differs.sum())} of {len(agg)} rows because "
                          "their setup is not the paper's: " + "; ".join(diffs))
+    # the paper's columns in the paper's order; its values go into a companion table of the same layout
     columns = [KEY_LABELS.get(k, (k, latex_escape(k))) for k in keys]
-    for m in metrics:
-        md = METRICS[m]
-        columns.append((md.label, md.latex))
-        if show_paper:
-            columns.append(("paper", r"\textit{paper}"))
+    columns += [(METRICS[m].label, METRICS[m].latex) for m in metrics]
+    paper_columns = list(columns)
     columns.append(("n", "$n$"))
+    paper_rows: list[list[Cell]] = []
     # bold: best per block (first key), never an empty cell, an SR of 0 or a cell without successes
     bold = pd.DataFrame(False, index=agg.index, columns=list(metrics))
     if len(agg):
@@ -358,13 +371,15 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
                 row.append(Cell(_cell(r["sr"], None, md), bool(bold.at[i, m])))
             else:
                 row.append(Cell(_cell(r[f"{md.column}_mean"], r[f"{md.column}_std"], md), bool(bold.at[i, m])))
-            if show_paper:
-                if differs.at[i]:
-                    row.append(Cell(NOT_PAPER))
-                    continue
+        if show_paper and not differs.at[i]:
+            prow = [Cell(c.text) for c in row[:len(keys)]]
+            for m in metrics:
+                md = METRICS[m]
                 pm = r.get(f"paper_{md.paper}" if m == "sr" else f"paper_{md.paper}_mean", np.nan)
                 ps = np.nan if m == "sr" else r.get(f"paper_{md.paper}_std", np.nan)
-                row.append(Cell(_cell(_num(pm), _num(ps), md)))
+                prow.append(Cell(_cell(_num(pm), _num(ps), md)))
+            if any(c.text != DASH for c in prow[len(keys):]):
+                paper_rows.append(prow)
         n = f"{int(r['n_success'])}/{int(r['n_runs'])}"
         if r["n_failed"]:
             n += f" (+{int(r['n_failed'])} failed)"
@@ -386,7 +401,19 @@ def build_table(name: str, title: str, runs: pd.DataFrame, keys: list[str], metr
     if no_risk_used:
         notes.append(NO_RISK_NOTE)
     notes += [UNIT_NOTES[m] for m in metrics if m in UNIT_NOTES]
-    return TableData(name, title, columns, rows, len(keys), agg, notes, warnings)
+    companion = None
+    if paper_rows:
+        notes.append(f"the paper's values: the table after this one ({name}_paper), same columns, only the rows "
+                     "whose runs have the paper's whole setup")
+        companion = TableData(f"{name}_paper", f"{title}: the paper's values (same rows and columns)", paper_columns,
+                              paper_rows, len(keys), agg[[c for c in agg.columns if not c.startswith("paper_")
+                                                          or c == "paper_diff"][:len(keys)]],
+                              ["copied from the paper (sim/harness/reference); bold as the paper prints it is not "
+                               "reproduced"])
+    elif show_paper:
+        notes.append("the paper's values: no row has the paper's whole setup (scenario layout included), so none "
+                     "is shown")
+    return TableData(name, title, columns, rows, len(keys), agg, notes, warnings, companion=companion)
 
 
 def _no_success(r, prefix: str = "") -> str:
@@ -439,7 +466,7 @@ def baseline_population(runs: pd.DataFrame) -> tuple[pd.DataFrame, str | None]:
 
 
 def baseline_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True,
-                   over: str = "success") -> TableData | None:
+                   over: str = "success", pool: bool = False) -> TableData | None:
     """Scenario × controller table of :func:`baseline_population`, or None without
     scenario/controller columns."""
     runs = _counted(runs)
@@ -449,11 +476,12 @@ def baseline_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, pa
     return build_table("baseline", "Baseline comparison (paper tab:experiment_metrics)", runs,
                        ["scenario", "controller"], BASELINE_METRICS, reference,
                        {"scenario": "scenario", "controller": "controller"}, paper=paper,
-                       notes=[note] if note else [], variant_extra=("setup", "loc_setup", "pred_setup"), over=over)
+                       notes=[note] if note else [], variant_extra=("setup", "pred_setup", "loc_setup"), over=over,
+                       pool=pool)
 
 
 def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, paper: bool = True,
-                   over: str = "success") -> TableData | None:
+                   over: str = "success", pool: bool = False) -> TableData | None:
     """Scenario × C_pred × C_loc (× controller when several) table of the runs whose
     calibration is not standard/standard, plus standard/standard runs of the same
     controllers and scenarios as reference rows; None when no run has a non-standard setup or the
@@ -486,7 +514,7 @@ def ablation_table(runs: pd.DataFrame, reference: pd.DataFrame | None = None, pa
 
     return build_table("ablation", "Confidence ablation (paper §V-C-3)", runs, keys, ABLATION_METRICS,
                        reference, {"scenario": "scenario", "pred_setup": "pred", "loc_setup": "loc"},
-                       ref_filter=is_ducct, paper=paper, over=over, variant_extra=("setup",))
+                       ref_filter=is_ducct, paper=paper, over=over, variant_extra=("setup",), pool=pool)
 
 
 # ----------------------------------------------------------------------------- sweeps side by side
@@ -501,13 +529,14 @@ def sweep_labels(runs: pd.DataFrame) -> pd.Series:
     return root.map(names)
 
 
-def sweep_table(runs: pd.DataFrame, metrics: tuple[str, ...] = BASELINE_METRICS, over: str = "success",
-                roots: list[str] | None = None) -> TableData | None:
+def sweep_table(runs: pd.DataFrame, metrics: tuple[str, ...] = ABLATION_METRICS, over: str = "success",
+                roots: list[str] | None = None, pool: bool = False) -> TableData | None:
     """``ducct-report A B --by sweep``: one row per scenario × controller (× variant), a
     column group per sweep (mean (std), SR, n) and one per later sweep's difference to
     the first (mean B − mean A; SR in points). No bold (the sweeps may differ in setup:
     the notes say how). Sweeps in the order of ``roots`` (the DIRs as given). None with
-    fewer than two sweeps."""
+    fewer than two sweeps. ``differences`` (printed first): every config key in which the
+    sweeps' runs differ, with the sweeps holding each value (:mod:`.variants`)."""
     runs = _counted(runs).copy()
     if runs.empty or "sweep_dir" not in runs:
         return None
@@ -518,8 +547,12 @@ def sweep_table(runs: pd.DataFrame, metrics: tuple[str, ...] = BASELINE_METRICS,
     if len(sweeps) < 2:
         return None
     keys = [k for k in ("scenario", "controller") if _has(runs, k)]
-    vcols = variant_columns(runs, keys + ["sweep"], ("loc_setup", "pred_setup"))
+    vcols = [] if pool else variant_columns(runs, keys + ["sweep"], ("pred_setup", "loc_setup"))
     notes, warnings = [], []
+    tag = {sw: chr(ord("A") + i) if i < 26 else f"S{i}" for i, sw in enumerate(sweeps)}  # short column tags
+    runs["sweep_tag"] = runs["sweep"].map(tag)
+    cfg_keys = [c.removeprefix(variants.PREFIX) for c in runs.columns if c.startswith(variants.PREFIX)]
+    differences = variants.describe_differences(runs, cfg_keys, by="sweep_tag")
     if vcols:
         runs["variant"] = variant_label(runs, vcols)
         keys.append("variant")
@@ -543,8 +576,6 @@ def sweep_table(runs: pd.DataFrame, metrics: tuple[str, ...] = BASELINE_METRICS,
     for sw in sweeps[1:]:
         for m in metrics:
             frame[f"{sw}-{first}:{col(m)}"] = frame[f"{sw}:{col(m)}"] - frame[f"{first}:{col(m)}"]
-    tag = {sw: chr(ord("A") + i) if i < 26 else f"S{i}" for i, sw in enumerate(sweeps)}  # short column tags
-
     def unit(m: str) -> tuple[str, str]:  # header without the direction arrow
         md = METRICS[m]
         return md.label.rstrip(" ↑↓"), md.latex.split(" $\\")[0]
@@ -595,4 +626,4 @@ def sweep_table(runs: pd.DataFrame, metrics: tuple[str, ...] = BASELINE_METRICS,
                  "— where either side has no value. No bold: the sweeps are compared, not ranked.")
     notes += [UNIT_NOTES[m] for m in metrics if m in UNIT_NOTES]
     return TableData("sweeps", "Sweeps side by side: " + " | ".join(sweeps), columns, rows, len(keys), frame,
-                     notes, warnings)
+                     notes, warnings, differences)
