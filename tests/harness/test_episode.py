@@ -71,7 +71,7 @@ def test_empty_corridor_reaches_the_goal():
 def test_static_pedestrian_on_centre_line_is_passed_without_contact():
     cfg = _cfg(["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
                 "episode.time_limit_s=40",
-                "+scenario.pedestrians=[{kind: crossing, start: [12.0, 3.0], waypoints: [[12.0, 3.0]], speed: 0.0}]"])
+                "+scenario.pedestrians=[{kind: crossing, start: [12.0, 3.0], waypoints: [[12.0, 3.0]], speed: 1.0}]"])
     ep = Episode(cfg)
     min_d = np.inf
     while not ep.done and ep.world.truth.robot_pose[0] < 16.0:
@@ -100,7 +100,7 @@ def test_a_crashing_run_is_recorded_as_failed(tmp_path):
 
 BLOCKED = ["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
            "episode.time_limit_s=5",
-           "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 0.0}]"]
+           "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 1.0}]"]  # its only waypoint is its start: it stands
 
 
 def test_all_rollouts_in_collision_stop_and_abort_after_the_failure_tolerance():
