@@ -20,11 +20,11 @@ import numpy as np
 
 from viewer import geometry as g
 from viewer.data import RunData, WorldInfo
-from viewer.hud import RiskPlot, colour_bars, metrics_line, metrics_markdown, risk_plot
-from viewer.scene import COLORS, FLOOR_RGB, LAYERS, NODES, ROLLOUT_COLOURINGS, Image, Lines, Points, Pose, SceneFrame, ViewOptions, build_frame
-from viewer.scene import static_walls
+from viewer.hud import (RiskPlot, colour_bar_html, export_panel_html, legend_html, metrics_html, metrics_markdown,
+                        risk_plot)
+from viewer.scene import (COLORS, FLOOR_RGB, LAYERS, LEGEND, NODES, ROLLOUT_COLOURINGS, Z, Image, Lines, Points, Pose,
+                          SceneFrame, ViewOptions, build_frame, colour_bars, static_walls)
 
-HUD_GAP, HUD_HEIGHT = 0.6, 3.6  # the risk plot lies at y in [-GAP-HEIGHT, -GAP]
 HEAT_CELL_OVERLAP = 1.08  # a heat cell's square a little wider than the grid step: no seams between cells
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
 
@@ -84,8 +84,9 @@ def stop_server(server) -> None:
 CAMERA_FOV_DEG = 30.0  # narrow, so the near top-down view has little perspective
 # The narrowest page the default view is fitted to (1400 x 900); wider pages get margins.
 SCREEN_ASPECT = 1400.0 / 900.0
-PANEL_FRACTION = 0.74  # share of a 1400-px page left of viser's control panel
+PANEL_FRACTION = 0.74  # share of a 1400-px page left of the side panel (viser's, or the export's)
 FOLLOW_SPAN_M = 14.0
+CORRIDOR_MARGIN_M = 0.5  # floor shown beyond each end wall in the default view
 
 
 def _distance_for_width(width_m: float) -> float:
@@ -93,35 +94,22 @@ def _distance_for_width(width_m: float) -> float:
 
 
 def top_down_camera(info: WorldInfo, panel: bool = True) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """(position, look_at) of a near top-down view of the corridor, labels and risk plot;
-    with ``panel`` the view is shifted so the GUI panel on the right covers nothing."""
-    frac = PANEL_FRACTION if panel else 0.96
-    need = (info.length + 2.0) / frac
+    """(position, look_at) of a near top-down view in which the corridor (plus
+    CORRIDOR_MARGIN_M at each end) spans the page left of the side panel."""
+    frac = PANEL_FRACTION if panel else 0.98
+    need = (info.length + 2.0 * CORRIDOR_MARGIN_M) / frac
     cx = 0.5 * info.length + (0.5 * need * (1.0 - frac) if panel else 0.0)
-    cy = 0.5 * ((info.width + 1.6) + (-HUD_GAP - HUD_HEIGHT))
+    cy = 0.5 * info.width
     dist = _distance_for_width(need)
     return (cx, cy - 0.03 * dist, dist), (cx, cy, 0.0)
 
 
 def follow_camera(x: float, y: float, span: float = FOLLOW_SPAN_M, panel: bool = True):
     """A closer top-down view of (x, y), about ``span`` metres across; with ``panel`` the
-    point sits left of the page centre, clear of the GUI panel on the right."""
+    point sits left of the page centre, clear of the side panel on the right."""
     dist = _distance_for_width(span)
     cx = x + (0.12 * span if panel else 0.0)
     return (cx, y - 0.03 * dist, dist), (cx, y, 0.0)
-
-
-HUD_TEXT_MARGIN_M = 0.6
-HUD_STATUS_DY, HUD_METRICS_DY = 0.35, 1.2  # [m] the status / metrics lines above the corridor's top wall
-
-
-def hud_text_corner(x: float, y: float, span: float = FOLLOW_SPAN_M, panel: bool = True) -> tuple[float, float]:
-    """World (x, y) of the top-left corner, less a margin, of the follow view of (x, y): where
-    the status and metrics lines go in that view (the whole-corridor view has them above
-    the corridor's start). ``span`` is the view's width on the narrowest page (1400 x 900),
-    so the corner is inside the view on any wider one."""
-    cx = x + (0.12 * span if panel else 0.0)
-    return cx - 0.5 * span + HUD_TEXT_MARGIN_M, y + 0.5 * span / SCREEN_ASPECT - HUD_TEXT_MARGIN_M
 
 
 def set_initial_camera(server, info: WorldInfo, panel: bool = True, at: tuple[float, float] | None = None) -> None:
@@ -133,15 +121,14 @@ def set_initial_camera(server, info: WorldInfo, panel: bool = True, at: tuple[fl
 
 
 class SceneNodes:
-    """The scene tree of one viewer; ``apply(frame)`` uploads a frame."""
+    """The scene tree of one viewer; ``apply(frame)`` uploads a frame. Nothing here is text
+    or a chart: those are in the side panel (:class:`SidePanel`)."""
 
-    def __init__(self, server, info: WorldInfo, hud: bool = True):
+    def __init__(self, server, info: WorldInfo):
         self.server = server
         self.scene = server.scene
         self.info = info
         self.handles: dict[str, object] = {}
-        self.hud_enabled = hud
-        self.risk: RiskPlot | None = None
         self.layer_visible = {k: True for k in LAYERS}
         self._static()
 
@@ -161,85 +148,28 @@ class SceneNodes:
                                 (40, 160, 40), thickness=2.0, thickness_units="screen")
         scene.add_label("/world/goal_label", "goal", position=(info.goal[0], info.goal[1] + 2.1, 0.05),
                         anchor="bottom-center")
+        # The heat maps first: nodes are drawn in creation order where depths tie.
+        for name in NODES:
+            if NODES[name][1] == "image":
+                self.handles[name] = scene.add_point_cloud(
+                    name, np.zeros((1, 3), np.float32), np.zeros((1, 3), np.uint8), point_size=0.01,
+                    point_shape="square", precision="float32", point_shading="flat", visible=False)
         # Robot markers: a triangle pointing along +x and the body circle (l_robot = 0.3 m).
         tri = np.array([[0.32, 0.0, 0.0], [-0.22, 0.2, 0.0], [-0.22, -0.2, 0.0]], dtype=np.float32)
         body = g.lift(g.closed_polyline_segments(g.ellipse_polylines(np.zeros((1, 2)), np.eye(2)[None] * 0.09,
                                                                      1.0, 32)), 0.0)
         for name, col, opacity in (("/robot/true", COLORS["robot"], None), ("/estimate/pose", COLORS["estimate"], 0.7)):
             h = scene.add_mesh_simple(name, tri, np.array([[0, 1, 2]]), color=col, opacity=opacity, side="double",
-                                      cast_shadow=False, receive_shadow=False, position=(2.0, 3.0, 0.06))
+                                      cast_shadow=False, receive_shadow=False,
+                                      position=(2.0, 3.0, Z["robot"] if name == "/robot/true" else Z["est_cov"]))
             scene.add_line_segments(f"{name}/body", body, col, thickness=2.0, thickness_units="screen")
             self.handles[name] = h
-        if self.hud_enabled:
-            self.status_label = scene.add_label("/hud/status", "", position=(0.0, W + HUD_STATUS_DY, 0.1),
-                                                anchor="bottom-left", font_screen_scale=1.0)
-            self.metrics_label = scene.add_label("/hud/metrics", "", position=(0.0, W + HUD_METRICS_DY, 0.1),
-                                                 anchor="bottom-left", font_screen_scale=0.9)
-            bars = colour_bars()  # static: below the risk plot
-            bw = min(L, 20.0)
-            bh = bw * bars.shape[0] / bars.shape[1]
-            self.handles["/hud/colour_bars"] = scene.add_image(
-                "/hud/colour_bars", bars, bw, bh, format="png",
-                position=(0.5 * bw, -HUD_GAP - HUD_HEIGHT - 0.1 - 0.5 * bh, 0.0), cast_shadow=False,
-                receive_shadow=False)
-
-    def place_hud_text(self, corner: tuple[float, float] | None = None) -> None:
-        """The status and metrics lines below the world point ``corner`` (the top-left of a
-        follow view, :func:`hud_text_corner`), or back above the corridor's start (None), so
-        a close view does not cut them."""
-        if not self.hud_enabled:
-            return
-        W = self.info.width
-        x, (ys, ym) = ((0.0, (W + HUD_STATUS_DY, W + HUD_METRICS_DY)) if corner is None
-                       else (corner[0], (corner[1] - 1.0, corner[1] - 0.5)))
-        self.status_label.position = (float(x), float(ys), 0.1)
-        self.metrics_label.position = (float(x), float(ym), 0.1)
-
-    def set_hud(self, plot: RiskPlot | None, metrics: str = "") -> None:
-        """Place (or replace) the in-scene risk plot below the corridor and the metrics line."""
-        if not self.hud_enabled:
-            return
-        L = self.info.length
-        if plot is not None:
-            self.risk = plot
-            pos = (0.5 * L, -HUD_GAP - 0.5 * HUD_HEIGHT, 0.0)
-            h = self.handles.get("/hud/risk_plot")
-            if h is None:
-                self.handles["/hud/risk_plot"] = self.scene.add_image(
-                    "/hud/risk_plot", plot.rgba, L, HUD_HEIGHT, format="png", position=pos,
-                    cast_shadow=False, receive_shadow=False)
-            else:
-                h.image = plot.rgba
-        if metrics:
-            self.metrics_label.text = metrics
-
-    def _hud_cursor(self, t: float) -> None:
-        if self.risk is None:
-            return
-        x = self.risk.cursor_fraction(t) * self.info.length
-        y0 = -HUD_GAP - HUD_HEIGHT + self.risk.ax_y0 * HUD_HEIGHT
-        y1 = -HUD_GAP - HUD_HEIGHT + self.risk.ax_y1 * HUD_HEIGHT
-        pts = np.array([[[x, y0, 0.02], [x, y1, 0.02]]], dtype=np.float32)
-        h = self.handles.get("/hud/cursor")
-        if h is None:
-            self.handles["/hud/cursor"] = self.scene.add_line_segments("/hud/cursor", pts, (20, 20, 20), thickness=2.5,
-                                                                       thickness_units="screen")
-        else:
-            h.points = pts
 
     # ------------------------------------------------------------------ per frame
     def apply(self, frame: SceneFrame) -> None:
         with self.server.atomic():
             for name, data in frame.nodes.items():
                 self._set(name, data)
-            if self.hud_enabled:
-                s = frame.status
-                self._hud_cursor(s["t"])
-                self.status_label.text = status_line(s)
-                for key in ("/hud/risk_plot", "/hud/cursor", "/hud/colour_bars"):
-                    if key in self.handles:
-                        self.handles[key].visible = self.layer_visible.get("hud", True)
-                self.status_label.visible = self.metrics_label.visible = self.layer_visible.get("hud", True)
 
     def _set(self, name: str, data) -> None:
         h = self.handles.get(name)
@@ -283,20 +213,27 @@ class SceneNodes:
         h.visible = True
 
 
-def status_line(s: dict) -> str:
+def status_lines(s: dict) -> list[str]:
+    """The frame's status as lines of text; ``s["extra"]`` [(label, value)] (e.g. the
+    navigator's active recovery) is appended, so overlays can add their own lines."""
     def f(v, fmt):
         return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
 
-    parts = [f"t = {s['t']:.2f} s (step {s['step']})", f"P̂_t = {f(s['p_hat'], '{:.4f}')}",
-             f"C_t = {int(bool(s['c_t']))}", f"min dist = {f(s['min_dist'], '{:.2f}')} m",
+    lines = [f"t = {s['t']:.2f} s (step {s['step']})", f"P̂_t = {f(s['p_hat'], '{:.3g}')}   C_t = {int(bool(s['c_t']))}",
+             f"min dist = {f(s['min_dist'], '{:.2f}')} m",
              f"horizon step {s['horizon']} (+{s['horizon_s']:.2f} s)"]
     if s.get("n_rejected") is not None:
-        parts.append(f"rejected {s['n_rejected']}" + (" (ALL: fallback)" if s.get("all_rejected") else ""))
-    return "   ".join(parts)
+        lines.append(f"rejected rollouts: {s['n_rejected']}" + (" (ALL: fallback)" if s.get("all_rejected") else ""))
+    lines += [f"{k}: {v}" for k, v in s.get("extra", ())]
+    return lines
+
+
+def status_line(s: dict) -> str:
+    return "   ".join(status_lines(s))
 
 
 def status_markdown(s: dict) -> str:
-    return "  \n".join(status_line(s).split("   "))
+    return "  \n".join(status_lines(s))
 
 
 def risk_uplot_data(t, p_hat, c_t):
@@ -310,11 +247,56 @@ def add_risk_uplot(gui, t, p_hat, c_t):
         ({"label": "t [s]"},
          {"label": "P̂_t", "stroke": "#1f5eea", "width": 1.5, "scale": "p"},
          {"label": "C_t", "stroke": "#e02020", "fill": "rgba(224,32,32,0.25)", "width": 1, "scale": "c"}),
-        title="executed-step risk P̂_t and collisions C_t",
+        title="P̂_t and C_t (hover for values)",
         scales={"x": {"time": False}, "p": {"auto": True}, "c": {"range": [0, 1]}},
         axes=({}, {"scale": "p", "label": "P̂_t"}, {"scale": "c", "side": 1, "label": "C_t", "grid": {"show": False}}),
         aspect=1.6,
     )
+
+
+class SidePanel:
+    """The panel's readings, shared by the replay and the live page: the risk chart with
+    its time cursor (a GUI image, :func:`viewer.hud.risk_plot`), the colour bars of the
+    ramps in use and the legend (HTML), the metrics (markdown) and, collapsed, the same
+    series as an interactive uPlot chart. Build it inside the GUI's current container."""
+
+    def __init__(self, gui, opts: ViewOptions, episode: dict | None = None, title: str = "", run_dir: str = ""):
+        self.plot: RiskPlot | None = None
+        self._col = None
+        self._bar_keys = None
+        with gui.add_folder("Risk"):
+            self.chart = gui.add_image(np.full((4, 4, 4), 255, np.uint8), format="png")
+        with gui.add_folder("Colour scales and legend"):
+            self.bars = gui.add_html("")
+            self.legend = gui.add_html(legend_html(LEGEND))
+        if episode is not None:
+            with gui.add_folder("Metrics"):
+                gui.add_markdown((f"**{title}**  \n" if title else "") + (f"`{run_dir}`" if run_dir else ""))
+                self.metrics = gui.add_markdown(metrics_markdown(episode))
+        with gui.add_folder("Risk, interactive", expand_by_default=False):
+            self.uplot = add_risk_uplot(gui, np.zeros(2), np.zeros(2), np.zeros(2))
+        self.set_bars(opts)
+
+    def set_series(self, plot: RiskPlot, t, p_hat, c_t) -> None:
+        """A new chart (and the uPlot series); the cursor is redrawn at the next :meth:`set_time`."""
+        self.plot, self._col = plot, None
+        self.uplot.data = risk_uplot_data(t, p_hat, c_t)
+
+    def set_time(self, t: float) -> None:
+        """Move the chart's cursor to time t [s] (re-sent only when it moves a pixel)."""
+        if self.plot is None:
+            return
+        col = self.plot.cursor_column(t)
+        if col != self._col:
+            self._col = col
+            self.chart.image = self.plot.with_cursor(t)
+
+    def set_bars(self, opts: ViewOptions) -> None:
+        bars = colour_bars(opts)
+        keys = tuple(b.key for b in bars)
+        if keys != self._bar_keys:
+            self._bar_keys = keys
+            self.bars.content = "".join(colour_bar_html(b) for b in bars) or "<i>no colour ramp shown</i>"
 
 
 # ============================================================================ replay
@@ -343,8 +325,6 @@ class ReplayApp:
         at = tuple(map(float, run.robot_pose[step0, :2])) if self.follow_start else None
         set_initial_camera(self.server, run.info, at=at)
         self.nodes = SceneNodes(self.server, run.info)
-        self.nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title, horizons=run.p_hat_h),
-                           metrics_line(run.episode, run.info.title))
         self._lock = threading.RLock()
         self.step = 0
         self.playing = False
@@ -377,6 +357,9 @@ class ReplayApp:
             self.loop = gui.add_checkbox("loop", initial_value=False)
             self.follow = gui.add_checkbox("follow robot", initial_value=self.follow_start)
             self.status_md = gui.add_markdown("")
+        self.panel = SidePanel(gui, opts, run.episode, run.info.title, str(run.run_dir))
+        self.panel.set_series(risk_plot(run.t, run.p_hat, run.c_t, horizons=run.p_hat_h), run.t, run.p_hat, run.c_t)
+        self.uplot = self.panel.uplot
         with gui.add_folder("Horizon"):
             T = max(run.info.T, 1)
             self.horizon = gui.add_slider("horizon step", min=1, max=T, step=1, initial_value=int(opts.horizon))
@@ -387,11 +370,6 @@ class ReplayApp:
                                                    initial_value=opts.rollout_colour)
         with gui.add_folder("Layers"):
             self.layer_boxes = {k: gui.add_checkbox(label, initial_value=opts.on(k)) for k, label in LAYERS.items()}
-        with gui.add_folder("Risk"):
-            self.uplot = add_risk_uplot(gui, run.t, run.p_hat, run.c_t)
-        with gui.add_folder("Metrics", expand_by_default=False):
-            gui.add_markdown(f"**{run.info.title}**  \n`{run.run_dir}`")
-            gui.add_markdown(metrics_markdown(run.episode))
 
         @self.play_button.on_click
         def _(_event) -> None:
@@ -424,7 +402,6 @@ class ReplayApp:
                 pos, look = top_down_camera(run.info)
                 for client in self.server.get_clients().values():
                     client.camera.position, client.camera.look_at = pos, look
-                self.nodes.place_hud_text(None)
             self._follow_camera()
 
     def step_at(self, t: float) -> int:
@@ -441,7 +418,6 @@ class ReplayApp:
             return
         x, y = self.run.robot_pose[self.step, :2]
         pos, look = follow_camera(float(x), float(y))
-        self.nodes.place_hud_text(hud_text_corner(float(x), float(y)))
         for client in self.server.get_clients().values():
             with client.atomic():
                 client.camera.position, client.camera.look_at = pos, look
@@ -458,6 +434,8 @@ class ReplayApp:
             if abs(self.time_slider.value - t) > 1e-9:
                 self.time_slider.value = t
             self.status_md.content = status_markdown(frame.status)
+            self.panel.set_time(t)
+            self.panel.set_bars(self.opts)
             self._follow_camera()
             return frame
 
@@ -554,38 +532,49 @@ def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = N
     The file is viser's own client build (a single HTML page with its JS inlined)
     with the recording injected as ``window.__VISER_EMBED_DATA__`` (base64 of the
     zstd-compressed ``.viser`` payload), which the client plays back with its own
-    timeline (play/pause, speed, scrubbing). GUI panels are not part of a scene
-    recording, so the export shows the scene only — including the in-scene risk plot
-    with its moving cursor, the status line and the metrics line. Options are frozen
-    at export time (horizon step, layers). The recording starts at ``t_start`` [s]; a
-    scene recording carries no camera, so ``follow`` opens the view on the robot at
-    that time (FOLLOW_SPAN_M across) rather than moving with it. Returns a summary dict.
+    timeline (play/pause, speed, scrubbing). A scene recording carries no GUI, so the
+    side panel (status of the frame shown, risk chart and its cursor, colour bars,
+    legend, metrics) is an HTML block added to the page (:func:`viewer.hud.export_panel_html`)
+    whose script follows the player's timeline. Options are frozen at export time
+    (horizon step, layers). The recording starts at ``t_start`` [s]; it carries no
+    camera, so ``follow`` opens the view on the robot at that time (FOLLOW_SPAN_M
+    across) rather than moving with it. Returns a summary dict.
     """
     opts = opts or ViewOptions()
     out_path = Path(out_path)
     steps = export_frames(run, max_frames, stride, t_start)
     server = start_server("127.0.0.1", 0)
+    times, statuses = [], []
     try:
         at = tuple(map(float, run.robot_pose[steps[0], :2])) if follow else None
-        set_initial_camera(server, run.info, panel=False, at=at)
+        set_initial_camera(server, run.info, at=at)
         nodes = SceneNodes(server, run.info)
         nodes.layer_visible.update({k: opts.on(k) for k in LAYERS})
-        nodes.set_hud(risk_plot(run.t, run.p_hat, run.c_t, title=run.info.title, horizons=run.p_hat_h),
-                      metrics_line(run.episode, run.info.title))
-        if at is not None:
-            nodes.place_hud_text(hud_text_corner(*at, panel=False))
-        nodes.apply(build_frame(run.snapshot(int(steps[0])), run.info, opts))
+        frame = build_frame(run.snapshot(int(steps[0])), run.info, opts)
+        nodes.apply(frame)
         serializer = server.get_scene_serializer()
-        prev = float(run.t[steps[0]])
+        clock, prev = 0.0, float(run.t[steps[0]])
+        times.append(clock)
+        statuses.append("\n".join(status_lines(frame.status)))
         for s in steps[1:]:
             t = float(run.t[s])
             serializer.insert_sleep(max(0.0, (t - prev) / speed))
+            clock += max(0.0, (t - prev) / speed)
             prev = t
-            nodes.apply(build_frame(run.snapshot(int(s)), run.info, opts))
+            frame = build_frame(run.snapshot(int(s)), run.info, opts)
+            nodes.apply(frame)
+            times.append(clock)
+            statuses.append("\n".join(status_lines(frame.status)))
         serializer.insert_sleep(0.5)
         html = serializer.as_html(dark_mode=dark_mode)
     finally:
         stop_server(server)
+    plot = risk_plot(run.t, run.p_hat, run.c_t, horizons=run.p_hat_h)
+    panel = export_panel_html(plot, times, statuses, [float(run.t[s]) for s in steps],
+                              [colour_bar_html(b) for b in colour_bars(opts)], legend_html(LEGEND),
+                              metrics_html(run.episode), run.info.title, float(run.t[steps[0]]), speed)
+    at_body = html.rfind("</body>")
+    html = html[:at_body] + panel + html[at_body:] if at_body >= 0 else html + panel
     tmp = out_path.with_name(f".{out_path.name}.tmp")
     tmp.write_text(html, encoding="utf-8")
     tmp.replace(out_path)

@@ -4,7 +4,11 @@ Used by the browser test and to make the docs screenshots; needs only a Chromium
 binary (``apt-get install -y chromium``) and the ``websockets`` package viser already
 depends on. Chromium renders WebGL with SwiftShader (no GPU needed).
 
-    python -m viewer.browser URL OUT.png [--wait 10] [--size 1600x900]
+    python -m viewer.browser URL_OR_EXPORT.html OUT.png [--wait 60] [--size 1400x900]
+
+waits until the scene is drawn (the walls' grey is on the page), hides viser's
+notifications (the WebGL toast) and writes the PNG: the way to picture an export, whose
+player never lets a plain ``chromium --headless --screenshot`` page go idle.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -72,7 +77,7 @@ HIDE_NOTIFICATIONS_JS = """(() => { const s = document.createElement('style');
 
 def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900), wait_s: float = 10.0,
                chromium: str | None = None, timeout_s: float = 120.0, js_after_load: str | None = None,
-               until=None, hide_notifications: bool = True) -> dict:
+               until=None, hide_notifications: bool = True, probe_js: str | None = None) -> dict:
     """Load ``url`` in headless Chromium and save a PNG of the page.
 
     viser streams the scene over its websocket and renders with requestAnimationFrame,
@@ -80,8 +85,10 @@ def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900
     ``wait_s`` seconds of real time; with ``until`` (a predicate on the PNG bytes) a
     screenshot is taken every second until it holds or ``wait_s`` has passed
     (``"ready"`` in the result says which). Every wait is bounded; Chromium is killed
-    in any case. Returns {"path", "title", "ready", "waited_s", "canvas"} (the WebGL
-    canvas's [width, height] in CSS pixels, to turn pixels into metres).
+    in any case. Returns {"path", "title", "ready", "waited_s", "canvas", "text", "probe"}:
+    the WebGL canvas's [width, height] in CSS pixels (to turn pixels into metres), the
+    page's visible text (``document.body.innerText``) and the value of ``probe_js``
+    evaluated just before the last capture.
     """
     chromium = chromium or find_chromium()
     if chromium is None:
@@ -122,6 +129,8 @@ def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900
             time.sleep(0.3)
         title = page.evaluate("document.title")
         canvas = page.evaluate(CANVAS_SIZE_JS)
+        text = page.evaluate("document.body.innerText")
+        probe = page.evaluate(probe_js) if probe_js else None
         png = base64.b64decode(page.call("Page.captureScreenshot", format="png", timeout=timeout_s)["data"])
         if until is not None and not ready:
             ready = bool(until(png))
@@ -130,7 +139,7 @@ def screenshot(url: str, out_png: str | Path, size: tuple[int, int] = (1600, 900
         page.close()
         browser.close()
         return {"path": str(out_png), "title": title, "ready": ready, "waited_s": time.monotonic() - t0,
-                "canvas": canvas}
+                "canvas": canvas, "text": text, "probe": probe}
     finally:
         proc.terminate()
         try:
@@ -265,17 +274,46 @@ def image_stats(png: str | Path) -> dict:
     return {"distinct_colours": int(len(colours)), "non_background": non_bg, "shape": img.shape}
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m viewer.browser")
-    p.add_argument("url")
-    p.add_argument("out")
-    p.add_argument("--wait", type=float, default=10.0)
-    p.add_argument("--size", default="1600x900")
+WALLS_RGB = (60, 60, 60)  # viewer.scene.COLORS["walls"] (not imported: this module needs no viewer/torch)
+
+
+def scene_drawn(png: bytes) -> bool:
+    """The viewer's WebGL scene is on the page: the corridor walls show in their own grey
+    (a page still fading in, or a blank one, has none)."""
+    return colour_share(png, WALLS_RGB, tol=20) > 1e-4
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m viewer.browser URL_OR_FILE.html OUT.png``: a PNG of a viewer page or of an
+    exported HTML, taken once the scene is drawn (its first frame, i.e. ``--t`` of the export),
+    with viser's notifications (the WebGL toast) hidden."""
+    p = argparse.ArgumentParser(prog="python -m viewer.browser", description=main.__doc__.splitlines()[0])
+    p.add_argument("url", help="http(s):// URL of a viewer, or an exported .html file")
+    p.add_argument("out", help="PNG to write")
+    p.add_argument("--wait", type=float, default=60.0, help="seconds to wait for the scene at most (default 60)")
+    p.add_argument("--size", default="1400x900", help="page size WxH in CSS pixels (default 1400x900)")
     a = p.parse_args(argv)
-    w, h = (int(v) for v in a.size.lower().split("x"))
-    res = screenshot(a.url, a.out, (w, h), a.wait)
-    print(res, image_stats(a.out))
+    try:
+        w, h = (int(v) for v in a.size.lower().split("x"))
+    except ValueError:
+        print(f"viewer.browser: error: --size {a.size!r} is not WxH", file=sys.stderr)
+        return 2
+    url = a.url
+    if "://" not in url:
+        path = Path(url)
+        if not path.is_file():
+            print(f"viewer.browser: error: {url}: no such file", file=sys.stderr)
+            return 2
+        url = path.resolve().as_uri()
+    if find_chromium() is None:
+        print("viewer.browser: error: no Chromium binary (apt-get install -y chromium, or DUCCT_CHROMIUM=/path)",
+              file=sys.stderr)
+        return 2
+    res = screenshot(url, a.out, (w, h), a.wait, until=scene_drawn)
+    note = "" if res["ready"] else " (the scene had not been drawn when the wait ran out)"
+    print(f"viewer.browser: wrote {res['path']} ({w}x{h}, after {res['waited_s']:.1f} s){note}")
+    return 0 if res["ready"] else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -69,6 +69,11 @@ def main(argv: list[str] | None = None) -> int:
     if not 0.0 <= args.t <= float(run.t[-1]) + 1e-9:
         print(f"ducct-view: error: --t {args.t} is outside the run (0-{run.t[-1]:.2f} s)", file=sys.stderr)
         sys.exit(2)
+    if (args.screenshot or args.export) and run.record is None:
+        print(f"ducct-view: error: {args.run_dir}: no record.npz (a run with log.cycles=false): "
+              f"--{'screenshot' if args.screenshot else 'export'} needs its recorded pedestrians and plans",
+              file=sys.stderr)
+        sys.exit(2)
     if args.screenshot:
         return _screenshot(run, args, opts)
     if args.export:

@@ -199,6 +199,10 @@ ROBOT_STOPS = np.array([[20, 60, 160], [40, 120, 220], [90, 190, 255], [190, 240
 # red of rejected rollouts, the green nominal, the teal robot tube and the orange pedestrians.
 WEIGHT_STOPS = np.array([[200, 200, 212], [160, 140, 210], [115, 70, 190], [75, 0, 130]], dtype=np.float64)
 REJECTED = np.array([230, 30, 30], dtype=np.uint8)
+# Rollout peak risk: "cividis" stops (navy -> grey -> yellow): no red (rejected) and no
+# green (the nominal) in it, and unlike the field's ramp, so rollouts read apart from it.
+RISK_STOPS = np.array([[0, 34, 78], [53, 69, 108], [102, 105, 112], [148, 142, 119], [200, 184, 102],
+                       [254, 232, 56]], dtype=np.float64)
 
 
 LUT_LEVELS = 1024  # field colours are looked up, not interpolated per cell (a 5 cm field is 96k cells)

@@ -15,7 +15,7 @@ The episode loop calls the viewer once per step through its ``on_step`` hook::
 a few list appends and one look at the client list (about 30 us; measured < 0.1 % of
 a c3p3 DUCCT cycle), no geometry and no messages. With a browser connected, the scene
 is redrawn at most every ``min_interval_s`` of wall time, the panel's risk chart every
-``plot_interval_s`` and the in-scene risk plot every ``hud_every``-th of those; the loop
+``plot_interval_s`` and its matplotlib chart image every ``hud_every``-th of those; the loop
 is paced to real time unless the "pace to real time" box is unticked, and it can be
 paused and single-stepped from the panel (the hook then blocks, in bounded waits,
 until "Resume"/"Step", the last browser leaving, or :meth:`LiveViewer.close`).
@@ -29,9 +29,9 @@ import time
 
 import numpy as np
 
-from viewer.app import (SceneNodes, add_risk_uplot, follow_camera, risk_uplot_data, set_initial_camera, start_server,
-                        status_markdown, stop_server)
+from viewer.app import SceneNodes, SidePanel, follow_camera, set_initial_camera, start_server, status_markdown, stop_server
 from viewer.data import CycleData, Snapshot, WorldInfo, world_info_from_config
+from viewer.app import risk_uplot_data
 from viewer.hud import risk_plot
 from viewer.scene import LAYERS, ROLLOUT_COLOURINGS, SceneFrame, ViewOptions, build_frame
 
@@ -101,7 +101,7 @@ class LiveViewer:
         self.n_rollouts = int(n_rollouts)
         self.min_interval_s = float(min_interval_s)
         self.plot_interval_s = float(plot_interval_s)
-        self.hud_every = max(1, int(hud_every))  # the in-scene (matplotlib) plot: every k-th panel plot update
+        self.hud_every = max(1, int(hud_every))  # the matplotlib chart image: every k-th panel plot update
         self._n_plots = 0
         self.requested_port = port
         self.server = start_server(host, port, "DUCCT live")
@@ -171,8 +171,8 @@ class LiveViewer:
             self.rollout_colour = gui.add_dropdown("rollouts coloured by", ROLLOUT_COLOURINGS, initial_value="weight")
         with gui.add_folder("Layers"):
             self.layer_boxes = {k: gui.add_checkbox(label, initial_value=True) for k, label in LAYERS.items()}
-        with gui.add_folder("Risk"):
-            self.uplot = add_risk_uplot(gui, np.zeros(2), np.zeros(2), np.zeros(2))
+        self.panel = SidePanel(gui, self.opts)  # risk chart, colour bars, legend
+        self.uplot = self.panel.uplot
 
         @self.pause_button.on_click
         def _(_event) -> None:
@@ -289,22 +289,25 @@ class LiveViewer:
             self.draws += 1
             paused = "" if self._resume.is_set() else "  \n**paused**"
             self.status_md.content = status_markdown(frame.status) + paused
+            self.panel.set_time(frame.status["t"])
+            self.panel.set_bars(self.opts)
             if self.follow.value:
                 pos, look = follow_camera(*map(float, self._snap.robot_pose[:2]))
                 for client in self.server.get_clients().values():
                     client.camera.position, client.camera.look_at = pos, look
 
     def _update_plots(self) -> None:
-        """The panel's uPlot chart every time (cheap); the in-scene matplotlib plot (0.1-0.5 s
+        """The panel's uPlot chart every time (cheap); the matplotlib chart image (0.1-0.5 s
         to render) only every ``hud_every``-th time, so a watched loop keeps up with real time."""
         if len(self._t) < 2:
             return
         t, p, c = np.asarray(self._t), np.asarray(self._p), np.asarray(self._c)
-        self.uplot.data = risk_uplot_data(t, p, c)
         if self._n_plots % self.hud_every == 0:
             t_end = max(float(t[-1]) + self.hud_every * self.plot_interval_s, 10.0)
             horizons = {h: np.asarray(v) for h, v in self._p_h.items() if len(v) == len(t)}
-            self.nodes.set_hud(risk_plot(t, p, c, t_end=t_end, title=self.info.title, horizons=horizons))
+            self.panel.set_series(risk_plot(t, p, c, t_end=t_end, title=self.info.title, horizons=horizons), t, p, c)
+        else:
+            self.panel.uplot.data = risk_uplot_data(t, p, c)
         self._n_plots += 1
 
     def finish(self, keep_serving: bool = False, wait=None) -> None:

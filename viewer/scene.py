@@ -37,7 +37,6 @@ LAYERS = {
     "pedestrians": "pedestrians (true)",
     "ped_tubes": "pedestrian prediction tubes",
     "field": "joint occupancy P_joint",
-    "hud": "risk plot + metrics (in scene)",
 }
 
 # Pedestrians are drawn as an outline of their body (sim ped_radius 0.25 m), so the
@@ -47,11 +46,13 @@ PED_RING_N = 32
 
 FLOOR_RGB = (238, 238, 232)  # the corridor floor under the heat maps (their alpha is composited over it)
 
+# Draw order, bottom to top: the heat maps lie on the floor and everything drawn as lines
+# above them (heights [m], and SceneNodes creates the nodes in this order, so equal-depth
+# ties resolve the same way). Overlays added later (a global plan, ...) take a height here.
 Z = {"robot_occ": 0.002, "field": 0.004,  # the field above the robot footprint: both opaque cells
-     "ped_tubes": 0.010, "robot_tube": 0.014, "rollouts": 0.018,
-     "trail": 0.020, "nominal": 0.026, "footprint": 0.030, "peds": 0.05, "robot": 0.06,
-     "est_cov": 0.07}  # the belief outline above the robot glyph: a few cm of covariance stays visible
-
+     "ped_tubes": 0.030, "robot_tube": 0.034, "rollouts": 0.040,
+     "trail": 0.044, "nominal": 0.048, "footprint": 0.052, "peds": 0.06, "robot": 0.07,
+     "est_cov": 0.08}  # the belief outline above the robot glyph: a few cm of covariance stays visible
 
 @dataclass
 class Lines:
@@ -164,20 +165,22 @@ class ViewOptions:
 
 
 # Node name -> (layer, kind). The viser layer creates exactly these nodes.
-NODES: dict[str, tuple[str, str]] = {
+NODES: dict[str, tuple[str, str]] = {  # in draw order (creation order): heat maps first
+    "/field/p_joint": ("field", "image"),
+    "/plan/robot_occ": ("footprint", "image"),
     "/robot/trail": ("robot", "lines"),
     "/robot/true": ("robot", "pose"),
     "/estimate/pose": ("estimate", "pose"),
     "/estimate/cov": ("estimate", "lines"),
-    "/plan/rollouts": ("rollouts", "lines"),
-    "/plan/nominal": ("nominal", "lines"),
-    "/plan/robot_tube": ("robot_tube", "lines"),
-    "/plan/footprint": ("footprint", "lines"),
-    "/plan/robot_occ": ("footprint", "image"),
-    "/peds/true": ("pedestrians", "lines"),
     "/peds/tubes": ("ped_tubes", "lines"),
     "/peds/tube_h": ("ped_tubes", "lines"),
-    "/field/p_joint": ("field", "image"),
+    "/plan/robot_tube": ("robot_tube", "lines"),
+    "/plan/rollouts": ("rollouts", "lines"),
+    "/plan/nominal": ("nominal", "lines"),
+    "/plan/footprint": ("footprint", "lines"),
+    "/peds/true": ("pedestrians", "lines"),
+    # overlays added later (e.g. the navigator's global plan) go here, with a LAYERS entry,
+    # a Z height, a COLORS entry and a LEGEND row
 }
 
 COLORS = {
@@ -201,20 +204,87 @@ class SceneFrame:
 
 
 RISK_DECADES = (-6.0, 0.0)  # rollout risk colour scale: log10 P from 1e-6 (dark) to 1 (yellow)
+WEIGHT_DECADES = 4.0  # rollout weight colour scale: log10(w / w_max) from -4 (pale) to 0 (deep purple)
 ROLLOUT_COLOURINGS = ("weight", "risk")
+NO_RISK_RGB = (150, 150, 150)
 
 
 def risk_colors(risk: np.ndarray, rejected: np.ndarray) -> np.ndarray:
     """Rollout colours (R, 3) uint8 by the rollout's peak per-step risk max_t P̂(r, t), (R, T)
-    -> log10 on [1e-6, 1] along the field's heat ramp; rejected red; no risk (NaN): grey."""
+    -> log10 on [1e-6, 1] along the navy-grey-yellow ramp ``geometry.RISK_STOPS`` (no red
+    in it: red means rejected); rejected red; no risk (NaN): grey."""
     r = np.asarray(risk, dtype=np.float64)
     peak = np.nanmax(np.where(np.isfinite(r), r, -np.inf), axis=1) if r.ndim == 2 and r.shape[1] else np.full(len(r), -np.inf)
     lo, hi = RISK_DECADES
     v = (np.log10(np.clip(peak, 10.0 ** lo, 1.0)) - lo) / (hi - lo)
-    col = g._lerp_colors(g.HEAT_STOPS, v).round().astype(np.uint8)
-    col[~np.isfinite(peak)] = (150, 150, 150)
+    col = g._lerp_colors(g.RISK_STOPS, v).round().astype(np.uint8)
+    col[~np.isfinite(peak)] = NO_RISK_RGB
     col[np.asarray(rejected, dtype=bool)] = g.REJECTED
     return col
+
+
+# The glyphs of the scene, for the panel's legend: (colour, label, shape).
+LEGEND = [
+    (COLORS["robot"], "robot, true pose (trail: path so far)", "box"),
+    (COLORS["estimate"], "estimated pose, n-σ covariance", "ring"),
+    (COLORS["nominal"], "nominal trajectory", "line"),
+    (COLORS["robot_tube"], "robot UT tube (n-σ ellipses)", "ring"),
+    (COLORS["footprint"], "footprint scored at the horizon step", "line"),
+    (COLORS["footprint_1s"], "footprint grown by 1 σ", "line"),
+    (tuple(int(c) for c in g.REJECTED), "rejected rollout", "line"),
+    (COLORS["peds"], "pedestrian, true (body outline)", "ring"),
+    (COLORS["ped_tube"], "predicted path and n-σ ellipses", "ring"),
+    (COLORS["ped_tube_h"], "prediction at the horizon step", "ring"),
+    (COLORS["walls"], "corridor walls", "line"),
+    ((40, 160, 40), "goal region (2 m)", "ring"),
+]
+
+
+def _ramp(stops: np.ndarray, n: int = 16) -> tuple:
+    return tuple(tuple(int(c) for c in row) for row in g._lerp_colors(stops, np.linspace(0, 1, n)).round())
+
+
+def _heat_ramp(stops: np.ndarray, alpha_max: float, n: int = 16) -> tuple:
+    """On-screen colours of a heat map from 0.01 to 1 (alpha composited over the floor, as drawn)."""
+    v = np.linspace(HEAT_FLOOR, 1.0, n)[None, :]
+    _, cols, _ = Image(g.field_rgba(v, stops, alpha_max), 0, 1, 0, 1, 0).cells()
+    return tuple(tuple(int(c) for c in row) for row in cols)
+
+
+def _decade_ticks(lo: float, hi: float, step: float = 1.0) -> tuple:
+    out = []
+    for e in np.arange(lo, hi + 1e-9, step):
+        lab = "1" if e == 0 else f"1e{int(e)}"
+        out.append(((e - lo) / (hi - lo), lab))
+    return tuple(out)
+
+
+HEAT_FLOOR = 0.0105  # the heat bars start just above field_rgba's 0.01 floor (under it nothing is drawn)
+_LIN_TICKS = tuple(((v - HEAT_FLOOR) / (1.0 - HEAT_FLOOR) if v > HEAT_FLOOR else 0.0, lab)
+                   for v, lab in ((0.01, "0.01"), (0.25, "0.25"), (0.5, "0.5"), (0.75, "0.75"), (1.0, "1")))
+
+
+def colour_bars(opts: "ViewOptions") -> list:
+    """The colour bars of the ramps the scene uses with these options (a hidden layer's
+    ramp is left out), as :class:`viewer.hud.ColourBar`."""
+    from viewer.hud import ColourBar
+
+    bars = []
+    if opts.on("rollouts"):
+        if opts.rollout_colour == "risk":
+            bars.append(ColourBar("rollouts_risk", "rollouts: peak risk max_t P̂ (log)", _ramp(g.RISK_STOPS),
+                                  _decade_ticks(*RISK_DECADES, 2.0),
+                                  ((tuple(int(c) for c in g.REJECTED), "rejected"), (NO_RISK_RGB, "no risk"))))
+        else:
+            bars.append(ColourBar("rollouts_weight", "rollouts: weight / best weight (log)", _ramp(g.WEIGHT_STOPS),
+                                  _decade_ticks(-WEIGHT_DECADES, 0.0),
+                                  ((tuple(int(c) for c in g.REJECTED), "rejected"),)))
+    if opts.on("field"):
+        bars.append(ColourBar("p_joint", "P_joint, pedestrians (clipped density)", _heat_ramp(g.HEAT_STOPS, 0.85),
+                              _LIN_TICKS))
+    if opts.on("footprint"):
+        bars.append(ColourBar("p_occ", "P_occ, robot footprint", _heat_ramp(g.ROBOT_STOPS, 0.55), _LIN_TICKS))
+    return bars
 
 
 def static_walls(info: WorldInfo) -> Lines:

@@ -36,7 +36,7 @@ def pick_frames(run: RunData, t_min: float = 3.0) -> dict[str, int]:
 
 def take(run: RunData, out_dir: Path, horizon: int = 10, port: int = 8090, size=(1600, 900),
          wait_s: float = 120.0) -> dict[str, dict]:
-    from viewer.app import ReplayApp, follow_camera, hud_text_corner
+    from viewer.app import ReplayApp, follow_camera
     from viewer.browser import colour_share, screenshot
     from viewer.scene import COLORS, ViewOptions
 
@@ -52,7 +52,6 @@ def take(run: RunData, out_dir: Path, horizon: int = 10, port: int = 8090, size=
             x, y = run.robot_pose[step, :2]
             pos, look = follow_camera(float(x), float(y), span=SPAN[name])
             app.server.initial_camera.position, app.server.initial_camera.look_at = pos, look
-            app.nodes.place_hud_text(hud_text_corner(float(x), float(y), span=SPAN[name]))  # as the follow view
             res = screenshot(app.url, out_dir / f"viewer-{name}.png", size, wait_s=wait_s, until=drawn)
         finally:
             app.close()

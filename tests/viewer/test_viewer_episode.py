@@ -113,4 +113,4 @@ def test_replay_of_a_vanilla_episode_has_no_risk_layers(tmp_path):
     assert frame.nodes["/plan/rollouts"].points.shape == (8 * run.info.T, 2, 3)
     assert frame.nodes["/plan/footprint"] is not None  # at the nominal, without a covariance
     plot = risk_plot(run.t, run.p_hat, run.c_t)
-    assert plot.rgba.shape == (240, 1600, 4)
+    assert plot.rgba.shape[2] == 4 and plot.rgba.shape[1] > plot.rgba.shape[0]

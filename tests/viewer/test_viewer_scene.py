@@ -161,13 +161,13 @@ def test_rollouts_coloured_by_risk_on_a_log_scale():
     from viewer import geometry as g
     from viewer.scene import risk_colors
 
-    risk = np.array([[1e-4, 1e-3, 0.0],     # peak 1e-3: half way on [1e-6, 1] -> between heat stops 2 and 3
+    risk = np.array([[1e-4, 1e-3, 0.0],     # peak 1e-3: half way on [1e-6, 1] -> between stops 2 and 3
                      [0.0, 0.0, 0.0],       # below the floor: the darkest stop
                      [np.nan] * 3,          # no risk: grey
                      [0.5, 2.0, 0.1]])      # clipped to 1: the top stop
     col = risk_colors(risk, np.array([False, False, False, False]))
-    assert col[0].tolist() == [212, 80, 60]   # (188, 55, 84) / 2 + (237, 105, 37) / 2, rounded half to even
-    assert col[1].tolist() == g.HEAT_STOPS[0].tolist() and col[3].tolist() == g.HEAT_STOPS[-1].tolist()
+    assert col[0].tolist() == [125, 124, 116]   # (102, 105, 112) / 2 + (148, 142, 119) / 2, rounded half to even
+    assert col[1].tolist() == g.RISK_STOPS[0].tolist() and col[3].tolist() == g.RISK_STOPS[-1].tolist()
     assert col[2].tolist() == [150, 150, 150]
     assert risk_colors(risk, np.array([True, False, False, False]))[0].tolist() == g.REJECTED.tolist()
 
@@ -176,3 +176,66 @@ def test_the_belief_outline_is_drawn_above_the_robot_glyph():
     from viewer.scene import Z
 
     assert Z["est_cov"] > Z["robot"]
+
+
+def test_no_rollout_ramp_holds_the_rejected_red():
+    """'rejected' is red; neither rollout ramp comes near it anywhere along its length
+    (the old risk ramp ran through red and orange)."""
+    v = np.linspace(0, 1, 501)
+    for stops in (g.RISK_STOPS, g.WEIGHT_STOPS):
+        ramp = g._lerp_colors(stops, v)
+        assert np.abs(ramp - g.REJECTED.astype(float)).max(axis=1).min() > 90
+
+
+def test_every_ramp_in_use_has_a_colour_bar_with_its_own_colours():
+    from viewer.scene import WEIGHT_DECADES, colour_bars, risk_colors
+
+    bars = {b.key: b for b in colour_bars(ViewOptions())}
+    assert list(bars) == ["rollouts_weight", "p_joint", "p_occ"]
+    w = bars["rollouts_weight"]
+    # the weight bar's ends are the colours of a rollout 4 decades below the best and of the best
+    ends = g.weight_colors(np.array([10.0 ** -WEIGHT_DECADES, 1.0]), np.zeros(2, bool))
+    assert w.colours[0] == tuple(ends[0]) and w.colours[-1] == tuple(ends[1])
+    assert [lab for _, lab in w.ticks] == ["1e-4", "1e-3", "1e-2", "1e-1", "1"]
+    assert w.swatches[0] == (tuple(int(c) for c in g.REJECTED), "rejected")
+    r = {b.key: b for b in colour_bars(ViewOptions(rollout_colour="risk"))}["rollouts_risk"]
+    ends = risk_colors(np.array([[1e-6], [1.0]]), np.zeros(2, bool))
+    assert r.colours[0] == tuple(ends[0]) and r.colours[-1] == tuple(ends[1])
+    assert [f for f, _ in r.ticks] == pytest.approx([0, 1 / 3, 2 / 3, 1])
+    # the field bar's top colour is a saturated field cell as drawn (composited over the floor)
+    _, cols, _ = Image(g.field_rgba(np.ones((1, 1))), 0, 1, 0, 1, 0).cells()
+    assert bars["p_joint"].colours[-1] == tuple(cols[0])
+    opts = ViewOptions()
+    opts.layers["field"] = opts.layers["rollouts"] = False
+    assert [b.key for b in colour_bars(opts)] == ["p_occ"]
+
+
+def test_rollouts_are_drawn_above_the_occupancy_fields():
+    from viewer.scene import Z
+
+    assert min(Z["rollouts"], Z["nominal"], Z["footprint"], Z["peds"]) > max(Z["field"], Z["robot_occ"]) + 0.02
+    images = [k for k, (_, kind) in NODES.items() if kind == "image"]
+    assert list(NODES)[: len(images)] == images  # created (and so drawn, where depths tie) first
+
+
+def test_status_lines_carry_extra_overlay_lines():
+    from viewer.app import status_lines
+
+    s = {"t": 1.0, "step": 20, "p_hat": 0.00123, "c_t": False, "min_dist": 1.5, "horizon": 2, "horizon_s": 0.1,
+         "n_rejected": 3, "all_rejected": False, "extra": [("recovery", "backup")]}
+    lines = status_lines(s)
+    assert lines[0] == "t = 1.00 s (step 20)" and "P̂_t = 0.00123" in lines[1] and lines[-1] == "recovery: backup"
+
+
+def test_risk_chart_is_sized_for_the_panel_and_the_cursor_marks_the_time():
+    from viewer.hud import CHART_CSS_PX, CHART_SCALE, risk_plot
+
+    t = np.arange(0, 10, 0.05)
+    plot = risk_plot(t, np.full(len(t), 1e-3), t > 8.0, t_end=10.0)
+    assert plot.rgba.shape == (CHART_CSS_PX[1] * CHART_SCALE, CHART_CSS_PX[0] * CHART_SCALE, 4)
+    # t = 5 s sits half way along the axes box
+    assert plot.cursor_fraction(5.0) == pytest.approx(plot.ax_x0 + 0.5 * (plot.ax_x1 - plot.ax_x0))
+    assert plot.cursor_fraction(-3.0) == pytest.approx(plot.ax_x0) and plot.cursor_fraction(99.0) == pytest.approx(plot.ax_x1)
+    img = plot.with_cursor(5.0)
+    changed = np.argwhere((img != plot.rgba).any(axis=-1))
+    assert abs(np.median(changed[:, 1]) - plot.cursor_column(5.0)) <= 1

@@ -38,7 +38,9 @@ def test_replay_creates_real_viser_nodes(replay):
     # heat maps are square point clouds (drawn in the frame they arrive; a texture decodes late)
     assert isinstance(h["/field/p_joint"], viser.PointCloudHandle)
     assert isinstance(h["/robot/true"], viser.MeshHandle)
-    assert isinstance(h["/hud/risk_plot"], viser.ImageHandle)
+    # the risk chart is a GUI image in the side panel (nothing textual is in the scene)
+    assert isinstance(replay.panel.chart, viser.GuiImageHandle)
+    assert not any(name.startswith("/hud") for name in h)
     assert h["/plan/rollouts"].points.shape == (12 * 20, 2, 3)
     field = replay.frame.nodes["/field/p_joint"]
     assert h["/field/p_joint"].points.shape == (int((field.rgba[..., 3] > 0).sum()), 3)
@@ -149,8 +151,9 @@ def test_export_is_one_self_contained_html(run_data, tmp_path):
     rec = _decode_export(html)
     assert rec["durationSeconds"] == pytest.approx(float(run_data.t[-1] - run_data.t[0]) + 0.5, abs=0.2)
     names = {m[1].get("name") for m in rec["messages"] if isinstance(m[1], dict)}
-    for name in ("/plan/rollouts", "/field/p_joint", "/peds/tubes", "/hud/risk_plot", "/world/walls"):
+    for name in ("/plan/rollouts", "/field/p_joint", "/peds/tubes", "/world/walls"):
         assert name in names
+    assert not any(str(n).startswith("/hud") for n in names)
     times = [m[0] for m in rec["messages"]]
     assert times == sorted(times) and times[-1] > 1.0  # frames are spread over the timeline
 
@@ -345,7 +348,7 @@ def test_live_pacing_keeps_real_time(free_port, monkeypatch):
         live.close()
 
 
-def test_live_redraws_the_in_scene_risk_plot_less_often_than_the_panel_chart(free_port, monkeypatch):
+def test_live_redraws_the_risk_chart_image_less_often_than_the_uplot_chart(free_port, monkeypatch):
     import viewer.live as live_mod
     from viewer.live import LiveViewer
 
@@ -360,7 +363,7 @@ def test_live_redraws_the_in_scene_risk_plot_less_often_than_the_panel_chart(fre
             live(_fake_episode(s))
         assert len(live.uplot.data[0]) == 10  # the panel chart: every step here
         assert calls == [2, 5, 8]  # the matplotlib plot: every 3rd update (from the 2nd step on)
-        assert live.nodes.risk.t1 >= live._t[-1]  # the cursor stays inside the plot until the next redraw
+        assert live.panel.plot.t1 >= live._t[-1]  # the cursor stays inside the plot until the next redraw
     finally:
         live.close()
 
@@ -377,15 +380,6 @@ def test_export_and_replay_start_at_t(run_data, free_port, tmp_path):
         assert app.step == 40 and app.follow.value
         pos, look = follow_camera(*map(float, run_data.robot_pose[40, :2]))
         assert np.allclose(app.server.initial_camera.look_at, look)
-        # the status and metrics lines move to the follow view's top-left corner (inside the
-        # 14 m x 9 m view of a 1400 x 900 page), and back above the corridor without follow
-        x, y = map(float, run_data.robot_pose[40, :2])
-        cx = x + 0.12 * 14.0
-        for label in (app.nodes.status_label, app.nodes.metrics_label):
-            assert cx - 7.0 < label.position[0] < cx - 6.0
-            assert y < label.position[1] < y + 0.5 * 14.0 * 900 / 1400
-        app.follow.value = False
-        assert tuple(app.nodes.status_label.position[:2]) == pytest.approx((0.0, run_data.info.width + 0.35))
     finally:
         app.close()
 
@@ -406,3 +400,73 @@ def _port_open(port: int) -> bool:
     with socket.socket() as s:
         s.settimeout(2.0)
         return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+# ----------------------------------------------------------------------------- the side panel
+
+def test_the_panel_chart_cursor_follows_the_frame_and_the_bars_follow_the_options(run_data, free_port):
+    """The risk chart's cursor is drawn at the shown step's time (dark column inside the
+    axes box), and the colour bars are those of the ramps in use."""
+    from viewer.app import ReplayApp
+
+    app = ReplayApp(run_data, port=free_port, host="127.0.0.1", play_thread=False)
+    try:
+        plot = app.panel.plot
+        for step in (10, 60):
+            app.show(step)
+            img = np.asarray(app.panel.chart.image)
+            col = plot.cursor_column(float(run_data.t[step]))
+            H = img.shape[0]
+            rows = slice(int((1 - plot.ax_y1) * H) + 2, int((1 - plot.ax_y0) * H) - 2)
+            assert (img[rows, col, :3] == 20).all()  # the cursor's colour down the whole axes box
+            assert not (plot.rgba[rows, col, :3] == 20).all()  # ... which the bare chart does not have there
+        assert app.panel._bar_keys == ("rollouts_weight", "p_joint", "p_occ")
+        app.rollout_colour.value = "risk"
+        assert _wait_for(lambda: app.panel._bar_keys == ("rollouts_risk", "p_joint", "p_occ"))
+        assert "peak risk" in app.panel.bars.content and "rejected" in app.panel.bars.content
+        app.layer_boxes["field"].value = False
+        assert _wait_for(lambda: app.panel._bar_keys == ("rollouts_risk", "p_occ"))
+        assert "APR [%]" in app.panel.metrics.content and "| outcome | timeout |" in app.panel.metrics.content
+    finally:
+        app.close()
+
+
+def test_export_carries_the_side_panel_with_each_frames_status(run_data, tmp_path):
+    import json
+
+    from viewer.app import export_frames, export_html
+
+    export_html(run_data, tmp_path / "replay.html", ViewOptions(horizon=5), max_frames=15, t_start=1.0, speed=2.0)
+    html = (tmp_path / "replay.html").read_text()
+    assert html.count("id='ducct-panel'") == 1 and html.index("id='ducct-panel'") < html.rindex("</body>")
+    data = json.loads(re.search(r"window.__DUCCT_PANEL__ = (\{.*?\});</script>", html).group(1))
+    steps = export_frames(run_data, 15, t_start=1.0)
+    assert len(data["times"]) == len(data["status"]) == len(data["cursor"]) == len(steps)
+    # playback time of frame k: its run time since the start, at 2x
+    np.testing.assert_allclose(data["times"], (run_data.t[steps] - run_data.t[steps[0]]) / 2.0, atol=1e-4)
+    assert data["status"][0].startswith("t = 1.00 s (step 20)") and "min dist = " in data["status"][0]
+    assert all(np.diff(data["cursor"]) >= 0) and data["t_start"] == pytest.approx(1.0) and data["speed"] == 2.0
+    for text in ("P_joint, pedestrians", "rollouts: weight / best weight (log)", "1e-4", "Legend", "APR [%]",
+                 "rejected rollout", "data:image/png;base64,"):
+        assert text in html, text
+
+
+def test_cli_refuses_to_picture_a_run_without_a_record(synth_run_dir, tmp_path, capsys):
+    """A run logged with log.cycles=false has no pedestrians to draw: --screenshot and
+    --export say so in one line and exit 2, writing nothing."""
+    import shutil
+
+    from viewer.cli import main
+
+    run = tmp_path / "run"
+    shutil.copytree(synth_run_dir, run)
+    (run / "record.npz").unlink()
+    cfg = run / ".hydra" / "config.yaml"
+    cfg.write_text(cfg.read_text().replace("cycles: true", "cycles: false"))
+    for flag, out in (("--screenshot", tmp_path / "x.png"), ("--export", tmp_path / "x.html")):
+        with pytest.raises(SystemExit) as exc:
+            main([str(run), flag, str(out)])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and "no record.npz" in err and "log.cycles=false" in err, err
+        assert not out.exists()
