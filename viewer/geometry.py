@@ -129,21 +129,52 @@ def collision_geometry(info=None) -> CollisionGeometry:
     return CollisionGeometry("square", l, l)
 
 
+FIELD_TOL = 1e-7  # a pedestrian's density below this is left out of the field (it is drawn from 0.01 up)
+
+
+def _window(mean: np.ndarray, cov: np.ndarray, xs: np.ndarray, ys: np.ndarray, tol: float) -> tuple[slice, slice]:
+    """Grid index ranges (columns, rows) outside which N(x; mean, cov) < tol: the
+    Mahalanobis radius q with exp(-q^2/2) / (2 pi sqrt|cov|) = tol, times the largest sigma."""
+    lam = np.linalg.eigvalsh(0.5 * (cov + cov.T)) + 1e-9
+    q2 = max(0.0, 2.0 * math.log(1.0 / (tol * 2.0 * math.pi * math.sqrt(float(np.prod(lam))))))
+    r = math.sqrt(q2 * float(lam.max()))
+    i0, i1 = np.searchsorted(xs, mean[0] - r), np.searchsorted(xs, mean[0] + r, side="right")
+    j0, j1 = np.searchsorted(ys, mean[1] - r), np.searchsorted(ys, mean[1] + r, side="right")
+    return slice(int(i0), int(i1)), slice(int(j0), int(j1))
+
+
 def joint_occupancy(means: np.ndarray, covs: np.ndarray, xs: np.ndarray, ys: np.ndarray,
-                    geometry: CollisionGeometry | None = None) -> np.ndarray:
+                    geometry: CollisionGeometry | None = None, tol: float = FIELD_TOL) -> np.ndarray:
     """P_joint (eq:joint_occ) on the grid (ny, nx), as the planner scores it:
     ``geometry.joint_field`` (clipped densities unless the run's risk.clip_density is
     false), float64. means (P, 2), covs (P, 2, 2) of one horizon step; non-finite rows
-    (absent pedestrians) are skipped."""
+    (absent pedestrians) are skipped.
+
+    The field is evaluated only in each pedestrian's window (:func:`_window`, where its
+    density is at least ``tol``; every pedestrian enters each window, so overlaps agree)
+    and is 0 elsewhere: the cells a 40 x 6 m corridor has are ~10x those near the
+    pedestrians, and the viewer draws only cells above 0.01."""
     geometry = geometry or collision_geometry()
     means = np.asarray(means, dtype=np.float64).reshape(-1, 2)
     covs = np.asarray(covs, dtype=np.float64).reshape(-1, 2, 2)
     ok = np.isfinite(means).all(axis=1) & np.isfinite(covs).all(axis=(1, 2))
-    if len(xs) == 0 or len(ys) == 0:
-        return np.zeros((len(ys), len(xs)))
-    f = geometry.joint_field(torch.as_tensor(means[ok]), torch.as_tensor(covs[ok]),
-                             torch.as_tensor(np.asarray(xs, dtype=np.float64)), torch.as_tensor(np.asarray(ys, dtype=np.float64)))
-    return f.numpy()
+    xs, ys = np.asarray(xs, dtype=np.float64), np.asarray(ys, dtype=np.float64)
+    out = np.zeros((len(ys), len(xs)))
+    if len(xs) == 0 or len(ys) == 0 or not ok.any():
+        return out
+    means, covs = means[ok], covs[ok]
+    wins = [_window(m, c, xs, ys, tol) for m, c in zip(means, covs)]
+    if sum((w[0].stop - w[0].start) * (w[1].stop - w[1].start) for w in wins) >= 0.5 * out.size:
+        wins = [(slice(0, len(xs)), slice(0, len(ys)))]
+    for cols, rows in wins:
+        if cols.stop <= cols.start or rows.stop <= rows.start:
+            continue
+        # the pedestrians whose own window meets this one (the others' densities are < tol here)
+        near = [j for j, (c2, r2) in enumerate(wins if len(wins) == len(means) else [(cols, rows)] * len(means))
+                if c2.start < cols.stop and cols.start < c2.stop and r2.start < rows.stop and rows.start < r2.stop]
+        out[rows, cols] = geometry.joint_field(torch.as_tensor(means[near]), torch.as_tensor(covs[near]),
+                                               torch.as_tensor(xs[cols]), torch.as_tensor(ys[rows])).numpy()
+    return out
 
 
 def robot_occupancy(mean: np.ndarray, cov: np.ndarray, half_side: float, xs: np.ndarray,

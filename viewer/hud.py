@@ -65,9 +65,9 @@ def metrics_html(episode: dict) -> str:
 
 # ============================================================================ risk chart
 
-CHART_CSS_PX = (320, 250)  # the chart's size in the panel [CSS px]; it is rendered at CHART_SCALE times that
+CHART_CSS_PX = (280, 220)  # about the width of an image in viser's side panel [CSS px]; rendered at CHART_SCALE x
 CHART_SCALE = 2
-CHART_FONT_PT = 10.0  # tick labels; at 72 dpi per CSS px this is 10 CSS px on the page at panel width
+CHART_FONT_PT = 11.0  # tick labels; 1 pt is 1 CSS px at panel width (dpi = 72 x CHART_SCALE)
 
 
 @dataclass
@@ -135,28 +135,28 @@ def risk_plot(t: np.ndarray, p_hat: np.ndarray, c_t: np.ndarray, t_end: float | 
     fig = Figure(figsize=(css_px[0] / 72.0, css_px[1] / 72.0), dpi=dpi)
     FigureCanvasAgg(fig)
     fig.patch.set_facecolor("white")
-    ax = fig.add_axes((0.17, 0.40, 0.79, 0.52))
+    ax = fig.add_axes((0.19, 0.45, 0.77, 0.47))
     finite = np.isfinite(p)
     series = [p] + [np.asarray(v, dtype=float) for v in (horizons or {}).values()]
     peak = max((float(np.nanmax(v)) for v in series if np.isfinite(v).any()), default=eps)
     top = max(2.0 * eps, 2.0 * peak)
     hs = sorted(horizons or {})
     cmap = matplotlib.colormaps["plasma"]
-    for k, h in enumerate(hs):  # near horizon steps dark, far ones light
+    for k, h in enumerate(hs):  # near horizon steps dark, far ones light; one legend entry for all
         v = np.asarray(horizons[h], dtype=float)
         ok = np.isfinite(v)
         if ok.any():
             ax.plot(t[ok], np.clip(v[ok], P_FLOOR, None), color=cmap(0.1 + 0.75 * k / max(len(hs) - 1, 1)), lw=0.8,
-                    alpha=0.8, label=f"h = {h}")
+                    alpha=0.8, label=f"step h = {hs[0]}…{hs[-1]} (dark→light)" if k == 0 else None)
     if finite.any():
-        ax.plot(t[finite], np.clip(p[finite], P_FLOOR, None), color="#1f5eea", lw=1.5, label="P̂_t executed")
+        ax.plot(t[finite], np.clip(p[finite], P_FLOOR, None), color="#1f5eea", lw=1.5, label="P̂_t, executed step")
     else:
         ax.text(0.5, 0.5, "no risk estimate\n(controller without risk)", transform=ax.transAxes,
                 ha="center", va="center", color="0.35", fontsize=CHART_FONT_PT)
     if c.any():
         ax.vlines(t[c], P_FLOOR, top, color="#e02020", alpha=0.25, lw=0.8)
         ax.plot(t[c], np.full(int(c.sum()), top * 0.8), "|", color="#e02020", ms=7, mew=1.5,
-                label=f"C_t = 1 ({int(c.sum())} steps)")
+                label=f"C_t = 1: {int(c.sum())} steps")
     ax.axhline(eps, color="0.45", lw=0.8, ls="--", label=f"ε = {eps:g}")
     ax.set_yscale("log")
     ax.set_xlim(t0, t1)
@@ -165,9 +165,9 @@ def risk_plot(t: np.ndarray, p_hat: np.ndarray, c_t: np.ndarray, t_end: float | 
     ax.set_ylabel("P̂ (log)", fontsize=CHART_FONT_PT, labelpad=1)
     ax.tick_params(labelsize=CHART_FONT_PT, pad=2)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.42, -0.25), fontsize=CHART_FONT_PT - 1, ncol=2,
-              frameon=False, handlelength=1.4, columnspacing=0.8, labelspacing=0.25)
-    fig.text(0.01, 0.985, f"P̂_t < {P_FLOOR:g} drawn on the floor" + (f" · {title}" if title else ""),
+    ax.legend(loc="upper left", bbox_to_anchor=(-0.22, -0.24), fontsize=CHART_FONT_PT - 1, ncol=1,
+              frameon=False, handlelength=1.6, labelspacing=0.2, borderaxespad=0.0)
+    fig.text(0.01, 0.99, f"values < {P_FLOOR:g} on the floor" + (f" · {title}" if title else ""),
              fontsize=CHART_FONT_PT - 1, va="top", color="0.3")
     fig.canvas.draw()
     rgba = np.ascontiguousarray(np.asarray(fig.canvas.buffer_rgba()))
