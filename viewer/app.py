@@ -23,7 +23,7 @@ from viewer.data import RunData, WorldInfo
 from viewer.hud import (RiskPlot, colour_bar_html, export_panel_html, legend_html, metrics_html, metrics_markdown,
                         risk_plot)
 from viewer.scene import (COLORS, FLOOR_RGB, LAYERS, LEGEND, NODES, ROLLOUT_COLOURINGS, Z, Image, Lines, Points, Pose,
-                          SceneFrame, ViewOptions, build_frame, colour_bars, static_walls)
+                          SceneFrame, ViewOptions, build_frame, colour_bars, export_options, static_walls)
 
 HEAT_CELL_OVERLAP = 1.08  # a heat cell's square a little wider than the grid step: no seams between cells
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
@@ -508,7 +508,10 @@ def screenshot_run(run: RunData, out_png: str | Path, opts: ViewOptions | None =
 
 # ============================================================================ export
 
-def export_frames(run: RunData, max_frames: int = 300, stride: int | None = None, t_start: float = 0.0) -> np.ndarray:
+EXPORT_MAX_FRAMES = 150  # with export_options' geometry: ~20 kB a frame, an export stays under 5 MB
+
+
+def export_frames(run: RunData, max_frames: int = EXPORT_MAX_FRAMES, stride: int | None = None, t_start: float = 0.0) -> np.ndarray:
     """The step indices an export records: every recorded cycle (or every step without
     a record) from ``t_start`` [s] on, thinned by ``stride`` (default: just enough to stay
     within max_frames), always including the last step."""
@@ -524,7 +527,8 @@ def export_frames(run: RunData, max_frames: int = 300, stride: int | None = None
     return steps.astype(int)
 
 
-def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = None, max_frames: int = 300,
+def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = None,
+                max_frames: int = EXPORT_MAX_FRAMES,
                 stride: int | None = None, speed: float = 1.0, dark_mode: bool = False, t_start: float = 0.0,
                 follow: bool = False) -> dict:
     """Record the replay with viser's scene serializer and write one self-contained HTML.
@@ -540,7 +544,7 @@ def export_html(run: RunData, out_path: str | Path, opts: ViewOptions | None = N
     camera, so ``follow`` opens the view on the robot at that time (FOLLOW_SPAN_M
     across) rather than moving with it. Returns a summary dict.
     """
-    opts = opts or ViewOptions()
+    opts = export_options(opts or ViewOptions())
     out_path = Path(out_path)
     steps = export_frames(run, max_frames, stride, t_start)
     server = start_server("127.0.0.1", 0)

@@ -277,21 +277,48 @@ def image_stats(png: str | Path) -> dict:
 WALLS_RGB = (60, 60, 60)  # viewer.scene.COLORS["walls"] (not imported: this module needs no viewer/torch)
 
 
-def scene_drawn(png: bytes) -> bool:
+def scene_drawn(png: bytes, x_max_frac: float = 0.74) -> bool:
     """The viewer's WebGL scene is on the page: the corridor walls show in their own grey
-    (a page still fading in, or a blank one, has none)."""
-    return colour_share(png, WALLS_RGB, tol=20) > 1e-4
+    left of the side panel (whose legend has a swatch of that grey); a page still fading
+    in, or a blank one, has none."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    img = img[:, : int(round(x_max_frac * img.shape[1]))]
+    return float((np.abs(img - np.asarray(WALLS_RGB)).max(axis=-1) <= 20).mean()) > 1e-4
+
+
+def seek_export_js(t: float) -> str:
+    """JavaScript that pauses an export's player and moves it to ``t`` seconds of playback
+    (through its time box, as typing there does)."""
+    return f"""(() => {{
+  const box = document.querySelector('input.mantine-NumberInput-input');
+  if (!box) return false;
+  const bar = box.closest('.mantine-Paper-root') || box.parentElement.parentElement;
+  const play = bar.querySelector('button');
+  if (play && play.querySelector('svg') && !play.dataset.ducctPaused) {{ play.click(); play.dataset.ducctPaused = '1'; }}
+  const set = Object.getOwnPropertyDescriptor(HTMLInputElement.prototype, 'value').set;
+  set.call(box, '{float(t):.3f}');
+  box.dispatchEvent(new Event('input', {{ bubbles: true }}));
+  box.dispatchEvent(new Event('change', {{ bubbles: true }}));
+  box.blur();
+  return true; }})()"""
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m viewer.browser URL_OR_FILE.html OUT.png``: a PNG of a viewer page or of an
-    exported HTML, taken once the scene is drawn (its first frame, i.e. ``--t`` of the export),
-    with viser's notifications (the WebGL toast) hidden."""
+    """``python -m viewer.browser URL_OR_FILE.html OUT.png [--at S]``: a PNG of a viewer page or
+    of an exported HTML, taken once the scene is drawn (an export paused at S s of playback
+    with ``--at``), with viser's notifications (the WebGL toast) hidden."""
     p = argparse.ArgumentParser(prog="python -m viewer.browser", description=main.__doc__.splitlines()[0])
     p.add_argument("url", help="http(s):// URL of a viewer, or an exported .html file")
     p.add_argument("out", help="PNG to write")
     p.add_argument("--wait", type=float, default=60.0, help="seconds to wait for the scene at most (default 60)")
     p.add_argument("--size", default="1400x900", help="page size WxH in CSS pixels (default 1400x900)")
+    p.add_argument("--at", type=float, default=None, metavar="S",
+                   help="an export: pause its player at S seconds of playback first (0: its first frame, --t)")
     a = p.parse_args(argv)
     try:
         w, h = (int(v) for v in a.size.lower().split("x"))
@@ -309,7 +336,8 @@ def main(argv: list[str] | None = None) -> int:
         print("viewer.browser: error: no Chromium binary (apt-get install -y chromium, or DUCCT_CHROMIUM=/path)",
               file=sys.stderr)
         return 2
-    res = screenshot(url, a.out, (w, h), a.wait, until=scene_drawn)
+    res = screenshot(url, a.out, (w, h), a.wait, until=scene_drawn,
+                     js_after_load=None if a.at is None else seek_export_js(a.at))
     note = "" if res["ready"] else " (the scene had not been drawn when the wait ran out)"
     print(f"viewer.browser: wrote {res['path']} ({w}x{h}, after {res['waited_s']:.1f} s){note}")
     return 0 if res["ready"] else 1

@@ -23,7 +23,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="address to bind (default 127.0.0.1: this machine only; 0.0.0.0 exposes the page)")
     p.add_argument("--export", metavar="FILE.html", help="write a self-contained HTML replay instead of serving")
     p.add_argument("--horizon", type=int, default=1, help="prediction step shown by the field/tubes (1..T; default 1)")
-    p.add_argument("--max-frames", type=int, default=300, help="export: at most this many frames (default 300)")
+    p.add_argument("--max-frames", type=int, default=150,
+                   help="export: at most this many frames (default 150: under 5 MB)")
     p.add_argument("--stride", type=int, default=None, help="export: every k-th recorded cycle (default: fit max-frames)")
     p.add_argument("--speed", type=float, default=1.0, help="export: playback speed factor (default 1)")
     p.add_argument("--t", type=float, default=0.0, metavar="S",

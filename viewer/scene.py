@@ -148,6 +148,10 @@ class ViewOptions:
     field_res: float = 0.05
     n_sigma: float = 1.0
     ellipse_n: int = 24
+    ring_n: int = PED_RING_N  # segments of a pedestrian's body outline
+    occ_res: float = 0.025  # the robot footprint's P_occ grid cell [m]
+    trail_points: int = 600  # the robot's path so far: at most this many points
+    quantum: float = 0.0  # > 0: line and cell coordinates rounded to this [m] (the export: smaller files)
     rollout_colour: str = "weight"  # "weight" (log-weight) or "risk" (the rollout's peak per-step risk, log)
     layers: dict[str, bool] = field(default_factory=lambda: {k: True for k in LAYERS})
 
@@ -313,8 +317,8 @@ def build_frame(snap: Snapshot, info: WorldInfo, opts: ViewOptions) -> SceneFram
     if opts.on("robot"):
         nodes["/robot/true"] = Pose(*map(float, snap.robot_pose[:3]))
         trail = np.asarray(snap.trail, dtype=np.float64)
-        if len(trail) > 600:  # keep the polyline light: every k-th point, always the last
-            k = int(np.ceil(len(trail) / 600))
+        if len(trail) > opts.trail_points:  # keep the polyline light: every k-th point, always the last
+            k = int(np.ceil(len(trail) / opts.trail_points))
             trail = np.concatenate([trail[::k], trail[-1:]])
         nodes["/robot/trail"] = _lines(g.polyline_segments(trail), Z["trail"], COLORS["trail"], 2.0)
     if opts.on("estimate"):
@@ -327,7 +331,7 @@ def build_frame(snap: Snapshot, info: WorldInfo, opts: ViewOptions) -> SceneFram
     present = np.isfinite(ped).all(axis=1)
     if opts.on("pedestrians") and present.any():
         k = int(present.sum())
-        rings = g.ellipse_polylines(ped[present], np.tile(np.eye(2) * PED_RADIUS ** 2, (k, 1, 1)), 1.0, PED_RING_N)
+        rings = g.ellipse_polylines(ped[present], np.tile(np.eye(2) * PED_RADIUS ** 2, (k, 1, 1)), 1.0, opts.ring_n)
         nodes["/peds/true"] = _lines(g.closed_polyline_segments(rings), Z["peds"], COLORS["peds"], 3.0)
 
     status = {"step": snap.step, "t": snap.t, "p_hat": snap.p_hat, "c_t": snap.c_t, "min_dist": snap.min_dist,
@@ -338,7 +342,28 @@ def build_frame(snap: Snapshot, info: WorldInfo, opts: ViewOptions) -> SceneFram
         status.update(cycle_step=cyc.step, n_rejected=int(np.sum(cyc.rejected)), all_rejected=bool(cyc.all_rejected),
                       p_exec=float(cyc.p_exec))
         _plan_nodes(nodes, cyc, info, opts, h, status)
+    if opts.quantum > 0:
+        for node in nodes.values():
+            if isinstance(node, (Lines, Points)):
+                node.points = quantise(node.points, opts.quantum)
     return SceneFrame(nodes, status, h)
+
+
+def quantise(points: np.ndarray, quantum: float) -> np.ndarray:
+    """Coordinates rounded to multiples of ``quantum`` [m] (a power of two keeps them exact
+    in float32): the low mantissa bits become zeros, which zstd compresses away."""
+    return (np.round(np.asarray(points, dtype=np.float64) / quantum) * quantum).astype(np.float32)
+
+
+def export_options(opts: ViewOptions) -> ViewOptions:
+    """The options of an export: the same view, lighter geometry (16-segment ellipses and
+    rings, P_occ on the field's 5 cm grid, at most 200 trail points, coordinates on a
+    2^-9 m = 2 mm lattice): about half the bytes per frame."""
+    import dataclasses
+
+    return dataclasses.replace(opts, ellipse_n=min(opts.ellipse_n, 16), ring_n=min(opts.ring_n, 16),
+                               occ_res=max(opts.occ_res, opts.field_res), trail_points=min(opts.trail_points, 200),
+                               quantum=2.0 ** -9, layers=dict(opts.layers))
 
 
 def _plan_nodes(nodes, cyc, info: WorldInfo, opts: ViewOptions, h: int, status: dict) -> None:
@@ -384,7 +409,7 @@ def _plan_nodes(nodes, cyc, info: WorldInfo, opts: ViewOptions, h: int, status: 
                                      np.tile(np.array(COLORS["footprint_1s"], np.uint8), (len(grown), 2, 1))])
             nodes["/plan/footprint"] = Lines(g.lift(seg, Z["footprint"]), colors, 2.5)
             ext = half + 4.0 * float(sig.max()) + 0.2
-            res = min(opts.field_res, 0.025)
+            res = opts.occ_res
             xs, ys = g.grid_centres(centre[0] - ext, centre[0] + ext, centre[1] - ext, centre[1] + ext, res)
             p_occ, _ = g.robot_occupancy(centre, cov, 0.5 * geo.side, xs, ys, geo)
             nodes["/plan/robot_occ"] = Image(g.field_rgba(p_occ, g.ROBOT_STOPS, 0.55), centre[0] - ext,
