@@ -235,12 +235,12 @@ def legend_html(entries) -> str:
 # ============================================================================ the export's panel
 
 PANEL_CSS = """
-#ducct-panel { position: fixed; top: 8px; right: 8px; width: 320px; max-height: calc(100% - 70px);
+#ducct-panel { position: fixed; top: 8px; right: 8px; width: %(w)dpx; max-height: calc(100%% - 70px);
   overflow-y: auto; z-index: 3; background: rgba(255,255,255,0.96); border: 1px solid #ccc;
   border-radius: 4px; padding: 8px 10px; font: 12px/1.35 system-ui, sans-serif; color: #222; }
 #ducct-panel h4 { margin: 8px 0 3px 0; font-size: 13px; }
-#ducct-panel .ducct-chart { position: relative; width: 320px; }
-#ducct-panel .ducct-chart img { width: 320px; display: block; }
+#ducct-panel .ducct-chart { position: relative; width: %(chart)dpx; }
+#ducct-panel .ducct-chart img { width: %(chart)dpx; display: block; }
 #ducct-panel .ducct-cursor { position: absolute; width: 1.5px; background: #141414; }
 #ducct-panel table.ducct-metrics td { padding: 0 6px 0 0; }
 #ducct-status { font-family: ui-monospace, monospace; font-size: 12px; white-space: pre-line; }
@@ -298,7 +298,8 @@ def export_panel_html(plot: RiskPlot, times: list[float], statuses: list[str], r
             "cursor": [round(plot.cursor_fraction(float(x)), 5) for x in run_t],
             "ax_y0": plot.ax_y0, "ax_y1": plot.ax_y1, "t_start": float(t_start), "speed": float(speed)}
     b64 = base64.b64encode(png_bytes(plot.rgba)).decode("ascii")
-    return ("<style>" + PANEL_CSS + "</style>"
+    css = PANEL_CSS % {"w": CHART_CSS_PX[0] + 20, "chart": CHART_CSS_PX[0]}
+    return ("<style>" + css + "</style>"
             "<div id='ducct-panel'>"
             f"<div style='font-weight:600;font-size:13px'>{html.escape(title)}</div>"
             "<div id='ducct-status'></div>"

@@ -20,7 +20,9 @@ PED_TOL = 45  # the rings are lines, which viser draws a little off their colour
 
 
 def _scene_drawn(png: bytes) -> bool:
-    return colour_share(png, PED, tol=PED_TOL) > 1e-4 and colour_share(png, WALLS, tol=20) > 1e-3
+    from viewer.browser import scene_drawn
+
+    return colour_share(png, PED, tol=PED_TOL) > 1e-4 and scene_drawn(png)
 
 
 def test_chromium_renders_the_replay_page(run_data, free_port, tmp_path):
@@ -250,3 +252,83 @@ def test_live_stops_without_a_traceback_while_a_browser_is_connected(free_port):
     assert res.returncode == 0, res.stderr
     assert "clients 1" in res.stdout and "closed" in res.stdout, res.stdout
     assert "Traceback" not in res.stderr and "RuntimeError" not in res.stderr, res.stderr
+
+
+# ----------------------------------------------------------------------------- the side panel in the page
+
+CHART_PROBE_JS = """(() => {
+  const img = [...document.querySelectorAll('img')].find(i => i.naturalWidth === %d);
+  if (!img) return null;
+  const r = img.getBoundingClientRect();
+  return {x: r.left, y: r.top, w: r.width, h: r.height, nw: img.naturalWidth, nh: img.naturalHeight,
+          page_w: window.innerWidth};
+})()"""
+
+
+def _chart_probe() -> str:
+    from viewer.hud import CHART_CSS_PX, CHART_SCALE
+
+    return CHART_PROBE_JS % (CHART_CSS_PX[0] * CHART_SCALE)
+
+
+def _check_chart_box(box: dict) -> None:
+    """The chart is on the page, inside the side panel's column, wide enough, and its tick
+    labels at least 9.5 CSS px tall (the in-scene plot's were about 5 px)."""
+    from viewer.hud import CHART_FONT_PT, CHART_SCALE
+
+    assert box is not None, "no risk chart image on the page"
+    assert box["x"] >= 0.7 * box["page_w"] and box["x"] + box["w"] <= box["page_w"] + 1, box
+    assert 240 <= box["w"] <= 340 and box["h"] > 0.6 * box["w"], box
+    tick_px = CHART_FONT_PT * CHART_SCALE * box["w"] / box["nw"]
+    assert tick_px >= 9.5, (tick_px, box)
+
+
+def test_the_replay_panel_shows_status_chart_colour_bars_legend_and_metrics(run_data, free_port, tmp_path):
+    from viewer.app import ReplayApp
+    from viewer.browser import screenshot
+
+    app = ReplayApp(run_data, port=free_port, host="127.0.0.1", play_thread=False, t_start=2.0,
+                    opts=ViewOptions(rollout_colour="risk"))
+    try:
+        res = screenshot(app.url, tmp_path / "panel.png", (1400, 900), wait_s=120, until=_scene_drawn,
+                         probe_js=_chart_probe())
+    finally:
+        app.close()
+    assert res["ready"]
+    text = res["text"]
+    for want in ("t = 2.00 s (step 40)", "min dist = ", "rollouts: peak risk max_t P̂ (log)", "1e-6", "1e-2",
+                 "rejected", "no risk", "P_joint, pedestrians (clipped density)", "P_occ, robot footprint",
+                 "pedestrian, true (body outline)", "nominal trajectory", "APR [%]", "TD [s]"):
+        assert want in text, (want, text[:2000])
+    assert "weight / best weight" not in text  # the ramp not in use has no bar
+    _check_chart_box(res["probe"])
+
+
+def test_an_export_screenshot_shows_the_panel_and_its_frame(run_data, tmp_path):
+    """The documented way to picture an export: ``python -m viewer.browser FILE.html OUT.png
+    --at S`` pauses the player at S s of playback; the panel's status is that frame's, its
+    time box says "s", and the chart has the panel's size."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from viewer.app import export_html
+    from viewer.browser import scene_drawn, screenshot, seek_export_js
+
+    export_html(run_data, tmp_path / "replay.html", ViewOptions(horizon=5), t_start=1.0)
+    out = tmp_path / "export.png"
+    res = subprocess.run([sys.executable, "-m", "viewer.browser", str(tmp_path / "replay.html"), str(out), "--at", "0"],
+                         cwd=Path(__file__).resolve().parents[2], capture_output=True, text=True, timeout=170)
+    assert res.returncode == 0, res.stderr
+    assert scene_drawn(out.read_bytes())
+    # the same page, read: paused at 1.5 s of playback = t 2.5 s of the run
+    chart = _chart_probe().replace("document.querySelectorAll('img')", "document.querySelectorAll('#ducct-panel img')")
+    probe = ("(() => ({unit: (document.getElementById('ducct-time-unit') || {}).textContent, "
+             "status: document.getElementById('ducct-status').textContent, chart: " + chart + "}))()")
+    res = screenshot((tmp_path / "replay.html").as_uri(), tmp_path / "read.png", (1400, 900), wait_s=120,
+                     until=scene_drawn, js_after_load=seek_export_js(1.5), probe_js=probe)
+    assert res["ready"] and res["probe"]["unit"] == "s", res["probe"]
+    assert res["probe"]["status"].startswith("t = 2.50 s (step 50)"), res["probe"]
+    for want in ("P_joint, pedestrians", "Legend", "APR [%]", "rollouts: weight / best weight (log)"):
+        assert want in res["text"], want
+    _check_chart_box(res["probe"]["chart"])
