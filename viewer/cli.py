@@ -23,7 +23,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="address to bind (default 127.0.0.1: this machine only; 0.0.0.0 exposes the page)")
     p.add_argument("--export", metavar="FILE.html", help="write a self-contained HTML replay instead of serving")
     p.add_argument("--horizon", type=int, default=1, help="prediction step shown by the field/tubes (1..T; default 1)")
-    p.add_argument("--max-frames", type=int, default=300, help="export: at most this many frames (default 300)")
+    p.add_argument("--max-frames", type=int, default=150,
+                   help="export: at most this many frames (default 150: under 5 MB)")
     p.add_argument("--stride", type=int, default=None, help="export: every k-th recorded cycle (default: fit max-frames)")
     p.add_argument("--speed", type=float, default=1.0, help="export: playback speed factor (default 1)")
     p.add_argument("--t", type=float, default=0.0, metavar="S",
@@ -68,6 +69,11 @@ def main(argv: list[str] | None = None) -> int:
 
     if not 0.0 <= args.t <= float(run.t[-1]) + 1e-9:
         print(f"ducct-view: error: --t {args.t} is outside the run (0-{run.t[-1]:.2f} s)", file=sys.stderr)
+        sys.exit(2)
+    if (args.screenshot or args.export) and run.record is None:
+        print(f"ducct-view: error: {args.run_dir}: no record.npz (a run with log.cycles=false): "
+              f"--{'screenshot' if args.screenshot else 'export'} needs its recorded pedestrians and plans",
+              file=sys.stderr)
         sys.exit(2)
     if args.screenshot:
         return _screenshot(run, args, opts)
