@@ -67,6 +67,8 @@ def snapshot_from_episode(episode, row: dict, trail: np.ndarray, step: int, n_ro
     record = getattr(episode, "last_record", None)
     cycle = None
     if record is not None:
+        # the record's own horizon (its plan has T + 1 states), not the viewer's guess from the config
+        T = int(record.nominal.shape[0]) - 1 if getattr(record, "nominal", None) is not None else T
         cycle = cycle_from_record(record, getattr(episode, "last_tube", None), n_rollouts, step, T)
     ped = np.asarray(truth.ped_pos, dtype=float).reshape(-1, 2)
     return Snapshot(step=step, t=float(row["t"]), robot_pose=np.asarray(truth.robot_pose, dtype=float)[:3],

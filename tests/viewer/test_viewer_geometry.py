@@ -41,7 +41,9 @@ def test_viewer_field_is_the_planners_on_a_recorded_cycle(risk):
     xs, ys = g.grid_centres(8.0, 20.0, 0.0, 6.0, 0.02)
     field = g.joint_occupancy(tube.mean[:, t].numpy(), tube.cov[:, t].numpy(), xs, ys, geo)
     planner = joint_occupancy_field(tube, t, torch.as_tensor(xs), torch.as_tensor(ys), cfg.risk)
-    np.testing.assert_allclose(field, planner.double().numpy(), rtol=1e-5, atol=1e-7)
+    # the viewer leaves out each pedestrian's density below FIELD_TOL (its window): P_joint's
+    # truncation error is at most the sum of the left-out densities, P x FIELD_TOL
+    np.testing.assert_allclose(field, planner.double().numpy(), rtol=1e-5, atol=len(tube.mean) * g.FIELD_TOL)
     if risk["kernel"] == "disk":
         # the recorded risk of a rollout is the drawn field integrated over its drawn disk
         # (self normalisation: pi r^2 x the mean inside; the 2 cm midpoint rule is ~1e-3 off)
