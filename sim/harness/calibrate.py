@@ -21,6 +21,7 @@ from pathlib import Path
 import pandas as pd
 
 from sim.harness.report.collect import collect_runs
+from sim.harness.runfolder import COMPLETE
 
 KEY = "controller.mppi.noise_std.0"
 TARGET = 0.76  # [m/s] the paper's Vanilla c3p3 AV (tab:experiment_metrics)
@@ -32,12 +33,13 @@ def per_value(summary: pd.DataFrame, key: str) -> pd.DataFrame:
     col = f"ov:{key}"
     if col not in summary:
         raise ValueError(f"no run sets {key} (columns: {', '.join(c for c in summary if c.startswith('ov:'))})")
-    done = summary[summary["status"].isin(("success", "timeout", "aborted"))].copy()
+    done = summary[summary["status"].isin(COMPLETE)].copy()
     done["value"] = done[col].astype(float)
     rows = []
     for value, g in done.groupby("value"):
         ok = g[g["status"] == "success"]
         rows.append({"value": value, "n": len(g), "success": len(ok), "timeout": int((g["status"] == "timeout").sum()),
+                     "false_arrival": int((g["status"] == "false_arrival").sum()),
                      "aborted": int((g["status"] == "aborted").sum()), "sr_pct": 100.0 * len(ok) / len(g),
                      "av_mps": float(ok["av_mps"].mean()) if len(ok) else math.nan,
                      "td_s": float(ok["td_s"].mean()) if len(ok) else math.nan})
