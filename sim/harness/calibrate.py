@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from sim.harness.report.agreement import frame_markdown
 from sim.harness.report.collect import collect_runs
 from sim.harness.runfolder import COMPLETE
 
@@ -82,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     table.to_csv(out / "calibration.csv", index=False)
     verdict = (f"{args.key} = {value:.2f} (AV {args.target} m/s bracketed, linear interpolation)" if bracketed else
                f"not bracketed: nearest {args.key} = {value:.2f}; widen the grid")
-    md = table.to_markdown(index=False, floatfmt=".3f") + f"\n\n{verdict}\n"
+    md = frame_markdown(table, lambda v: f"{v:.3f}" if isinstance(v, float) else str(v)) + f"\n{verdict}\n"
     (out / "calibration.md").write_text(md)
     print(md, end="")
     return 0 if bracketed else 1

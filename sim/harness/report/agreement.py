@@ -262,9 +262,15 @@ def _cell(v) -> str:
     return str(v)
 
 
-def _md(frame: pd.DataFrame) -> str:
-    head = "| " + " | ".join(frame.columns) + " |\n|" + "---|" * len(frame.columns) + "\n"
-    return head + "".join("| " + " | ".join(_cell(v) for v in r) + " |\n" for r in frame.itertuples(index=False))
+def frame_markdown(frame: pd.DataFrame, cell=None) -> str:
+    """A DataFrame as a markdown table (no tabulate needed); ``cell`` formats each value
+    (default: floats to 3 significant digits, None as a dash, booleans as yes / **no**)."""
+    cell = cell or _cell
+    head = "| " + " | ".join(map(str, frame.columns)) + " |\n|" + "---|" * len(frame.columns) + "\n"
+    return head + "".join("| " + " | ".join(cell(v) for v in r) + " |\n" for r in frame.itertuples(index=False))
+
+
+_md = frame_markdown
 
 
 def render(ours: dict[str, pd.DataFrame]) -> tuple[str, pd.DataFrame]:
