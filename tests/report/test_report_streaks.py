@@ -40,3 +40,22 @@ def test_no_streaks():
     s = streak_stats(steps, 0.05)
     assert s["n_all_rejected"] == 0 and s["longest_all_rejected_s"] == 0.0 and np.isnan(s["all_rejected_v_mean"])
     assert np.isnan(s["y_at_first_failed"])
+
+
+def test_reversing_by_hand():
+    """30 reversing steps (v = -0.2 < -0.05) = 1.5 s; 10 of them with a rejected rollout, so
+    the soft costs chose 20 of 30; the nearest pedestrian then: 1.8 m on 20 steps, 0.9 on 10."""
+    dt, n = 0.05, 60
+    rev = np.zeros(n, bool)
+    rev[10:40] = True
+    n_rej = np.zeros(n, int)
+    n_rej[30:40] = 4
+    steps = pd.DataFrame({"t": dt * np.arange(n), "x": np.zeros(n), "y": np.full(n, 3.0),
+                          "v": np.where(rev, -0.2, -0.04), "min_dist": np.where(n_rej > 0, 0.9, 1.8),
+                          "all_rejected": np.zeros(n, bool), "failed": np.zeros(n, bool), "n_rejected": n_rej})
+    s = streak_stats(steps, dt)
+    assert s["reverse_s"] == pytest.approx(1.5)
+    assert s["reverse_no_rejection_share"] == pytest.approx(20 / 30)
+    assert s["reverse_min_dist_median"] == pytest.approx(1.8)
+    s = streak_stats(steps.drop(columns="n_rejected").assign(v=0.5), dt)
+    assert s["reverse_s"] == 0.0 and np.isnan(s["reverse_no_rejection_share"]) and np.isnan(s["reverse_min_dist_median"])

@@ -16,6 +16,10 @@ failed``):
   (a robot the fallback drove into a wall's lethal zone shows y near a wall and a high
   count);
 - ``x_end``, ``y_end`` [m]: the final position;
+- ``reverse_s`` [s]: time driving backwards (v < metrics.REVERSE_V); ``reverse_no_rejection_share``:
+  the share of those steps in which the chance constraint rejected no rollout (the soft
+  costs, not the constraint, chose to reverse); ``reverse_min_dist_median`` [m]: the nearest
+  true pedestrian then (NaN without reversing);
 - from ``episode.json``, the navigator's outcome and counts (``NAV_COLUMNS``): replans,
   FollowPath failures by reason, the recoveries the behaviour tree ran (Spin / Wait /
   BackUp, and how many stopped on a collision ahead) and the time spent in them.
@@ -29,8 +33,10 @@ import numpy as np
 import pandas as pd
 
 from sim.harness import runfolder
+from sim.harness.metrics import REVERSE_V
 
 STEP_COLUMNS = ["t", "x", "y", "v", "min_dist", "all_rejected", "failed"]
+OPTIONAL_STEP_COLUMNS = ["n_rejected"]  # read where the run has them
 # the navigator's counts from episode.json (ducct/navigation/navigator.py: Navigator.summary)
 NAV_COLUMNS = ("nav_result", "n_replans", "n_replan_failures", "n_follow_path_failures",
                "n_follow_path_patience_exceeded", "n_follow_path_failed_to_make_progress", "n_recoveries",
@@ -62,6 +68,11 @@ def streak_stats(steps: pd.DataFrame, dt: float, lookback_s: float = 2.0) -> dic
         "x_end": float(steps["x"].iloc[-1]) if len(steps) else np.nan,
         "y_end": float(steps["y"].iloc[-1]) if len(steps) else np.nan,
     }
+    rev = steps["v"].to_numpy(float) < REVERSE_V
+    out["reverse_s"] = float(rev.sum() * dt)
+    out["reverse_no_rejection_share"] = float((steps.loc[rev, "n_rejected"] == 0).mean()) \
+        if rev.any() and "n_rejected" in steps else np.nan
+    out["reverse_min_dist_median"] = float(steps.loc[rev, "min_dist"].median()) if rev.any() else np.nan
     if fl.any():
         i = int(np.flatnonzero(fl)[0])
         lo = max(0, i - int(round(lookback_s / dt)))
@@ -78,13 +89,14 @@ def streak_table(summary: pd.DataFrame, corrupt: list | None = None) -> pd.DataF
     rows = []
     keys = [c for c in ("scenario", "controller", "loc_setup", "pred_setup", "online_setup", "seed", "outcome",
                         "td_s", *NAV_COLUMNS, "run_dir") if c in summary]
-    for _, r in summary[summary["status"].isin(("success", "timeout", "aborted"))].iterrows():
+    for _, r in summary[summary["status"].isin(runfolder.COMPLETE)].iterrows():
         path = Path(r["run_dir"]) / runfolder.STEPS
         try:
             names = pq.read_schema(path).names
             if not set(STEP_COLUMNS) <= set(names):
                 continue
-            steps = pq.read_table(path, columns=STEP_COLUMNS).to_pandas()
+            cols = STEP_COLUMNS + [c for c in OPTIONAL_STEP_COLUMNS if c in names]
+            steps = pq.read_table(path, columns=cols).to_pandas()
         except Exception as exc:  # named in corrupt.txt by the caller; the run is left out here
             if corrupt is not None:
                 corrupt.append((str(path), " ".join(f"{type(exc).__name__}: {exc}".split())[:200]))
