@@ -361,6 +361,18 @@ def read_steps(run_dir: Path, columns: list[str] | None = None) -> pd.DataFrame:
     return read_parquet(Path(run_dir) / STEPS, columns)
 
 
+def step_columns(run_dir: Path) -> list[str]:
+    """The column names of the run's steps.parquet from its footer (no data is read);
+    RunFolderError when the file is missing or its footer does not parse."""
+    import pyarrow.parquet as pq
+
+    path = Path(run_dir) / STEPS
+    try:
+        return list(pq.read_schema(path).names)
+    except Exception as exc:  # noqa: BLE001 - OSError, ArrowInvalid
+        raise RunFolderError(f"{path}: unreadable or truncated ({_short(exc)})") from None
+
+
 def read_nees(run_dir: Path) -> pd.DataFrame:
     return read_parquet(Path(run_dir) / NEES)
 
@@ -383,20 +395,37 @@ def read_record(run_dir: Path, arrays: tuple[str, ...] | None = None) -> dict[st
         raise RunFolderError(f"{path}: unreadable or truncated ({_short(exc)})") from None
 
 
+def is_run_dir(path: Path) -> bool:
+    """A run folder is a folder holding .hydra/config.yaml (finished or not)."""
+    return (Path(path) / HYDRA_CONFIG).is_file()
+
+
+def _yaml(path: Path):
+    import yaml
+
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: ~10x faster on big sweeps
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return yaml.load(fh, Loader=loader)
+    except (OSError, yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise RunFolderError(f"{path}: unreadable ({_short(exc)})") from None
+
+
+def read_hydra(run_dir: Path, name: str):
+    """Another file of the run's .hydra/ (``hydra.yaml``: Hydra's runtime choices and job
+    number; ``overrides.yaml``: the job's overrides) parsed, None when absent;
+    RunFolderError when it does not parse."""
+    path = (Path(run_dir) / HYDRA_CONFIG).parent / name
+    return _yaml(path) if path.is_file() else None
+
+
 def read_config(run_dir: Path, resolve: bool = True) -> dict | None:
     """The run's .hydra/config.yaml as a dict (interpolations resolved where they resolve),
     None when absent; RunFolderError when it does not parse as a mapping."""
     path = Path(run_dir) / HYDRA_CONFIG
     if not path.is_file():
         return None
-    import yaml
-
-    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: ~10x faster on big sweeps
-    try:
-        with open(path, encoding="utf-8") as fh:
-            cfg = yaml.load(fh, Loader=loader)
-    except (OSError, yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise RunFolderError(f"{path}: unreadable ({_short(exc)})") from None
+    cfg = _yaml(path)
     if not isinstance(cfg, dict):
         raise RunFolderError(f"{path}: not a mapping")
     if resolve:

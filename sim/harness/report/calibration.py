@@ -165,19 +165,17 @@ def read_step_predictions(run_dir: Path, corrupt: list | None = None
     Only the needed columns are read. Rows with NaN P̂ are dropped; ``None`` with a note
     when the file is missing, unreadable, or has no P̂ column. An unreadable file is
     also appended to ``corrupt`` as (path, reason)."""
-    import pyarrow.parquet as pq
-
     path = Path(run_dir) / runfolder.STEPS
     if not path.is_file():
         return None, None, "no steps.parquet"
     try:
-        names = pq.read_schema(path).names
+        names = runfolder.step_columns(run_dir)
         hs = horizon_steps(names)
         want = [c for c in ("p_hat", "c_t") if c in names]
         want += [c for h in hs for c in (f"p_hat_h{h}", f"c_t_h{h}")]
         if "p_hat" not in names or "c_t" not in names:
             return None, None, "steps.parquet has no p_hat/c_t columns"
-        tab = pq.read_table(path, columns=want).to_pandas()
+        tab = runfolder.read_steps(run_dir, columns=want)
     except Exception as exc:  # corrupt parquet: skip this run's steps, and name the file
         if corrupt is not None:
             corrupt.append((str(path), " ".join(f"{type(exc).__name__}: {exc}".split())[:200]))

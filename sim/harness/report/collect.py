@@ -41,7 +41,6 @@ from pathlib import Path
 from typing import Any, Iterable
 
 import pandas as pd
-import yaml
 
 from sim.harness import runfolder
 from sim.harness.reference import PAPER_SETUP
@@ -129,14 +128,14 @@ def find_run_dirs(roots: Iterable[str | os.PathLike]) -> list[Path]:
     found: dict[Path, None] = {}
     for root in roots:
         root = Path(root)
-        if (root / ".hydra" / "config.yaml").is_file():
+        if runfolder.is_run_dir(root):
             found[root.resolve()] = None
         for dirpath, dirnames, filenames in os.walk(root):
             dirnames[:] = sorted(d for d in dirnames if d not in ("report", "__pycache__") and not d.startswith(".")
                                  or d == ".hydra")
             if ".hydra" in dirnames:
                 dirnames.remove(".hydra")
-                if (Path(dirpath) / ".hydra" / "config.yaml").is_file():
+                if runfolder.is_run_dir(Path(dirpath)):
                     found[Path(dirpath).resolve()] = None
     return sorted(found, key=_natural_key)
 
@@ -187,14 +186,6 @@ def infer_pred_setup(sigma_init, kappa) -> str | None:
         if _close(sigma_init, s) and _close(kappa, k):
             return name
     return None
-
-
-_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml: ~10x faster on big sweeps
-
-
-def _load_yaml(path: Path):
-    with open(path, encoding="utf-8") as fh:
-        return yaml.load(fh, Loader=_YAML_LOADER)
 
 
 def parse_overrides(overrides) -> dict[str, str]:
@@ -264,7 +255,7 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
     corrupt: list[tuple[str, str]] = []
     row: dict[str, Any] = {"run_dir": str(run_dir), "sweep_dir": str(root) if root is not None else "",
                            "status": "incomplete", "error": ""}
-    hyd = (run_dir / runfolder.HYDRA_CONFIG).parent
+    hyd = (run_dir / runfolder.HYDRA_CONFIG).parent  # for the names of broken files
     try:
         cfg = runfolder.read_config(run_dir)
         if cfg is None:
@@ -278,22 +269,20 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
     row["setup"] = setup_label(row["paper_diff"])
     choices: dict = {}
     job_num = None
-    if (hyd / "hydra.yaml").is_file():
-        try:
-            hcfg = _load_yaml(hyd / "hydra.yaml") or {}
-            choices = get_dotted(hcfg, "hydra.runtime.choices", {}) or {}
-            job_num = get_dotted(hcfg, "hydra.job.num")
-        except Exception as exc:  # a broken hydra.yaml only costs the labels; fall back below, and say so
-            choices = {}
-            corrupt.append((str(hyd / "hydra.yaml"), _reason(exc)))
+    try:
+        hcfg = runfolder.read_hydra(run_dir, "hydra.yaml") or {}
+        choices = get_dotted(hcfg, "hydra.runtime.choices", {}) or {}
+        job_num = get_dotted(hcfg, "hydra.job.num")
+    except Exception as exc:  # a broken hydra.yaml only costs the labels; fall back below, and say so
+        choices = {}
+        corrupt.append((str(hyd / "hydra.yaml"), _reason(exc)))
     overrides: dict[str, str] = {}
-    if (hyd / "overrides.yaml").is_file():
-        try:
-            ov_list = _load_yaml(hyd / "overrides.yaml") or []
-            overrides = parse_overrides(ov_list if isinstance(ov_list, list) else [])
-        except Exception as exc:
-            overrides = {}
-            corrupt.append((str(hyd / "overrides.yaml"), _reason(exc)))
+    try:
+        ov_list = runfolder.read_hydra(run_dir, "overrides.yaml") or []
+        overrides = parse_overrides(ov_list if isinstance(ov_list, list) else [])
+    except Exception as exc:
+        overrides = {}
+        corrupt.append((str(hyd / "overrides.yaml"), _reason(exc)))
     for col, key in CONFIG_KEYS.items():
         row[col] = _scalar(get_dotted(cfg, key))
     for col, (group, fallback) in CHOICE_COLUMNS.items():

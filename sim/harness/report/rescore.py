@@ -83,6 +83,9 @@ def describe_every(every: int, rec_every: int, n_cycles: int) -> str:
             + ("every cycle" if rec_every == 1 else f"every {_nth(rec_every)}") + f", log.record_every={rec_every})")
 
 
+RESCORE_ARRAYS = ("cycle_step", "nominal", "robot_tube_cov", "tube_ids", "tube_mean", "tube_cov")  # of record.npz
+
+
 def rescore_run(run_dir: Path, models: dict[str, RiskConfig] | None = None, every: int | None = None) -> pd.DataFrame:
     """One row per (logged cycle, h in HORIZON_STEPS): step, h, label c, logged P_hat
     and each model's P_hat at the nominal trajectory's step h. ``every``: use the cycles
@@ -90,7 +93,7 @@ def rescore_run(run_dir: Path, models: dict[str, RiskConfig] | None = None, ever
     models = MODELS if models is None else models
     run_dir = Path(run_dir)
     every, _ = check_every(run_dir, every)
-    rec = runfolder.read_record(run_dir)
+    rec = runfolder.read_record(run_dir, RESCORE_ARRAYS)
     steps = runfolder.read_steps(run_dir)
     T = rec["nominal"].shape[1] - 1
     hs = [h for h in HORIZON_STEPS if h <= T and f"c_t_h{h}" in steps]

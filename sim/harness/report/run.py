@@ -40,15 +40,13 @@ class RunReport:
 
 
 def is_run_dir(path: Path) -> bool:
-    return (Path(path) / ".hydra" / "config.yaml").is_file()
+    return runfolder.is_run_dir(path)
 
 
 def _config(run_dir: Path) -> dict:
-    import yaml
-
     try:
-        return yaml.safe_load((run_dir / ".hydra" / "config.yaml").read_text()) or {}
-    except Exception:  # noqa: BLE001 - the collector names a broken config; here it only costs labels
+        return runfolder.read_config(run_dir) or {}
+    except runfolder.RunFolderError:  # the collector names a broken config; here it only costs labels
         return {}
 
 

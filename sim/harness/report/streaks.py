@@ -73,18 +73,16 @@ def streak_stats(steps: pd.DataFrame, dt: float, lookback_s: float = 2.0) -> dic
 def streak_table(summary: pd.DataFrame, corrupt: list | None = None) -> pd.DataFrame | None:
     """One row per complete run of ``summary`` (with a readable steps.parquet): its keys
     (scenario, controller, setups, seed, outcome, run_dir) and :func:`streak_stats`."""
-    import pyarrow.parquet as pq
-
     rows = []
     keys = [c for c in ("scenario", "controller", "loc_setup", "pred_setup", "online_setup", "seed", "outcome",
                         "td_s", *NAV_COLUMNS, "run_dir") if c in summary]
     for _, r in summary[summary["status"].isin(("success", "timeout", "aborted"))].iterrows():
         path = Path(r["run_dir"]) / runfolder.STEPS
         try:
-            names = pq.read_schema(path).names
+            names = runfolder.step_columns(r["run_dir"])
             if not set(STEP_COLUMNS) <= set(names):
                 continue
-            steps = pq.read_table(path, columns=STEP_COLUMNS).to_pandas()
+            steps = runfolder.read_steps(r["run_dir"], columns=list(STEP_COLUMNS))
         except Exception as exc:  # named in corrupt.txt by the caller; the run is left out here
             if corrupt is not None:
                 corrupt.append((str(path), " ".join(f"{type(exc).__name__}: {exc}".split())[:200]))
