@@ -147,6 +147,8 @@ def test_bad_target_is_one_line_and_exit_2_before_anything_is_written(tmp_path, 
 
 
 @pytest.mark.parametrize("overrides,needle", [
+    (["navigator._target_=my_ext.straight.StraightToGoal"],
+     "navigator._target_: my_ext.straight.StraightToGoal is not a Navigator: it lacks tick, plan_log, summary"),
     (["+controller.critics.c={_target_: my_ext.cv_predictor.CvConfig}"],
      "controller.critics.c._target_: my_ext.cv_predictor.CvConfig is not a critic"),
     (["controller._target_=my_ext.straight.StraightToGoal", "+controller.sped=1"],
