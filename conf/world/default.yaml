@@ -41,7 +41,7 @@ detection:                   # DetectionConfig: true centre + N(0, std^2 I), by 
   range: 8.0                 # [m] from the robot centre (no occlusion)
   rate_hz: 20.0              # every control step
 
-social_force:                # SocialForceConfig: lightsfm / HuNavSim (DESIGN §5, §10)
+social_force:                # SocialForceConfig: lightsfm / HuNavSim (docs/design.md §5, docs/pedestrians.md)
   desired_factor: 2.0
   relaxation_time: 0.5       # [s]
   obstacle_factor: 10.0

@@ -17,7 +17,7 @@ fall back to a constant-velocity mean.
 
 Covariance: the CV model of the tracker's state [x, y, vx, vy],
 
-    Sigma_0 = Sigma_init (tube_start = sigma_init, DESIGN default)  or  P (tube_start = posterior),
+    Sigma_0 = Sigma_init (tube_start = sigma_init, the default, docs/design.md §4)  or  P (tube_start = posterior),
     Sigma_{t+1} = kappa_pred (F Sigma_t F^T + Q),
 
 Q the continuous white-noise-acceleration noise of density ``process_noise`` over dt.

@@ -16,7 +16,7 @@ Zero or near-singular covariances: an eigenvalue below ``lam_floor`` is treated 
 exactly zero, i.e. that factor is the box indicator 1[|xi_i| <= L]; nothing divides
 by a vanishing variance, so there is never a NaN.
 
-Also here, for the grid estimator (DESIGN Sec. 7): the 1-D kernel
+Also here, for the grid estimator (docs/design.md §11): the 1-D kernel
 g(xi) = 1/2 [erf((xi+L)/s) - erf((xi-L)/s)], s = sqrt(2 lam), integrated over a cell in
 closed form with the antiderivative of erf (int erf = x erf(x) + exp(-x^2)/sqrt(pi)),
 and the exact area of a disk intersected with an axis-aligned rectangle (the
@@ -50,7 +50,7 @@ _INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
 
 
 def footprint_side(footprint: str = "paper", l_robot: float = 0.3, l_person: float = 0.5) -> float:
-    """Side of the square collision footprint (DESIGN Sec. 4).
+    """Side of the square collision footprint (docs/design.md §4).
 
     paper: l = l_robot + l_person (0.8 m); circumscribed: 2 l, the square around the
     collision disk of radius l (1.6 m); equal_area: sqrt(pi) l, the square with the

@@ -15,7 +15,7 @@ the solver's arbiters of each step, ``World.robot_contacts``):
 and one outcome: ``false_arrival`` — the navigator believes it has arrived (its
 localization mean within ``arrival_tolerance`` of the goal, Nav2 bringup's goal checker
 ``xy_goal_tolerance``) while the true pose is outside the goal region
-(``episode.goal_radius``): the run ends there, a failure (docs/evaluation.md).
+(``episode.goal_radius``): the run ends there, a failure (docs/design.md §9).
 """
 
 from __future__ import annotations

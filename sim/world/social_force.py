@@ -3,7 +3,7 @@
 All forces are *accelerations* [m/s^2] as in lightsfm (no mass): the simulator integrates
 ``v <- v + F * h`` and caps the speed (``SocialForceConfig.speed_cap``).
 
-Components (DESIGN §5, §10; lightsfm ``sfm.hpp``):
+Components (docs/design.md §5, docs/pedestrians.md; lightsfm ``sfm.hpp``):
 
 * desired force   ``F_d = k_d (v0 e_goal - v) / tau`` while the goal is farther than the
   goal radius, else ``-v / tau`` (stop);

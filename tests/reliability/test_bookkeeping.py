@@ -12,7 +12,7 @@ from sim.harness import runfolder
 
 
 def l2_reference(x, dof=2, bin_width=0.25, grid_step=0.01):
-    """DESIGN §10 as first written: the dense grid up to max(NEES) (brute force)."""
+    """docs/design.md §10 as first written: the dense grid up to max(NEES) (brute force)."""
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     xmax = max(float(x.max()), float(stats.chi2.ppf(0.9999, dof)))

@@ -1,4 +1,4 @@
-"""Social-force values against hand computations with concrete numbers (DESIGN §10)."""
+"""Social-force values against hand computations with concrete numbers (docs/pedestrians.md)."""
 
 import math
 

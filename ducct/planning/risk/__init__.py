@@ -1,5 +1,5 @@
 """Collision-risk estimation for the risk-aware controllers (paper Sec. IV-B..D,
-DESIGN Sec. 4 and 7): one mechanism, configured for DUCCT-MPPI or DRA-MPPI.
+docs/design.md §4 and §11): one mechanism, configured for DUCCT-MPPI or DRA-MPPI.
 
 Entry point::
 

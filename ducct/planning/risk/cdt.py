@@ -40,7 +40,7 @@ theta_t >= theta_safe - eta (1 - epsilon) (d + 1) and
 What the assumption means here and where it fails: a low enough threshold rejects every
 rollout with any predicted risk, and the planner then keeps the least-risk rollouts (or
 brakes, ``mppi.all_rejected``); an event can still happen if even the least-risk motion
-collides (a pedestrian walks into a stopped robot -- impassive pedestrians, DESIGN §5),
+collides (a pedestrian walks into a stopped robot -- impassive pedestrians, docs/design.md §5),
 or if the risk model reports zero risk for the motion that leads to it. The bound is
 then the identity above with the realised theta_{n+1}, and ``summary`` reports both.
 """

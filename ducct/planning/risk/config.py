@@ -32,7 +32,7 @@ CONSTRAINTS = ("reject", "cost")
 
 @dataclass
 class RiskConfig:
-    """Collision-risk estimator settings (DESIGN Sec. 4 and 7).
+    """Collision-risk estimator settings (docs/design.md §4 and §11).
 
     estimator: ``grid`` (deterministic quadrature, default) | ``mc`` (the paper's
         Monte Carlo, N_MC uniform samples per step in the rollout box).

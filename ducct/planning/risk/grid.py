@@ -1,4 +1,4 @@
-"""Deterministic quadrature of the risk integral on a per-step grid (DESIGN Sec. 7).
+"""Deterministic quadrature of the risk integral on a per-step grid (docs/design.md §11).
 
 For every step t the estimators need I_t(p) = int_{B_t} P_joint(x) k_t(x - p) dx at the
 K rollout positions p = p_{k,t} (k_t: the robot kernel, shared by all rollouts at t).
@@ -435,7 +435,7 @@ def _separable_one_minus(E1: torch.Tensor, E2: torch.Tensor, clip: bool) -> torc
 
 
 def _cell_rule(cfg, rel_a: torch.Tensor, sd_min_all: torch.Tensor, e1: torch.Tensor, e2: torch.Tensor):
-    """Required cells per axis (n1, n2) per active step (DESIGN Sec. 7 cell rule)."""
+    """Required cells per axis (n1, n2) per active step (docs/design.md §11, the cell rule)."""
     sd_min = torch.where(rel_a, sd_min_all, torch.full_like(sd_min_all, float("inf"))).amin(dim=1)
     h = (sd_min / cfg.grid_cells_per_sigma).clamp(cfg.grid_h_min, cfg.grid_h_max)
     h = torch.maximum(h, torch.sqrt(4.0 * e1 * e2 / cfg.grid_max_cells))
