@@ -67,6 +67,8 @@ n_rejected, all_rejected  [1, bool] rollouts rejected by the chance constraint; 
 failed, retries         [bool, 1] every rollout in the costmap's lethal zone after `retries` resets
                         (Nav2's fail_flag / retry_attempt_limit): the command was a braking step
 n_nonfinite_inputs, n_nonfinite_rollouts, n_warm_start_resets  [1] refused inputs (ducct/guard.py)
+nav_mode                who commanded this step: follow_path (the controller), spin, wait, backup, none
+nav_events              the navigator's actions finished this step, "kind:outcome(reason)", ';'-separated
 sf_step                 [m/s^2] social force sum_peds |F_soc(robot -> ped)| after the step (HuNavSim evaluator)
 cost_<critic>           [1] MPPI-weighted mean cost of each critic, sum_k w_k S_k^critic (none without rollouts)
 online_scale_h{h}, online_cov_h{h}  [1] (calibration/online != none) the ACI tube scale s_h and the running
@@ -74,7 +76,8 @@ online_scale_h{h}, online_cov_h{h}  [1] (calibration/online != none) the ACI tub
                         online_event (aci_cdt): the rejection threshold 1 - sigma and the observed
                         near-collision flag
 <stage>_ms              [ms] wall time: controller stages (cycle_ms the whole controller cycle),
-                        localization_ms, prediction_ms, online_ms
+                        localization_ms, prediction_ms, online_ms; nav_ms (the navigator's own),
+                        nav_plan_ms, nav_costmap_ms (its planner, its global costmap)
 """
 # the columns every reader may rely on (a controller of the user's writes these too)
 REQUIRED_STEP_COLUMNS = ("t", "x", "y", "yaw", "x_est", "y_est", "yaw_est", "cov_xx", "cov_xy", "cov_yy")
