@@ -9,7 +9,7 @@ mppi:
   T: 40
   dt: ${world.dt}      # written once: world.dt
   temperature: 0.25
-  noise_std: [0.2, 0.4]   # (v [m/s], omega [rad/s]) Nav2's vx_std, wz_std (bringup); vx_std is calibrated (conf/experiment/calibrate.yaml)
+  noise_std: [0.6, 0.4]   # (v [m/s], omega [rad/s]) Nav2's vx_std, wz_std; vx_std calibrated on seeds 100-119 (docs/results/calibrate-vx-std-s100-119; bringup 0.2)
   v_min: -0.3
   v_max: 1.0
   w_max: 1.8
