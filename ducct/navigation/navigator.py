@@ -163,7 +163,7 @@ class Navigator:
             status = self.root.tick(t)
             if status is not Status.RUNNING:
                 self.result = "succeeded" if status is Status.SUCCESS else "failed"
-                self.event("navigate", 0.0, t, self.result)
+                self.event("navigate", 0.0, t, status.value)
         return self.cmd
 
     def plan_log(self) -> dict[str, np.ndarray]:

@@ -98,14 +98,20 @@ def test_a_crashing_run_is_recorded_as_failed(tmp_path):
     assert "RuntimeError: injected crash" in (run / "error.txt").read_text()
 
 
+# A pedestrian standing 0.55 m ahead of the robot: its only waypoint is its start and it ignores the
+# robot (no obstacle force; lightsfm's would push it away). The costmap marks it with a 0.6 m radius
+# (lethal within 0.22 + 0.6 m of its centre, as the old 0.8 m zone): Nav2's own 0.47 m (0.22 + the
+# 0.25 m body) leaves only a 2 cm band between "lethal" and the bodies touching (0.2 + 0.25 m), too
+# thin for the detection noise.
 BLOCKED = ["controller=vanilla", "scenario=empty", "localization=ground_truth", "log.cycles=false",
-           "episode.time_limit_s=5",
-           "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 1.0}]"]  # its only waypoint is its start: it stands
+           "episode.time_limit_s=5", "controller.critics.costmap.obstacle_radius=0.6",
+           "world.social_force.obstacle_factor=0",
+           "+scenario.pedestrians=[{kind: crossing, start: [2.55, 3.0], waypoints: [[2.55, 3.0]], speed: 1.0}]"]
 
 
 def test_all_rollouts_in_collision_stop_and_abort_after_the_failure_tolerance():
     # a standing pedestrian 0.55 m ahead of the robot (no contact: 0.2 + 0.25 m bodies), well inside
-    # the 0.8 m lethal zone even with the detection noise (std 0.05 m),
+    # the 0.82 m lethal zone BLOCKED gives it even with the detection noise (std 0.05 m),
     # from the first rollout step on, so every rollout collides (Nav2's fail_flag); each
     # cycle resets + retries once (retry_attempt_limit 1), then brakes (from rest: zero).
     # FollowPath starts at t = 0 (the controller server's last valid command time); 0.3 s
