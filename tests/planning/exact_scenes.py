@@ -4,14 +4,12 @@ The class: 1-8 pedestrians, pedestrian stds 0.005-0.5 m in any orientation with
 elongation up to 50:1, means within 2 m of the robot, robot covariance stds 0-0.5 m in
 any orientation, disk (r = 0.8 m) and square (side 0.8 m, axes along Sigma_p) regions.
 
-``python tests/planning/exact_scenes.py [N_SCENES] [N_SAMPLES]`` prints the error
-table of docs/risk-models.md (independent product, the old 4 x 4 Gauss-Hermite rule,
-the adaptive rule) on the issue's family and on this class."""
+Used by test_risk_exact_class.py and by docs/results/risk-exact-error/run.py (the error
+table of docs/risk-models.md)."""
 
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 import torch
@@ -28,22 +26,32 @@ def rot_cov(s1: float, s2: float, theta: float) -> np.ndarray:
     return V @ np.diag([s1 * s1, s2 * s2]) @ V.T
 
 
-def class_scene(rng: np.random.Generator, n_max: int = 8, ped_sd=(0.005, 0.5), elong_max: float = 50.0,
-                reach: float = 2.0, robot_sd=(0.0, 0.5)):
-    """One scene of the class (log-uniform stds and elongations): robot at the origin.
-    -> (robot cov (2, 2), means (n, 2), covs (n, 2, 2))."""
-    n = int(rng.integers(1, n_max + 1))
-    rc = rot_cov(*rng.uniform(*robot_sd, 2), rng.uniform(0, math.pi))
-    r = reach * np.sqrt(rng.uniform(0, 1, n))
-    a = rng.uniform(0, 2 * math.pi, n)
-    mus = np.stack((r * np.cos(a), r * np.sin(a)), -1)
-    covs = []
-    for _ in range(n):
-        major = math.exp(rng.uniform(math.log(ped_sd[0]), math.log(ped_sd[1])))
-        elong = 1.0 if rng.uniform() < 0.3 else math.exp(rng.uniform(0, math.log(elong_max)))
-        minor = max(major / elong, ped_sd[0])
-        covs.append(rot_cov(major, minor, rng.uniform(0, math.pi)))
-    return rc, mus, np.stack(covs)
+LOG_SD = (math.log(0.005), math.log(0.5))  # pedestrian major std, log-uniform
+LOG_ELONG = (0.0, math.log(50.0))  # major / minor, log-uniform; minor floored at 5 mm
+REACH, ROBOT_SD, N_MAX = 2.0, 0.5, 8
+
+
+def build(robot, peds):
+    """Scene parameters -> (robot cov (2, 2), means (n, 2), covs (n, 2, 2)), robot at the
+    origin. robot = (std 1, std 2, angle); each pedestrian = (distance, bearing, log major
+    std, log elongation, angle): the hypothesis strategy's draws (test_risk_exact_class)."""
+    rs1, rs2, rth = robot
+    mus, covs = [], []
+    for r, a, lmaj, lel, th in peds:
+        major = math.exp(lmaj)
+        mus.append([r * math.cos(a), r * math.sin(a)])
+        covs.append(rot_cov(major, max(major / math.exp(lel), 0.005), th))
+    return rot_cov(rs1, rs2, rth), np.array(mus), np.stack(covs)
+
+
+def class_scene(rng: np.random.Generator):
+    """One scene of the class, each parameter uniform on the hypothesis strategy's range
+    (test_risk_exact_class). -> (robot cov (2, 2), means (n, 2), covs (n, 2, 2))."""
+    n = int(rng.integers(1, N_MAX + 1))
+    robot = (rng.uniform(0, ROBOT_SD), rng.uniform(0, ROBOT_SD), rng.uniform(0, math.pi))
+    peds = [(rng.uniform(0, REACH), rng.uniform(0, 2 * math.pi), rng.uniform(*LOG_SD), rng.uniform(*LOG_ELONG),
+             rng.uniform(0, math.pi)) for _ in range(n)]
+    return build(robot, peds)
 
 
 def issue_scene(rng: np.random.Generator):
@@ -105,44 +113,3 @@ def model(rc, mus, covs, region: str, **kw) -> float:
     tube = PredictionTube(np.arange(len(mus)), mu, mu[:, None].contiguous(), cov[:, None].contiguous())
     cfg = RiskConfig(model="exact", region=region, **kw)
     return float(estimate_risk(cfg, torch.zeros(1, 1, 2, dtype=torch.float64), torch.tensor(rc).view(1, 2, 2), tube).p[0, 0])
-
-
-def _main(argv: list[str]) -> None:
-    """truth FILE N_SCENES N_SAMPLES | eval FILE OUT JSON_KW | table FILE OUT..."""
-    import json
-
-    cmd = argv[0]
-    if cmd == "truth":
-        path, n_sc, n_s = argv[1], int(argv[2]), int(argv[3])
-        rows = []
-        for fam, gen in (("issue", issue_scene), ("class", class_scene)):
-            rng = np.random.default_rng({"issue": 30, "class": 31}[fam])
-            for i in range(n_sc):
-                rc, mus, covs = gen(rng)
-                for region in ("disk", "square"):
-                    q, se = brute(rc, mus, covs, region, n_s, np.random.default_rng([i, len(rows)]))
-                    rows.append(dict(family=fam, region=region, rc=rc.tolist(), mus=mus.tolist(), covs=covs.tolist(), q=q, se=se))
-        rc, mus, covs = WORST
-        q, se = brute(rc, mus, covs, "disk", n_s, np.random.default_rng(7))
-        rows.append(dict(family="worst", region="disk", rc=rc.tolist(), mus=mus.tolist(), covs=covs.tolist(), q=q, se=se))
-        json.dump(rows, open(path, "w"))
-    elif cmd == "eval":
-        rows, kw = json.load(open(argv[1])), json.loads(argv[3])
-        json.dump([model(np.array(r["rc"]), np.array(r["mus"]), np.array(r["covs"]), r["region"], **kw) for r in rows], open(argv[2], "w"))
-    elif cmd == "table":
-        rows = json.load(open(argv[1]))
-        for out in argv[2:]:
-            vals = json.load(open(out))
-            for fam in ("issue", "class", "worst"):
-                for region in ("disk", "square"):
-                    sel = [(v - r["q"], r) for v, r in zip(vals, rows) if r["family"] == fam and r["region"] == region]
-                    if not sel:
-                        continue
-                    err = np.abs([e for e, _ in sel])
-                    e_w, r_w = max(sel, key=lambda x: abs(x[0]))
-                    print(f"{out} {fam} {region}: n={len(sel)} max {err.max():.4f} mean {err.mean():.4f} "
-                          f"worst: {len(r_w['mus'])} peds, true {r_w['q']:.4f} (se {r_w['se']:.4f}), model {r_w['q'] + e_w:.4f}")
-
-
-if __name__ == "__main__":
-    _main(sys.argv[1:])

@@ -5,7 +5,8 @@ as |model - brute| <= 0.005 + Z_SE standard errors).
 The class (tests/planning/exact_scenes.py): 1-8 pedestrians, stds 0.005-0.5 m, any
 orientation, elongation up to 50:1, means within 2 m of the robot, robot stds 0-0.5 m in
 any orientation, disk and square regions. Hypothesis draws the scenes (derandomized:
-the same examples every run); CI runs a few, ``-m slow`` many."""
+the same examples every run); CI runs the fixed corners _CORNERS and FAST drawn scenes,
+``-m slow`` LONG drawn scenes."""
 
 import math
 
@@ -14,27 +15,15 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from exact_scenes import WORST, brute, model, rot_cov
+from exact_scenes import LOG_ELONG, LOG_SD, N_MAX, REACH, ROBOT_SD, WORST, brute, build, model, rot_cov
 
 BOUND = 0.005  # the issue's absolute error bound
 Z_SE = 4.5  # brute-force noise allowance: P(|z| > 4.5) = 7e-6 per example
 N_BRUTE = 400_000
 FAST, LONG = 3, 150
 
-log_sd = st.floats(math.log(0.005), math.log(0.5))
 angle = st.floats(0.0, math.pi)
-pedestrian = st.tuples(st.floats(0.0, 2.0), st.floats(0.0, 2 * math.pi), log_sd, st.floats(0.0, math.log(50.0)), angle)
-
-
-def build(robot, peds):
-    """Hypothesis draws -> (robot cov, means (n, 2), covs (n, 2, 2))."""
-    rs1, rs2, rth = robot
-    mus, covs = [], []
-    for r, a, lmaj, lel, th in peds:
-        major = math.exp(lmaj)
-        mus.append([r * math.cos(a), r * math.sin(a)])
-        covs.append(rot_cov(major, max(major / math.exp(lel), 0.005), th))
-    return rot_cov(rs1, rs2, rth), np.array(mus), np.stack(covs)
+pedestrian = st.tuples(st.floats(0.0, REACH), st.floats(0.0, 2 * math.pi), st.floats(*LOG_SD), st.floats(*LOG_ELONG), angle)
 
 
 def check(rc, mus, covs, region, seed):
@@ -50,12 +39,29 @@ def _class(robot, peds, region):
 
 
 _strategies = dict(
-    robot=st.tuples(st.floats(0.0, 0.5), st.floats(0.0, 0.5), angle),
-    peds=st.lists(pedestrian, min_size=1, max_size=8),
+    robot=st.tuples(st.floats(0.0, ROBOT_SD), st.floats(0.0, ROBOT_SD), angle),
+    peds=st.lists(pedestrian, min_size=1, max_size=N_MAX),
     region=st.sampled_from(["disk", "square"]),
 )
 _common = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
-test_exact_within_bound_on_the_class = settings(max_examples=FAST, **_common)(given(**_strategies)(_class))
+# fixed corners of the class, run before the drawn examples: two 5-mm pedestrians on the
+# disk's edge either side of a 0.5-m robot; a 50:1 pedestrian, a sharp one and an
+# isotropic one against a thin robot belief, square; a deterministic robot
+_CORNERS = (
+    dict(robot=(0.5, 0.5, 0.0), peds=[(0.8, 0.0, math.log(0.005), 0.0, 0.0), (0.8, math.pi, math.log(0.005), 0.0, 0.0)], region="disk"),
+    dict(robot=(0.05, 0.45, 1.0), peds=[(0.5, 1.0, math.log(0.5), math.log(50.0), 0.3), (1.2, 2.0, math.log(0.02), math.log(4.0), 1.2),
+                                        (0.3, 4.0, math.log(0.1), 0.0, 0.0)], region="square"),
+    dict(robot=(0.0, 0.0, 0.0), peds=[(0.9, 0.5, math.log(0.3), math.log(10.0), 2.0)] * 3, region="disk"),
+)
+
+
+def _with_corners(test):
+    for kw in _CORNERS:
+        test = example(**kw)(test)
+    return test
+
+
+test_exact_within_bound_on_the_class = settings(max_examples=FAST, **_common)(_with_corners(given(**_strategies)(_class)))
 test_exact_within_bound_on_the_class_long = pytest.mark.slow(settings(max_examples=LONG, **_common)(given(**_strategies)(_class)))
 
 
