@@ -292,6 +292,7 @@ _EDGE_SIDE = 1.2  # a cell on a boundary band is accepted only once its side (ro
 _MAX_DEPTH = 9  # deepest cell: side 2 U_MAX / 2^9 = 0.018 robot stds
 GH_LADDER = (4, 6, 8, 10, 12, 16, 20, 24)  # Gauss-Hermite orders per axis; sharper entries go adaptive
 _GH_SAFETY = 2.0  # the 1-D step error bound times this times the pedestrians of the entry must be <= tol
+_CELL_SAFETY = 4.0  # a cell is accepted when its error estimate is <= tol / this times its mass
 
 
 @lru_cache(maxsize=4)
@@ -436,7 +437,7 @@ def _adaptive_expectation(en, ce, tol, mean, cov, band, mu_f, geo, stats):
         n_cells += int(c_ce.numel())
         kid_sum = c_q.view(-1, 4).sum(-1)
         done = torch.zeros_like(kid_sum, dtype=torch.bool) if q is None else (
-            ((q - kid_sum).abs() <= tol * mass(lo, side)) & (side <= _EDGE_SIDE))
+            ((q - kid_sum).abs() <= tol / _CELL_SAFETY * mass(lo, side)) & (side <= _EDGE_SIDE))
         done |= depth == _MAX_DEPTH
         total.index_add_(0, slot[done], kid_sum[done])
         keep = (~done).repeat_interleave(4)
