@@ -8,12 +8,13 @@ the hypothesis class of tests/planning/test_risk_exact_class.py.
 
 --base: a checkout of the old code (git worktree add /work/base 726deb8); its model is
 evaluated in a subprocess with PYTHONPATH=BASE. Brute force: tests/planning/exact_scenes.py
-(one shared robot draw per sample). The truth is cached in --truth (JSON) and reused.
+(one shared robot draw per sample). The truth is cached in --truth (gzipped JSON, committed) and reused.
 """
 
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import math
 import os
@@ -91,21 +92,21 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=200, help="scenes per family (each with both regions)")
     ap.add_argument("--samples", type=int, default=1_000_000, help="brute-force samples per scene and region")
     ap.add_argument("--base", default="/work/base", help="checkout of the old code (726deb8)")
-    ap.add_argument("--truth", default=str(HERE / "truth.json"), help="brute-force cache")
+    ap.add_argument("--truth", default=str(HERE / "truth.json.gz"), help="brute-force cache (gzipped JSON)")
     ap.add_argument("--eval", nargs=2, metavar=("KW_JSON", "OUT"), help=argparse.SUPPRESS)  # subprocess mode
     a = ap.parse_args()
     if a.eval:
-        rows = json.load(open(a.truth))
+        rows = json.load(gzip.open(a.truth, "rt"))
         vals, secs = evaluate(rows, json.loads(a.eval[0]))
         json.dump(dict(vals=vals, secs=secs), open(a.eval[1], "w"))
         return
     t0 = time.perf_counter()
     tp = Path(a.truth)
     if tp.exists():
-        rows = json.load(open(tp))
+        rows = json.load(gzip.open(tp, "rt"))
     else:
         rows = truth(a.scenes, a.samples)
-        json.dump(rows, open(tp, "w"))
+        json.dump(rows, gzip.open(tp, "wt"))
     t_truth = time.perf_counter() - t0
     results = {}
     for name, kw in OLD.items():
@@ -138,7 +139,7 @@ averaged over all rows.
 - command: `PYTHONPATH=$PWD OMP_NUM_THREADS=1 python docs/results/risk-exact-error/run.py --scenes {a.scenes} --samples {a.samples} --base {a.base}`
 - commit: {commit} (new rule; the old model from {base}, run with PYTHONPATH={a.base})
 - machine: {platform.node()}, {os.cpu_count()} CPU cores shared with other jobs, Python {platform.python_version()}
-- wall time: {time.perf_counter() - t0:.0f} s ({t_truth:.0f} s of it the brute force{' (cached)' if t_truth < 5 else ''})""")
+- wall time: {time.perf_counter() - t0:.0f} s ({f"{t_truth:.0f} s of it the brute force" if t_truth > 5 else "the brute force read from " + tp.name + ", written by an earlier run of this script (about 500 s)"})""")
 
 
 if __name__ == "__main__":

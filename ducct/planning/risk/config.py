@@ -77,8 +77,10 @@ class RiskConfig:
     exact_nodes: Gauss-Legendre nodes per piece of the exact model's quadrature.
     exact_tolerance: exact model, Sigma_p > 0 and >= 2 relevant pedestrians: absolute error
         allowed in the expectation over the robot position that couples the pedestrians
-        (adaptive cubature, as many cells as that takes; 1: no conditioning, the
-        independent product of the pedestrians' probabilities under Sigma_o + Sigma_p).
+        (a Gauss-Hermite order chosen from the robot and pedestrian stds, or adaptive
+        cubature where no order suffices; measured worst case 0.0019 at 0.002 on the
+        issue-30 class, docs/risk-models.md; 1: no conditioning, the independent product
+        of the pedestrians' probabilities under Sigma_o + Sigma_p).
     exact_couple_tol: a pedestrian enters the conditioned product at (k, t) only if its
         P_o there exceeds this; the others are independent factors (their coupling error
         is below their P_o), and entries with fewer than two above it keep the product.

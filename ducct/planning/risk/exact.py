@@ -29,18 +29,40 @@ Zero / degenerate covariances (std < 1e-5 m) become indicators (interval_prob), 
 NaN. Joint: given the robot position p the pedestrians' collision events are
 independent, so P_hat = E_p[1 - prod_o (1 - P_o(p))], P_o(p) under Sigma_o alone. With a
 deterministic robot, or one relevant pedestrian, this is 1 - prod_o (1 - P_o) with P_o
-under S (closed above). Otherwise (issue 11) the expectation over N(p_hat, Sigma_p) is an
-``exact_robot_nodes`` x ``exact_robot_nodes`` Gauss-Hermite tensor rule in Sigma_p's
-principal frame (0: the independent approximation 1 - prod_o (1 - P_o) with P_o under S,
-which ignores the coupling through the shared robot position). Remaining error, measured
-against a float64 brute-force sampler (400k draws, 40 scenes of 2-4 pedestrians with
-stds 0.08-0.5 m, robot stds 0.05-0.3 m, region 0.8 m): independent max |err| 0.050 square
-/ 0.044 disk, mean 0.010 / 0.014; 3 x 3 nodes max 0.064 / 0.017, mean 0.0043 / 0.0018;
-4 x 4 (default) max 0.047 / 0.0038, mean 0.0026 / 0.0007; 5 x 5 max 0.038 / 0.0019,
-mean 0.0018 / 0.0004. The square's largest errors come from pedestrians much sharper
-than the robot spread (sd 0.08 m against 0.29 m), where P_o(p) has edges the rule
-resolves slowly. Only the (k, t) entries with >= 2 pedestrians above
-``exact_couple_tol`` are conditioned.
+under S (closed above). Otherwise (issues 11, 30) the expectation over N(p_hat, Sigma_p)
+is integrated to an absolute error ``exact_tolerance`` (default 0.002; 1: the independent
+product with P_o under S, which ignores the coupling through the shared robot position),
+in the whitened robot coordinate u (p = p_hat + V diag(sd_p) u, V Sigma_p's axes):
+
+* The scale. g(u) = 1 - prod_o (1 - P_o(p(u))) is smooth but for the region edges of
+  each P_o, smoothed steps of width >= sd_o,minor in p along their normal; a unit step
+  of u moves p by at most sd_p,major, so every edge is at least h = min_o sd_o,minor /
+  sd_p,major wide in u, in any direction.
+* Gauss-Hermite where it suffices (``_robot_expectation``). e_n(h), the n-point rule's
+  worst error on the 1-D model Phi((u - a) / h) over edge positions a (``gh_step_error``,
+  closed-form truth, decreasing in h), bounds one edge crossed along one axis; a convex
+  region has two edges along any line, so the entry takes the smallest n of GH_LADDER
+  with 2 M e_n(h) <= tol (M its conditioned pedestrians): 4 x 4 for h >~ 1.3-1.6,
+  24 x 24 down to h ~ 0.35-0.43 (M = 2-8).
+* Adaptive cubature below (``_adaptive_expectation``): cells of [-4.5, 4.5]^2 (mass
+  outside 1.4e-5) that meet no pedestrian's boundary band (6 major stds either side of the
+  region's edge) have g = 0 or 1 to < 1e-8 and take their exact normal mass; the others
+  carry a 3 x 3 Gauss-Legendre value and split into 4 until their side is <= 1.2 robot
+  stds and |Q - sum Q(children)| <= tol / 4 x mass (depth <= 9), so the accepted error
+  estimates sum to <= tol / 4. The factor 4 is measured: at tol / 1 a 3 x 3 value and its
+  children agreed by chance on two 5-mm pedestrians against a 0.4-m robot (error 0.0069).
+
+Neither step is a proof in 2-D (the disk's curvature in u, products of edges, an error
+estimate that can be fooled), so the bound's evidence is its measured worst case:
+against a float64 brute force (1e6 draws per scene, docs/results/risk-exact-error/) on
+400 scenes of the issue-30 class (1-8 pedestrians, stds 0.005-0.5 m, elongation up to
+50:1, within 2 m, robot stds 0-0.5 m) and 400 of the issue's family, disk and square,
+the largest |error| is 0.0019 (mean 0.0002), where the old fixed 4 x 4 rule reached
+0.27 (mean 0.018-0.050 on the class); tests/planning/test_risk_exact_class.py checks
+the class with hypothesis. Only the (k, t) entries with >= 2 pedestrians above
+``exact_couple_tol`` are conditioned; the rollout-independent parts (the pedestrians'
+eigen-stds and the robot's per step, hence the rule chosen per step and pedestrian set)
+are computed once per call, outside the per-rollout evaluation.
 Cost O(K T N_o) (x nodes for non-diagonal pairs, x n^2 on the conditioned entries);
 pedestrians more than relevance_sigmas stds of S from the rollout box are skipped.
 """
@@ -520,8 +542,8 @@ def exact_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, mean: torc
 
     1 - prod_o (1 - P_o) with P_o under S = Sigma_o + Sigma_p (exact with a deterministic
     robot or one pedestrian); where >= 2 pedestrians matter and Sigma_p > 0 (and
-    ``exact_robot_nodes`` > 0) the joint conditioned on the robot position
-    (``_conditioned``) replaces it."""
+    ``exact_tolerance`` < 1) the joint conditioned on the robot position, integrated to
+    that absolute error (``_conditioned``), replaces it."""
     K, T, _ = positions.shape
     N = int(mean.shape[0])
     if N == 0:
