@@ -27,8 +27,6 @@ from sim.harness.runfolder import RUN_FILES  # noqa: F401  (the run folder's fil
 from sim.harness.schema import register_configs, strip_default_targets, to_config
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
-SUMMARY_KEYS = ("outcome", "td_s", "av_mps", "cr_pct", "sf", "apr", "brier", "log_loss",
-                "nees_loc_mean", "nees_pred_mean", "cycle_ms_median")
 
 register_configs()
 
@@ -49,18 +47,58 @@ def provenance() -> dict:
     return {"package_version": ver, "git_commit": commit, "git_dirty": dirty}
 
 
-def print_summary(summary: dict, out_dir: Path) -> None:
-    from rich.console import Console
-    from rich.table import Table
+# (summary key, label with its unit, format): the single run's table; the paper's metrics take
+# the report's labels and never-round-to-zero formats (sim/harness/report/aggregate.py METRICS)
+SUMMARY_ROWS = (("outcome", "outcome", "{}"), ("td_s", "td", None), ("av_mps", "av", None), ("cr_pct", "cr", None),
+                ("sf", "sf", None), ("apr", "apr", None), ("brier", "brier", None), ("log_loss", "ll", None),
+                ("nees_loc_mean", "NEES loc, mean [1]", "{:.3g}"), ("nees_pred_mean", "NEES pred, mean [1]", "{:.3g}"),
+                ("cycle_ms_median", "cycle, median [ms]", "{:.3g}"))
 
-    table = Table(title=f"episode metrics ({out_dir})", show_header=True)
-    table.add_column("metric")
-    table.add_column("value", justify="right")
-    for key in SUMMARY_KEYS:
-        if key in summary:
-            val = summary[key]
-            table.add_row(key, f"{val:.4g}" if isinstance(val, float) else str(val))
-    Console().print(table)
+
+def summary_lines(summary: dict, out_dir: Path) -> list[str]:
+    """The single run's metrics as plain lines: the run folder on a line of its own (never
+    wrapped, so it can be copied), then one ``label [unit]   value`` line per metric in
+    :data:`SUMMARY_ROWS` that the summary has (APR is a percentage: "APR [%]")."""
+    from sim.harness.report.aggregate import METRICS
+
+    rows = []
+    for key, name, fmt in SUMMARY_ROWS:
+        if key not in summary or summary[key] is None:
+            continue
+        metric = METRICS.get(name) if fmt is None else None
+        label = metric.label.rstrip(" ↑↓") if metric else name
+        val = summary[key]
+        if isinstance(val, float):
+            text = "—" if val != val else (metric.fmt if metric else fmt).format(val)
+        else:
+            text = str(val)
+        rows.append((label, text))
+    w = max(len(lab) for lab, _ in rows) if rows else 0
+    v = max(len(t) for _, t in rows) if rows else 0
+    return [f"run: {out_dir}"] + [f"  {lab.ljust(w)}  {t.rjust(v)}" for lab, t in rows]
+
+
+def print_summary(summary: dict, out_dir: Path) -> None:
+    print("\n".join(summary_lines(summary, out_dir)), flush=True)
+
+
+def job_line(summary: dict | None, outcome: str, overrides: list[str], out_dir: Path) -> str:
+    """One sweep job's result on one line: outcome, the job's overrides, TD / CR / APR with
+    their units, and its folder."""
+    parts = [outcome, " ".join(overrides) or "(no overrides)"]
+    if summary:
+        from sim.harness.report.aggregate import METRICS
+
+        for key, name, unit in (("td_s", "td", "s"), ("cr_pct", "cr", "%"), ("apr", "apr", "%")):
+            val = summary.get(key)
+            if isinstance(val, (int, float)) and val == val:
+                parts.append(f"{name.upper()} {METRICS[name].fmt.format(val)} {unit}")
+    return "  ".join(parts + [f"-> {out_dir}"])
+
+
+def verbose() -> bool:
+    """``ducct-run -v``: a sweep prints each job's full table too (DUCCT_VERBOSE, set by main)."""
+    return os.environ.get("DUCCT_VERBOSE", "") == "1"
 
 
 def config_hash(dcfg: DictConfig) -> str:
@@ -86,8 +124,9 @@ def completed_summary(out_dir: Path, job_hash: str | None = None) -> dict | None
     return summary if job_hash is not None and summary.get("config_hash") == job_hash else None
 
 
-def report_sweep_progress(sweep_dir: Path, outcome: str) -> None:
-    """One line after each job of a sweep: jobs done / total and an ETA.
+def report_sweep_progress(sweep_dir: Path, outcome: str, line: str = "") -> None:
+    """One line after each job of a sweep: ``[done/total] <line>``, then the elapsed time and,
+    once a job has really run, an ETA (skipped jobs say so and carry no ETA).
 
     ``main`` counts the sweep's jobs and exports DUCCT_SWEEP_TOTAL / DUCCT_SWEEP_START;
     launcher workers inherit the environment. Each job appends its outcome (success,
@@ -98,17 +137,20 @@ def report_sweep_progress(sweep_dir: Path, outcome: str) -> None:
     total = int(os.environ.get("DUCCT_SWEEP_TOTAL", "0") or 0)
     start = os.environ.get("DUCCT_SWEEP_START", "")
     if total <= 0 or not start:
+        if line:
+            print(line, flush=True)
         return
     ledger = sweep_dir / f".progress-{start}"
     with open(ledger, "a") as fh:  # one short O_APPEND write per job: safe across processes
         fh.write(outcome + "\n")
     outcomes = ledger.read_text().split()
-    done, failed, skipped = len(outcomes), outcomes.count("failed"), outcomes.count("skipped")
+    done, skipped = len(outcomes), outcomes.count("skipped")
     elapsed = time.time() - float(start)
     ran = done - skipped
-    eta = elapsed / max(ran, 1) * max(total - done, 0)
-    print(f"sweep: {done}/{total} runs done ({skipped} skipped as complete, {failed} failed), "
-          f"elapsed {elapsed / 60:.1f} min, ETA {eta / 60:.1f} min", flush=True)
+    timing = f"{elapsed / 60:.1f} min"
+    if ran and total > done:
+        timing += f", ETA {elapsed / ran * (total - done) / 60:.1f} min"
+    print(f"[{done}/{total}] {line or outcome}  ({timing})", flush=True)
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
@@ -122,10 +164,13 @@ def _task(dcfg: DictConfig) -> bool:
     single = hc.mode is None or hc.mode.name == "RUN"
     job_hash = config_hash(dcfg)
     done = completed_summary(out_dir, job_hash)
+    overrides = list(hc.overrides.task)
     if done is not None:  # resume: this run finished in an earlier, interrupted sweep
-        print(f"skip (complete): {out_dir}")
-        if not single:
-            report_sweep_progress(Path(hc.sweep.dir), "skipped")
+        if single:
+            print(f"skip (complete): {out_dir}")
+        else:
+            report_sweep_progress(Path(hc.sweep.dir), "skipped",
+                                  job_line(None, "skipped (complete)", overrides, out_dir))
         return bool(done["success"])
     if (out_dir / runfolder.EPISODE).exists():  # never leave the old run's files next to the new ones
         print(f"rerun (stored run is failed or of another config): {out_dir}")
@@ -147,13 +192,16 @@ def _task(dcfg: DictConfig) -> bool:
               file=sys.stderr)
         if single:
             sys.exit(1)
-        report_sweep_progress(Path(hc.sweep.dir), "failed")
+        report_sweep_progress(Path(hc.sweep.dir), "failed",
+                              job_line(None, f"failed ({type(exc).__name__}: {(str(exc).splitlines() or [''])[0]})", overrides, out_dir))
         return False
-    print_summary(summary, out_dir)
+    if single or verbose():
+        print_summary(summary, out_dir)
     if on_step is not None:  # the live viewer: keep serving if asked (viewer.keep_serving), then a clean stop
         on_step.finish(cfg.viewer.keep_serving)
     if not single:
-        report_sweep_progress(Path(hc.sweep.dir), summary["outcome"])
+        report_sweep_progress(Path(hc.sweep.dir), summary["outcome"],
+                              job_line(summary, summary["outcome"], overrides, out_dir))
     return bool(summary["success"])
 
 
@@ -360,6 +408,10 @@ def _split_config_dirs(args: list[str]) -> tuple[list[str], tuple[str, ...]]:
 
 def main() -> None:
     args, config_dirs = _split_config_dirs(sys.argv[1:])
+    if any(a in ("-v", "--verbose") for a in args):  # ours, not Hydra's: each sweep job's table too
+        os.environ["DUCCT_VERBOSE"] = "1"
+        args = [a for a in args if a not in ("-v", "--verbose")]
+        sys.argv = [sys.argv[0], *(a for a in sys.argv[1:] if a not in ("-v", "--verbose"))]
     hydra_flags = [a for a in args if a.startswith("-")]
     overrides = [a for a in args if not a.startswith("-")]
     # Only plain runs and -m sweeps (with a user's --config-dir) are pre-validated; --help, --cfg, ... go

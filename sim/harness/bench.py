@@ -182,7 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=1,
                     help="torch threads (1, as each ducct-run worker; 0 = torch's default)")
     ap.add_argument("--no-compare", action="store_true", help="skip the grid-vs-mc accuracy column")
-    ap.add_argument("--json", type=Path, default=None, help="write one record per row to FILE")
+    ap.add_argument("--json", type=Path, default=None, metavar="FILE",
+                    help="write one JSON record per row to FILE (every column, stage medians and means)")
     args = ap.parse_args(argv)
     if args.threads < 0:
         print("ducct-bench: error: --threads must be >= 0", file=sys.stderr)
@@ -227,7 +228,8 @@ def main(argv: list[str] | None = None) -> int:
                                                             ctx["p"], ctx["se"])
                                 compare[key] = {"grid_mc_z_mean": z_mean, "grid_mc_within_3se": within}
                             rows.append(row)
-                            print(json.dumps(row), file=sys.stderr, flush=True)
+                            print(f"ducct-bench: {device} {controller} {estimator} {model} K={K} n={n}: "
+                                  f"median {row['median_ms']:.1f} ms", file=sys.stderr, flush=True)
     for row in rows:  # the paper-model rows of a (controller, K, n) share the mc row's comparison
         if row["model"] == "paper":
             row.update(compare.get((row["device"], row["controller"], row["K"], row["n_peds"]), {}))
@@ -249,12 +251,15 @@ def _episodes(args: argparse.Namespace) -> int:
         print(f"ducct-bench: error: bad option value {bad[0] if bad else '(scenarios/sim-s)'}", file=sys.stderr)
         return 2
     rows = []
+    n = len(scenarios) * len(controllers)
     for scenario in scenarios:
         for controller in controllers:
+            t0 = time.perf_counter()
             row = bench_episodes.episode_row(controller, scenario, args.sim_s, args.seed, args.override)
             rows.append(row)
-            print(json.dumps(row), file=sys.stderr, flush=True)
-    print(bench_episodes.header())
+            print(f"ducct-bench: [{len(rows)}/{n}] {controller}/{scenario}: rtf {row['rtf']:.2f} "
+                  f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+    print("\n".join(bench_episodes.header()))
     print(bench_episodes.format_rows(rows))
     if args.json:
         args.json.write_text("\n".join(json.dumps(r) for r in rows) + "\n")

@@ -48,8 +48,13 @@ from hydra import compose, initialize_config_dir
 
 from sim.harness.process import keep_freed_memory
 
-STAGES = ("physics", "sensors", "localization", "tracking", "online", "prediction", "consistency", "controller",
+# pipeline order within one step: the localizer, the tracker, (the online calibrator), the
+# predictor and the NEES bookkeeping on the current frame, the controller's cycle, then the
+# world's step (physics, then the next frame's sensors), then the episode's own bookkeeping
+STAGES = ("localization", "tracking", "online", "prediction", "consistency", "controller", "physics", "sensors",
           "other")
+WIDTH = 120  # columns of the printed tables
+CTRL_ORDER = {"tube": 0, "rollout": 1, "weights": 3}  # the controller's stages in its order (critics: 2)
 EAGER_WARMUP_S = 2.0  # simulated seconds of the unmeasured warm-up of an eager row
 OPTIONAL = ("online",)  # stages only some configurations have (a row without them leaves the cell empty)
 
@@ -133,25 +138,76 @@ def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrid
            "wall_s": wall, "rtf": sim / wall, "ms_step": wall / ep.step_index * 1e3,
            "core_Msteps": K * T / (core * 1e-3) / 1e6, "K": K, "T": T, "warmup_s": warmup}
     row.update({f"{k}_ms": float(np.median(v)) for k, v in per_stage.items()})
+    row.update({f"{k}_mean_ms": float(np.mean(v)) for k, v in per_stage.items()})
     row.update({f"ctrl.{k}_ms": float(np.median(v)) for k, v in ctrl_stages.items()})
+    row.update({f"ctrl.{k}_mean_ms": float(np.mean(v)) for k, v in ctrl_stages.items()})
     return row
 
 
-def format_rows(rows: list[dict]) -> str:
-    """Fixed-width table: throughput, then the stage medians [ms per step] (headers
-    without the ``_ms`` suffix of the row keys)."""
-    ctrl_keys = sorted({k for r in rows for k in r if k.startswith("ctrl.")})
-    cols = [("controller", "{}"), ("scenario", "{}"), ("sim_s", "{:.0f}"), ("rtf", "{:.2f}"), ("ms_step", "{:.2f}"),
-            ("core_Msteps", "{:.2f}"), ("warmup_s", "{:.1f}")] + [(f"{k}_ms", "{:.2f}") for k in STAGES] + [(k, "{:.2f}") for k in ctrl_keys]
-    cols = [(c, f) for c, f in cols if c.removesuffix("_ms") not in OPTIONAL or any(c in r for r in rows)]
-    body = [["" if r.get(c) is None else f.format(r[c]) for c, f in cols] for r in rows]
-    heads = [c.removesuffix("_ms") for c, _ in cols]
+def unaccounted_ms(row: dict) -> float | None:
+    """``ms_step`` minus the stages' mean ms per step: the loop's time outside every stage
+    (the timer's own bookkeeping between steps). The stage means add up to the mean step
+    (``other`` is the step's remainder), so this is small; medians would not add up."""
+    means = [row[f"{k}_mean_ms"] for k in STAGES if f"{k}_mean_ms" in row]
+    return row["ms_step"] - sum(means) if means and "ms_step" in row else None
+
+
+def fixed_width(heads: list[str], body: list[list[str]], keys: int = 1, width: int = WIDTH) -> str:
+    """Right-aligned columns, two spaces apart; when the table is wider than ``width`` its
+    columns are split into blocks (one under the other), each repeating the first ``keys``
+    columns, so no line is longer than ``width`` (unless one block's keys and a column are)."""
     w = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(heads)]
-    line = lambda xs: "  ".join(x.rjust(w[i]) for i, x in enumerate(xs))  # noqa: E731
-    return "\n".join([line(heads), line(["-" * n for n in w])] + [line(b) for b in body])
+    blocks, cur = [], []
+    for i in range(keys, len(heads)):
+        used = sum(w[j] + 2 for j in [*range(keys), *cur, i]) - 2
+        if cur and used > width:
+            blocks.append(cur)
+            cur = []
+        cur.append(i)
+    blocks.append(cur)
+    out = []
+    for block in blocks:
+        cols = [*range(keys), *block]
+        line = lambda xs: "  ".join(xs[j].ljust(w[j]) if j < keys else xs[j].rjust(w[j]) for j in cols)  # noqa: E731
+        out += ([""] if out else []) + [line(heads), line(["-" * n for n in w])] + [line(b) for b in body]
+    return "\n".join(out)
 
 
-def header() -> str:
-    return (f"ducct-bench --episodes: closed-loop throughput, torch {torch.__version__}, "
-            f"threads {torch.get_num_threads()}; rtf = simulated s / wall s; stage columns = median ms per "
-            "20 Hz step; core_Msteps = K*T / (rollout + weights) in M rollout-steps/s")
+def format_rows(rows: list[dict]) -> str:
+    """Two tables, each at most :data:`WIDTH` columns: per row (``controller/scenario``) the
+    throughput, then the stages in pipeline order, mean ms per step, and ``unaccounted`` =
+    ms_step minus their sum; then the controller's own stages, mean ms per cycle (medians of
+    every stage: ``--json``). A row without a stage (``online``) leaves its cell empty."""
+    def cell(v, f="{:.2f}"):
+        return "" if v is None else f.format(v)
+
+    def mean(r, k):
+        return r.get(f"{k}_mean_ms", r.get(f"{k}_ms"))  # rows of older runs: medians only
+
+    names = [f"{r['controller']}/{r['scenario']}" for r in rows]
+    thr = [("sim_s", "{:.0f}"), ("rtf", "{:.2f}"), ("ms_step", "{:.2f}"), ("core_Msteps", "{:.2f}"),
+           ("warmup_s", "{:.1f}"), ("K", "{}"), ("T", "{}")]
+    thr = [(c, f) for c, f in thr if any(c in r for r in rows)]
+    out = [fixed_width(["run", *(c for c, _ in thr)],
+                       [[n, *(cell(r.get(c), f) for c, f in thr)] for n, r in zip(names, rows)])]
+    stages = [k for k in STAGES if k not in OPTIONAL or any(mean(r, k) is not None for r in rows)]
+    body = [[n, *(cell(mean(r, k)) for k in stages), cell(unaccounted_ms(r))] for n, r in zip(names, rows)]
+    out += ["", "stages in pipeline order, mean ms per step; other = the rest of the step (navigator, metrics, log row);",
+            "unaccounted = ms_step - their sum (the loop between steps):",
+            fixed_width(["run", *stages, "unaccounted"], body)]
+    ctrl = sorted({k.removeprefix("ctrl.").removesuffix("_mean_ms").removesuffix("_ms")
+                   for r in rows for k in r if k.startswith("ctrl.")},
+                  key=lambda k: (CTRL_ORDER.get(k, 2), k))
+    if ctrl:
+        body = [[n, *(cell(r.get(f"ctrl.{k}_mean_ms", r.get(f"ctrl.{k}_ms"))) for k in ctrl), cell(mean(r, "controller"))]
+                for n, r in zip(names, rows)]
+        out += ["", "the controller's own stages, mean ms per cycle, as it reports them (controller = the whole cycle):",
+                fixed_width(["run", *ctrl, "controller"], body)]
+    return "\n".join(out)
+
+
+def header() -> list[str]:
+    """The lines above the tables (each under :data:`WIDTH` columns)."""
+    return [f"ducct-bench --episodes: closed-loop throughput, torch {torch.__version__}, threads {torch.get_num_threads()}",
+            "rtf = simulated s / wall s; ms_step = wall ms per 20 Hz step;",
+            "core_Msteps = K*T / median(rollout + weights) [M rollout-steps/s]; warmup_s = the unmeasured warm-up [s]"]
