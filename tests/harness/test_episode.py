@@ -44,7 +44,7 @@ def test_short_c3p3_episode_end_to_end_via_cli(tmp_path):
     assert np.isfinite(steps["p_hat"]).all() and set(steps["c_t"].unique()) <= {False, True}
     assert (run / ".hydra" / "config.yaml").exists() and (run / "record.npz").exists()
     assert (run / "nees.parquet").exists()
-    assert "td_s" in res.stdout  # the metrics table
+    assert "TD [s]" in res.stdout and "APR [%]" in res.stdout  # the metrics table, with units
 
 
 def test_same_config_and_seed_give_identical_steps(tmp_path):

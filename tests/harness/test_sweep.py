@@ -32,13 +32,16 @@ def test_smoke_sweep_joblib_two_workers_resume_and_report(tmp_path):
     assert all(e["outcome"] == "success" and 40 < e["n_steps"] < 160 for e in eps.values())
     assert {(e["seed"]) for e in eps.values()} == {0, 1}
     assert any(name.startswith("controller=ducct") for name in eps)
-    assert "4/4 runs" in res.stdout + res.stderr  # the sweep's progress line
+    lines = [line for line in res.stdout.splitlines() if line.startswith("[")]  # one line per finished job
+    assert len(lines) == 4 and lines[-1].startswith("[4/4] success "), res.stdout
+    assert all(" TD " in line and " s  CR " in line and " %  APR " in line for line in lines), lines
+    assert "TD [s]" not in res.stdout  # the per-job table only with -v
 
     # resume: a second identical command skips every finished run and rewrites nothing
     mtimes = {p: p.stat().st_mtime_ns for p in sweep.glob("*/steps.parquet")}
     res = _run(args)
     assert (res.stdout + res.stderr).count("skip (complete)") == 4
-    assert "4/4 runs done (4 skipped as complete, 0 failed)" in res.stdout  # counts this sweep only
+    assert "[4/4] skip (complete)" in res.stdout and "ETA" not in res.stdout  # counts this sweep only; none ran
     assert mtimes == {p: p.stat().st_mtime_ns for p in sweep.glob("*/steps.parquet")}
 
     # an interrupted run (no episode.json) is rerun, the others still skipped
