@@ -170,7 +170,7 @@ def _task(dcfg: DictConfig) -> bool:
             print(f"skip (complete): {out_dir}")
         else:
             report_sweep_progress(Path(hc.sweep.dir), "skipped",
-                                  job_line(None, "skipped (complete)", overrides, out_dir))
+                                  job_line(None, "skip (complete)", overrides, out_dir))
         return bool(done["success"])
     if (out_dir / runfolder.EPISODE).exists():  # never leave the old run's files next to the new ones
         print(f"rerun (stored run is failed or of another config): {out_dir}")

@@ -164,3 +164,15 @@ def test_aborted_counts_for_sr_and_is_warned(tmp_path):
     assert _cell(t, ["c3p3", "DUCCT-MPPI"], "TD [s] ↓").text == "40.00 (—)"
     assert t.warnings == ["every run of c3p3 / DRA-MPPI did not succeed (1 timeout, 1 aborted of 2): no metric "
                           "mean (—)"]
+
+
+def test_a_differing_risk_weight_is_named_not_denied():
+    """Issue 31: two sweeps differing in controller.risk.weight were reported with "no risk
+    setting varies"; the note now says which risk keys the comparison is about and names the
+    risk key that differs."""
+    from sim.harness.report.build import risk_model_note
+
+    note = risk_model_note(["controller.risk.weight: 100 (A), 10 (B)", "world.goal: [9, 3] (A), [7, 3] (B)"])
+    assert note == ("no risk-model setting (controller.risk.{estimator/model/region/footprint/normalisation}) varies "
+                    "among the runs of one controller; controller.risk.weight differs: a variant of the other tables")
+    assert risk_model_note(["world.goal: [9, 3] (A), [7, 3] (B)"]).endswith("the runs of one controller")

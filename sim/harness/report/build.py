@@ -235,8 +235,8 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
     if compare != "no" and len(summary):
         c = cmp.comparison(summary, cache, bins, n_bins, force=compare == "yes")
         if c is None:
-            rep.skipped["comparison.md"] = ("no risk setting (controller.risk.*) varies among the runs of one "
-                                            "controller" if compare == "auto" else "no risk runs with p_hat")
+            rep.skipped["comparison.md"] = (risk_model_note(rep.differences) if compare == "auto"
+                                            else "no risk runs with p_hat")
         else:
             rep.tables["comparison"] = c.table
             (out / "comparison.md").write_text(c.table.to_markdown())
@@ -344,3 +344,16 @@ def write_index(rep: Report) -> None:
     path.write_text("\n".join(lines))
     rep.files.append(path)
 
+
+
+def risk_model_note(differences: list[str]) -> str:
+    """Why comparison.md is not written: no risk-model setting (``controller.risk.`` estimator,
+    model, region, footprint, normalisation) varies among one controller's runs; a risk key
+    that does differ (e.g. ``controller.risk.weight``, a cost weight) splits the tables'
+    variants instead, and is named."""
+    from sim.harness.report.collect import RISK_COLUMNS
+
+    models = "/".join(c.removeprefix("risk.") for c in RISK_COLUMNS)
+    other = [d.split(": ", 1)[0] for d in differences if d.startswith("controller.risk.")]
+    note = f"no risk-model setting (controller.risk.{{{models}}}) varies among the runs of one controller"
+    return note + (f"; {', '.join(other)} differs: a variant of the other tables" if other else "")
