@@ -176,3 +176,16 @@ def test_a_differing_risk_weight_is_named_not_denied():
     assert note == ("no risk-model setting (controller.risk.{estimator/model/region/footprint/normalisation}) varies "
                     "among the runs of one controller; controller.risk.weight differs: a variant of the other tables")
     assert risk_model_note(["world.goal: [9, 3] (A), [7, 3] (B)"]).endswith("the runs of one controller")
+
+
+def test_a_scene_named_in_the_config_is_its_own_scenario(tmp_path):
+    """experiment=smoke composes over the c3p3 group and names its scene "smoke": the tables
+    call it smoke (not c3p3), and no paper value stands beside it."""
+    make_run(tmp_path / "s", 0, "ducct", "c3p3", 0, config={**SHORT, "scenario": {"name": "smoke"}},
+             ep=episode(td=4.0))
+    make_run(tmp_path / "s", 1, "ducct", "c3p3", 1, config=PAPER, ep=episode(td=40.0))
+    summary = collect_runs([tmp_path / "s"]).summary.sort_values("seed")
+    assert list(summary["scenario"]) == ["smoke", "c3p3"]
+    t = baseline_table(summary, reference.baseline())
+    assert sorted(r[0].text for r in t.rows if r[0].text) == ["c3p3", "smoke"]
+    assert [r[0].text for r in t.companion.rows] == ["c3p3"]  # the paper's values: the paper's scene only

@@ -303,6 +303,9 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
         if val is None and fallback is not None:
             val = get_dotted(cfg, fallback)
         row[col] = None if val is None else str(val)
+    name = get_dotted(cfg, "scenario.name")
+    if name is not None and str(name) != row["scenario"]:  # a scene named in the config (experiment=smoke's
+        row["scenario"] = str(name)  # "smoke" over the c3p3 group, a user's own layout): its own name
     if row["loc_setup"] is None:
         row["loc_setup"] = infer_loc_setup(row["alpha"]) or ("custom" if row["alpha"] is not None else None)
     if row["pred_setup"] is None:
