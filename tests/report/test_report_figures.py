@@ -86,3 +86,23 @@ def test_an_online_mode_has_one_colour_in_every_figure():
     assert list(box.values()) == [ONLINE_COLORS["aci"], ONLINE_COLORS["none"]]
     mixed = _color_map(["ducct [calibration/online=aci]", "ducct [calibration/online=aci, K=800]"])  # not the mode alone
     assert len(set(mixed.values())) == 2
+
+
+def test_a_one_run_box_shows_its_median_in_its_colour(tmp_path):
+    """A cell with one successful run is a box of zero height: only its median line shows,
+    so it is drawn in the hue's colour (a white median on a dark hue vanished on the page)."""
+    import pandas as pd
+    from matplotlib.colors import to_rgb
+    from PIL import Image
+
+    from sim.harness.report.figures import BOX_METRICS, _color_map, baseline_boxplots
+
+    hues = ["ducct", "vanilla"]
+    runs = pd.DataFrame([{"status": "success", "scenario": "smoke", "controller": h,
+                          **{col: 10.0 + i for col, _ in BOX_METRICS}} for i, h in enumerate(hues)])
+    path = baseline_boxplots(runs, tmp_path / "box.png")
+    img = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    for h, col in _color_map(hues).items():
+        want = np.round(np.asarray(to_rgb(col)) * 255).astype(int)
+        share = float((np.abs(img - want).max(axis=-1) <= 8).mean())
+        assert share > 2e-4, (h, share)  # four panels of a thick line in that colour (the legend's patch is 75 % alpha)

@@ -98,8 +98,12 @@ def baseline_boxplots(runs: pd.DataFrame, path: Path, hue: str = "controller", e
                 for b in bp["boxes"]:
                     b.set_facecolor(colors[j])
                     b.set_alpha(0.75)
-                for med in bp["medians"]:  # white on a dark box (online=none is black), else black
-                    med.set_color("white" if _luminance(colors[j]) < 0.4 else "black")
+                for med, v in zip(bp["medians"], data):
+                    if np.ptp(v) > 0:  # on the box: white on a dark box (online=none is black), else black
+                        med.set_color("white" if _luminance(colors[j]) < 0.4 else "black")
+                    else:  # a box of equal values (one run) is only its median line: in the hue's colour, thick
+                        med.set_color(colors[j])
+                        med.set_linewidth(3.0)
         ax.set_xticks(range(len(scen)), scen)
         ax.set_xlim(-0.6, len(scen) - 0.4)
         ax.set_title(label)
