@@ -106,3 +106,33 @@ def test_a_one_run_box_shows_its_median_in_its_colour(tmp_path):
         want = np.round(np.asarray(to_rgb(col)) * 255).astype(int)
         share = float((np.abs(img - want).max(axis=-1) <= 8).mean())
         assert share > 2e-4, (h, share)  # four panels of a thick line in that colour (the legend's patch is 75 % alpha)
+
+
+def test_reliability_has_a_panel_per_scenario_c9p9_first_and_a_curve_per_setup(tmp_path):
+    """Ablation-like runs (DUCCT, c3p3 and c9p9, two C_pred setups): one panel per scenario,
+    c9p9 first (the paper's calibration scene), curves per setup in the table's order (over
+    before standard), never a single "all" curve pooling the scenarios."""
+    import pandas as pd  # noqa: F401
+    from report_fakes import episode, fake_steps, make_run
+
+    from sim.harness.report import compare as cmp
+    from sim.harness.report.collect import collect_runs
+
+    rng = np.random.default_rng(3)
+    n = 0
+    for scen in ("c3p3", "c9p9"):
+        for pred in ("standard", "over"):
+            make_run(tmp_path / "s", n, "ducct", scen, n, pred=pred, ep=episode(apr=0.2), steps=fake_steps(rng, 80))
+            n += 1
+    summary = collect_runs([tmp_path / "s"]).summary
+    groups = cmp.calibration_groups(summary)
+    assert groups == ["scenario", "pred_setup"]
+    cal = cmp.pooled_calibration(summary, groups, cmp.StepCache(), facet_cols=("scenario",))
+    assert list(cal.panels) == ["c9p9", "c3p3"]
+    assert list(cal.panels["c9p9"]) == ["C_pred=over", "C_pred=standard"]
+
+
+def test_four_panels_are_two_by_two():
+    from sim.harness.report.figures import _facet_layout
+
+    assert [_facet_layout(n) for n in (1, 3, 4, 5, 6, 7)] == [(1, 1), (1, 3), (2, 2), (2, 3), (2, 3), (3, 3)]

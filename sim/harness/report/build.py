@@ -201,7 +201,9 @@ def build_report(dirs, out: str | os.PathLike | None = None, bins: str = "log", 
     step("calibration")
     cache = cmp.StepCache(corrupt=col.corrupt)
     groups = cmp.calibration_groups(summary) if len(summary) else []
-    cal = cmp.pooled_calibration(summary, groups, cache, bins, n_bins) if len(summary) else None
+    # one panel per scenario (c9p9 first), one curve per controller / setup / variant
+    cal = cmp.pooled_calibration(summary, groups, cache, bins, n_bins, facet_cols=("scenario",)) \
+        if len(summary) else None
     if cal is not None:
         cal.scores.to_csv(out / "calibration.csv", index=False)
         cal.bins.to_csv(out / "reliability_bins.csv", index=False)

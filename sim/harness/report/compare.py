@@ -118,6 +118,7 @@ def pooled_calibration(runs: pd.DataFrame, group_cols: list[str], cache: StepCac
     facets = [c for c in group_cols if c in facet_cols]
     curves = [c for c in group_cols if c not in facet_cols]
     score_rows, bin_frames, hor_rows, panels = [], [], [], {}
+    pop = sort_groups(pop, group_cols) if group_cols else pop  # groups, panels and curves in the tables' order
     grouped = pop.groupby(group_cols, dropna=False, sort=False) if group_cols else [((), pop)]
     for key, g in grouped:
         key = key if isinstance(key, tuple) else (key,)
@@ -148,7 +149,7 @@ def pooled_calibration(runs: pd.DataFrame, group_cols: list[str], cache: StepCac
     if not score_rows:
         return None
     return CalibrationResult(group_cols, pd.DataFrame(score_rows), pd.concat(bin_frames, ignore_index=True),
-                             pd.DataFrame(hor_rows), panels, describe_bins(scheme, n_bins))
+                             pd.DataFrame(hor_rows), facets_first(panels), describe_bins(scheme, n_bins))
 
 
 def _mean(frame: pd.DataFrame, col: str) -> float:
@@ -165,10 +166,18 @@ def calibration_groups(runs: pd.DataFrame) -> list[str]:
     differ in their kernel and normalisation by design: that is the controller, not a
     variant)."""
     pop = risk_runs(runs)
-    cols = [c for c in ("controller", "pred_setup", "loc_setup", "online_setup")
+    cols = [c for c in ("scenario", "controller", "pred_setup", "loc_setup", "online_setup")
             if _has(pop, c) and pop[c].astype(str).nunique() > 1]
     cols += risk_variants_vary(runs)
     return cols or [c for c in ("controller",) if _has(pop, c)]
+
+
+RELIABILITY_FIRST = "c9p9"  # the paper's calibration checks are on c9p9: its panel comes first
+
+
+def facets_first(panels: dict) -> dict:
+    """The reliability panels with the c9p9 ones first (the others in their order)."""
+    return dict(sorted(panels.items(), key=lambda kv: not str(kv[0]).split(" / ")[0] == RELIABILITY_FIRST))
 
 
 def risk_variants_vary(runs: pd.DataFrame) -> list[str]:

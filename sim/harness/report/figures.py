@@ -200,8 +200,11 @@ def _setup_colors(setups) -> dict:
 
 
 def _facet_layout(n: int, max_cols: int = 3) -> tuple[int, int]:
-    ncols = min(max_cols, max(n, 1))
-    return int(np.ceil(max(n, 1) / ncols)), ncols
+    """(rows, cols) for n panels: the fewest rows of at most ``max_cols``, then as few
+    columns as fill them (4 -> 2 x 2, not 2 x 3 with two blank slots; 5 -> 2 x 3)."""
+    n = max(n, 1)
+    rows = -(-n // max_cols)
+    return rows, -(-n // rows)
 
 
 CONTROLLER_COLOR_INDEX = {"vanilla": 0, "dra": 1, "ducct": 2, "dra_official": 3}  # tab10, in every figure
