@@ -98,8 +98,12 @@ def baseline_boxplots(runs: pd.DataFrame, path: Path, hue: str = "controller", e
                 for b in bp["boxes"]:
                     b.set_facecolor(colors[j])
                     b.set_alpha(0.75)
-                for med in bp["medians"]:  # white on a dark box (online=none is black), else black
-                    med.set_color("white" if _luminance(colors[j]) < 0.4 else "black")
+                for med, v in zip(bp["medians"], data):
+                    if np.ptp(v) > 0:  # on the box: white on a dark box (online=none is black), else black
+                        med.set_color("white" if _luminance(colors[j]) < 0.4 else "black")
+                    else:  # a box of equal values (one run) is only its median line: in the hue's colour, thick
+                        med.set_color(colors[j])
+                        med.set_linewidth(3.0)
         ax.set_xticks(range(len(scen)), scen)
         ax.set_xlim(-0.6, len(scen) - 0.4)
         ax.set_title(label)
@@ -196,8 +200,11 @@ def _setup_colors(setups) -> dict:
 
 
 def _facet_layout(n: int, max_cols: int = 3) -> tuple[int, int]:
-    ncols = min(max_cols, max(n, 1))
-    return int(np.ceil(max(n, 1) / ncols)), ncols
+    """(rows, cols) for n panels: the fewest rows of at most ``max_cols``, then as few
+    columns as fill them (4 -> 2 x 2, not 2 x 3 with two blank slots; 5 -> 2 x 3)."""
+    n = max(n, 1)
+    rows = -(-n // max_cols)
+    return rows, -(-n // rows)
 
 
 CONTROLLER_COLOR_INDEX = {"vanilla": 0, "dra": 1, "ducct": 2, "dra_official": 3}  # tab10, in every figure
