@@ -14,6 +14,9 @@ Semantics as their ``tick()`` (navigation2 Jazzy, nav2_behavior_tree/plugins/con
 - ``RoundRobin``: on each activation the next child after the last one that ran; a child's
   failure moves on to the next one in the same tick; SUCCESS when one succeeds, FAILURE
   when every child has failed in a row.
+- Halting (BT.CPP's ``ControlNode::haltChild``) halts only a RUNNING child; a finished one is
+  set back to IDLE and keeps its memory, so a RoundRobin that succeeded resumes at its next
+  child when its parent RecoveryNode activates it again.
 - ``RateController(hz)``: ticks its child on activation, then again once 1/hz has passed
   since the child last succeeded (or while it runs); otherwise RUNNING.
 """
@@ -50,10 +53,19 @@ class Node:
         """Forget the node's own progress (called when it finishes or is halted)."""
 
     def halt(self) -> None:
+        """BT.CPP's haltNode on a control node: its RUNNING children are halted, then it forgets its progress."""
         for child in self.children:
-            child.halt()
+            halt_child(child)
         self._reset()
         self.status = Status.IDLE
+
+
+def halt_child(child: Node) -> None:
+    """BT.CPP's ControlNode::haltChild: only a RUNNING child is halted; any child goes back to IDLE.
+    A child that has finished keeps its memory, e.g. a RoundRobin its next child."""
+    if child.status is Status.RUNNING:
+        child.halt()
+    child.status = Status.IDLE
 
 
 class Condition(Node):
@@ -84,7 +96,7 @@ class Sequence(Node):
 
     def halt_children(self) -> None:
         for child in self.children:
-            child.halt()
+            halt_child(child)
 
     def _reset(self) -> None:
         self.index = 0
@@ -140,13 +152,13 @@ class RecoveryNode(Node):
             if self.index == 0:
                 status = main.tick(t)
                 if status is Status.SUCCESS:
-                    recovery.halt()
+                    halt_child(recovery)
                     return Status.SUCCESS
                 if status is Status.RUNNING:
                     return Status.RUNNING
                 if self.retry_count >= self.number_of_retries:
                     return Status.FAILURE
-                main.halt()
+                halt_child(main)
                 self.index = 1
             else:
                 status = recovery.tick(t)
@@ -154,7 +166,7 @@ class RecoveryNode(Node):
                     return Status.RUNNING
                 if status is Status.FAILURE:
                     return Status.FAILURE
-                recovery.halt()
+                halt_child(recovery)
                 self.retry_count += 1
                 self.index = 0
         return Status.FAILURE
@@ -192,23 +204,19 @@ class RateController(Node):
     def __init__(self, name: str, child: Node, hz: float):
         super().__init__(name, (child,))
         self.period = 1.0 / float(hz)
-        self.start: float | None = None
-
-    def tick(self, t: float) -> Status:  # keeps its clock across RUNNING returns (it is RUNNING when waiting)
-        self.status = self._tick(t)
-        return self.status
+        self.start = 0.0
 
     def _tick(self, t: float) -> Status:
+        # nav2 RateController::tick: an activation from IDLE restarts the clock and ticks the child
+        # at once; then the child is ticked while it runs or once the period has passed since
+        # the activation or its last success; otherwise RUNNING
         child = self.children[0]
-        if self.start is None or child.status is Status.RUNNING or t - self.start >= self.period - 1e-9:
-            first = self.start is None
+        first = self.status is Status.IDLE
+        if first:
+            self.start = t
+        if first or child.status is Status.RUNNING or t - self.start >= self.period - 1e-9:
             status = child.tick(t)
-            if status is Status.SUCCESS or first:
-                self.start = t
             if status is Status.SUCCESS:
-                return Status.SUCCESS
+                self.start = t
             return status
         return Status.RUNNING
-
-    def _reset(self) -> None:
-        self.start = None

@@ -112,3 +112,22 @@ def test_sequence_and_fallback_resume_a_running_child():
     log.clear()
     fb = Fallback("f", Script("x", [F], log), Script("y", [R, S], log))
     assert fb.tick(0.0) is R and fb.tick(0.1) is S and log == ["x", "y", "y"]
+
+
+def test_a_round_robin_under_a_recovery_node_runs_the_next_recovery_each_time():
+    # Nav2's outer RecoveryNode(6) around [clear, spin, wait, backup]: after a recovery succeeds the
+    # RecoveryNode halts its recovery child (ControlNode::haltChild), which halts only a RUNNING
+    # node, so the RoundRobin keeps its place: clear, spin, wait, backup, clear, spin — not 6 x clear
+    log = []
+    kids = [Script(k, [S], log) for k in ("clear", "spin", "wait", "backup")]
+    node = RecoveryNode("nav", Script("follow", [F], log), Sequence("", RoundRobin("rr", *kids)), number_of_retries=6)
+    assert node.tick(0.0) is F
+    assert [k for k in log if k != "follow"] == ["clear", "spin", "wait", "backup", "clear", "spin"]
+
+
+def test_halting_a_running_round_robin_restarts_it_at_its_first_child():
+    log = []
+    rr = RoundRobin("rr", Script("a", [S], log), Script("b", [R], log), Script("c", [S], log))
+    assert rr.tick(0.0) is S and rr.tick(0.1) is R  # a, then b runs
+    rr.halt()  # RoundRobinNode::halt
+    assert rr.tick(0.2) is S and log == ["a", "b", "a"]
