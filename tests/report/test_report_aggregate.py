@@ -47,7 +47,7 @@ def test_collect_statuses(sweep):
     col = collect_runs([sweep])
     c = col.counts()
     assert c == {"found": 12, "used": 10, "success": 6, "timeout": 4, "failed": 1, "incomplete": 1, "corrupt": 0,
-                 "unreadable_files": 0, "aborted": 0}
+                 "unreadable_files": 0, "aborted": 0, "false_arrival": 0}
     s = col.summary
     assert set(s["controller"]) == {"dra", "ducct"}
     assert s.loc[s["status"] == "failed", "error"].iloc[0] == "RuntimeError: boom"
