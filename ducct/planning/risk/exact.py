@@ -71,6 +71,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -122,41 +123,66 @@ def ncx2_cdf_2dof_radial(a: torch.Tensor, s: torch.Tensor, R: float | torch.Tens
 RADIAL_TABLE = 128  # nodes per std of the isotropic-disk table (cubic Hermite error < 3e-7)
 
 
+class DiskTables(NamedTuple):
+    """``disk_tables``: per std s (U,) the range start lo and node spacing step (U,), the
+    values f and the derivatives times the spacing g (U, n_tab), the radius R."""
+
+    s: torch.Tensor
+    lo: torch.Tensor
+    step: torch.Tensor
+    f: torch.Tensor
+    g: torch.Tensor
+    R: float
+
+
 def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_TABLE) -> torch.Tensor:
     """``ncx2_cdf_2dof_radial`` for many distances a (M,) that share few stds s (M,).
 
     f_s(a) = P(|z| <= R), z ~ N(m, s^2 I), |m| = a, depends on a alone once s is fixed,
-    and the exact model asks for it at K rollouts x Gauss-Hermite robot nodes per
-    (pedestrian, step) pair. So per distinct s it is tabulated on n_tab uniform nodes of
-    [max(0, R - 6 s), R + 6 s] (float64, the radial quadrature) with its closed-form
-    derivative f'(a) = -(R / s^2) exp(-(a - R)^2 / 2 s^2) i1e(a R / s^2) (d/da of the
-    Marcum Q function), and read by cubic Hermite interpolation: error <= max|f^(4)| D^4 / 384,
-    D = 12 s / (n_tab - 1), i.e. < 3e-7 for n_tab = 128, where the direct form costs 20
-    quadrature nodes x ~40 operations per query. Outside the range f is 1 or 0 to < 1e-8.
-    s < 1e-5 -> the indicator, as the radial form."""
-    out_dt = a.dtype
+    and the exact model asks for it at K rollouts x robot nodes per (pedestrian, step)
+    pair. So per distinct s it is tabulated (``disk_tables``) and read by cubic Hermite
+    interpolation (``disk_lookup``). s < 1e-5 -> the indicator, as the radial form."""
+    s_u, inv = torch.unique(s.to(torch.float64), return_inverse=True)  # sorted: deterministic
+    return disk_lookup(disk_tables(s_u, R, nodes, n_tab), a, inv)
+
+
+def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_TABLE) -> DiskTables:
+    """Tables of f_s(a) (see ``ncx2_disk_table``) for the stds s (U,), in float64: n_tab
+    uniform nodes of [max(0, R - 6 s), R + 6 s], the value and its closed-form derivative
+    f'(a) = -(R / s^2) exp(-(a - R)^2 / 2 s^2) i1e(a R / s^2) (d/da of the Marcum Q
+    function). Cubic Hermite reads err by <= max|f^(4)| D^4 / 384, D = 12 s / (n_tab - 1),
+    i.e. < 3e-7 for n_tab = 128; outside the range f is 1 or 0 to < 1e-8. The values
+    come from the radial quadrature (``nodes`` Gauss-Legendre nodes) at every node. The
+    tables depend on the stds alone: a caller builds them once per (pedestrian, step) and
+    reads them for every rollout."""
     f64 = torch.float64
-    out = (a <= torch.as_tensor(R, dtype=out_dt)).to(f64)  # the indicator in the caller's precision
-    smooth = s >= SD_FLOOR
-    a, s = a.to(f64), s.to(f64)
-    if bool(smooth.any()):
-        a_q = a[smooth]
-        s_u, inv = torch.unique(s[smooth], return_inverse=True)  # sorted: deterministic
-        lo = (R - CLIP_SIGMAS * s_u).clamp(min=0.0)
-        step = (R + CLIP_SIGMAS * s_u - lo) / (n_tab - 1)  # (U,)
-        nodes_a = lo.view(-1, 1) + step.view(-1, 1) * torch.arange(n_tab, dtype=f64, device=a.device)  # (U, n_tab)
-        s2 = s_u.view(-1, 1) ** 2
-        f_tab = ncx2_cdf_2dof_radial(nodes_a, s_u.view(-1, 1).expand_as(nodes_a), R, nodes).reshape(-1)
-        d_tab = (-(R / s2) * torch.exp(-0.5 * (nodes_a - R) ** 2 / s2) * torch.special.i1e(nodes_a * R / s2)).reshape(-1)
-        u = ((a_q - lo[inv]) / step[inv]).clamp(0.0, n_tab - 1.0)
-        j = u.floor().clamp(max=n_tab - 2)
-        t = u - j
-        flat = inv * n_tab + j.long()
-        g0, g1 = d_tab[flat] * step[inv], d_tab[flat + 1] * step[inv]
-        t2, t3 = t * t, t * t * t
-        val = (2 * t3 - 3 * t2 + 1) * f_tab[flat] + (t3 - 2 * t2 + t) * g0 + (3 * t2 - 2 * t3) * f_tab[flat + 1] + (t3 - t2) * g1
-        out[smooth] = val.clamp(0.0, 1.0)
-    return out.to(out_dt)
+    s = s.to(f64)
+    ss = s.clamp(min=SD_FLOOR)
+    lo = (R - CLIP_SIGMAS * ss).clamp(min=0.0)
+    step = (R + CLIP_SIGMAS * ss - lo) / (n_tab - 1)  # (U,)
+    nodes_a = lo.view(-1, 1) + step.view(-1, 1) * torch.arange(n_tab, dtype=f64, device=s.device)  # (U, n_tab)
+    s2 = ss.view(-1, 1) ** 2
+    f_tab = ncx2_cdf_2dof_radial(nodes_a, ss.view(-1, 1).expand_as(nodes_a), R, nodes)
+    d_tab = -(R / s2) * torch.exp(-0.5 * (nodes_a - R) ** 2 / s2) * torch.special.i1e(nodes_a * R / s2)
+    return DiskTables(s, lo, step, f_tab, d_tab * step.view(-1, 1), float(R))
+
+
+def disk_lookup(tables: "DiskTables", a: torch.Tensor, row: torch.Tensor) -> torch.Tensor:
+    """f_s(a) for distances a (...) read from row ``row`` (..., long) of ``disk_tables``,
+    in a's dtype; rows with s < 1e-5 give the indicator 1[a <= R] (in a's precision)."""
+    n_tab = tables.f.shape[-1]
+    a64 = a.to(torch.float64)
+    lo, step = tables.lo[row], tables.step[row]
+    u = ((a64 - lo) / step).clamp(0.0, n_tab - 1.0)
+    j = u.floor().clamp(max=n_tab - 2)
+    t = u - j
+    flat = row * n_tab + j.long()
+    f, g = tables.f.reshape(-1), tables.g.reshape(-1)
+    t2 = t * t
+    t3 = t2 * t
+    val = (2 * t3 - 3 * t2 + 1) * f[flat] + (t3 - 2 * t2 + t) * g[flat] + (3 * t2 - 2 * t3) * f[flat + 1] + (t3 - t2) * g[flat + 1]
+    ind = (a <= torch.as_tensor(tables.R, dtype=a.dtype)).to(torch.float64)
+    return torch.where(tables.s[row] < SD_FLOOR, ind, val.clamp(0.0, 1.0)).to(a.dtype)
 
 
 def ncx2_cdf_2dof(x: torch.Tensor, nc: torch.Tensor, nodes: int = 20) -> torch.Tensor:
@@ -274,7 +300,20 @@ def _pairwise(m, S, region, L, R, fcs, fsn, nodes):
     out = torch.where(~closed.view(-1, 1) & deep, torch.ones_like(out), out)
     if region == "disk":
         iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14
-        groups = (("radial", open_ & iso.view(-1, 1)), ("quad", open_ & ~iso.view(-1, 1)))
+        open_ &= ~_disk_negligible(m, S, lam, R)
+        # general S = lam_minor I + (lam_major - lam_minor) e1 e1^T: the isotropic table
+        # along a Gauss-Hermite line in the major axis where that line is smooth enough
+        n_line = _line_order(lam)
+        line = open_ & (~iso & (n_line > 0)).view(-1, 1)
+        groups = (("radial", open_ & iso.view(-1, 1)), ("line", line), ("quad", open_ & ~iso.view(-1, 1) & ~line))
+        # one isotropic-disk table per distinct std of the pairs that read one (built once,
+        # read by every rollout): S's mean variance (isotropic S) or its minor one (line)
+        s_pair = torch.where(iso, 0.5 * (lam[:, 0] + lam[:, 1]), lam[:, 1]).sqrt()
+        reads = (open_ & iso.view(-1, 1)).any(-1) | line.any(-1)
+        s_u, inv = torch.unique(s_pair[reads].to(torch.float64), return_inverse=True)
+        tab_row = torch.full((P,), -1, dtype=torch.long, device=m.device)
+        tab_row[reads] = inv
+        tabs = disk_tables(s_u, R, nodes) if s_u.numel() else None
     else:
         groups = (("quad", open_),)
     for kind, mask in groups:
@@ -286,12 +325,85 @@ def _pairwise(m, S, region, L, R, fcs, fsn, nodes):
         for i in range(0, n_sel, per):
             pp, kk = pi[i : i + per], ki[i : i + per]
             if kind == "radial":
-                sd = (0.5 * (lam[pp, 0] + lam[pp, 1])).sqrt()
-                val = ncx2_disk_table(m[pp, kk].norm(dim=-1), sd, R, nodes)
+                val = disk_lookup(tabs, m[pp, kk].norm(dim=-1), tab_row[pp])
+            elif kind == "line":
+                val = _disk_line(m[pp, kk], lam[pp], S[pp], n_line[pp], tabs, tab_row[pp])
             else:
                 val = _quad_1d(m[pp, kk].unsqueeze(1), S[pp], region, L, R, fcs[pp], fsn[pp], nodes)[:, 0]
             out[pp, kk] = val
     return out
+
+
+NEGLIGIBLE = 1e-7  # a triple whose probability is bounded below this is 0
+LINE_TOL = 1e-5  # the Gauss-Hermite line's error bound per pair (2 e_n(h) of the step model)
+LINE_LADDER = (4, 6, 8, 10, 12)
+
+
+def _disk_negligible(m, S, lam, R):
+    """(P, K) bools: P(z in disk) < NEGLIGIBLE by an upper bound, z ~ N(m, S): the disk
+    lies in the half-plane n.z <= R (n = m / |m|), and n.z ~ N(|m|, n^T S n), so
+    P <= Phi((R - |m|) / sd_n). Pairs with a degenerate S (minor std < 1e-5) are left
+    to the other branches."""
+    dist = m.norm(dim=-1).clamp(min=1e-12)
+    n0, n1 = m[..., 0] / dist, m[..., 1] / dist
+    a, b, d = S[:, 0, 0].view(-1, 1), (0.5 * (S[:, 0, 1] + S[:, 1, 0])).view(-1, 1), S[:, 1, 1].view(-1, 1)
+    sd_n = (n0 * n0 * a + 2 * n0 * n1 * b + n1 * n1 * d).clamp(min=SD_FLOOR**2).sqrt()
+    half = 0.5 * torch.erfc((dist - R) / (sd_n * math.sqrt(2.0)))
+    return (half < NEGLIGIBLE) & (lam[:, 1] >= SD_FLOOR**2).view(-1, 1)
+
+
+@lru_cache(maxsize=1)
+def _line_table():
+    h, tab = gh_step_error()
+    cols = [GH_LADDER.index(n) for n in LINE_LADDER]
+    return h, tab[:, cols]
+
+
+def _line_order(lam):
+    """(P,) Gauss-Hermite order of the line rule per pair (0: use the 1-D reduction)."""
+    h_grid, tab = _line_table()
+    s2 = lam[:, 1].clamp(min=0.0)
+    d2 = (lam[:, 0] - lam[:, 1]).clamp(min=1e-30)
+    h = (s2 / d2).sqrt()
+    hg = torch.as_tensor(h_grid, dtype=lam.dtype, device=lam.device)
+    err = torch.as_tensor(tab, dtype=lam.dtype, device=lam.device)
+    row = torch.searchsorted(hg, h.contiguous(), right=True) - 1
+    row = torch.where(h > hg[-1], torch.full_like(row, len(h_grid) - 1), row)
+    fits = (2.0 * err[row.clamp(min=0)] <= LINE_TOL) & (row >= 0).view(-1, 1)
+    ladder = torch.as_tensor(LINE_LADDER, device=lam.device)
+    n = torch.where(fits.any(-1), ladder[fits.to(torch.int8).argmax(-1)], torch.zeros_like(row))
+    return torch.where(s2.sqrt() >= SD_FLOOR, n, torch.zeros_like(n))
+
+
+def _disk_line(m, lam, S, n_line, tabs, row):
+    """P(|z| <= R), z ~ N(m, S) for rows m (Q, 2), lam (Q, 2), S (Q, 2, 2), orders (Q,):
+    z = m + sd_minor w + sqrt(lam_major - lam_minor) xi e1 with w ~ N(0, I), xi ~ N(0, 1)
+    independent, so P = E_xi[f(|m + d xi e1|)], f the isotropic disk probability at std
+    sd_minor (table row ``row`` of ``tabs``); xi by an n-point Gauss-Hermite rule."""
+    _, c, s = principal_frame(S)
+    out = m.new_zeros(m.shape[0])
+    for n in LINE_LADDER:
+        sel = (n_line == n).nonzero(as_tuple=True)[0]
+        if sel.numel() == 0:
+            continue
+        xi_np, w_np = _gh_line_np(n)
+        xi = torch.as_tensor(xi_np, dtype=m.dtype, device=m.device)
+        wt = torch.as_tensor(w_np, dtype=m.dtype, device=m.device)
+        d = (lam[sel, 0] - lam[sel, 1]).clamp(min=0.0).sqrt().view(-1, 1)
+        mm = m[sel]
+        mu_b = c[sel] * mm[:, 0] + s[sel] * mm[:, 1]  # along the major axis
+        mu_a = -s[sel] * mm[:, 0] + c[sel] * mm[:, 1]
+        a = torch.sqrt(mu_a.view(-1, 1) ** 2 + (mu_b.view(-1, 1) + d * xi) ** 2)  # (q, n)
+        f = disk_lookup(tabs, a, row[sel].view(-1, 1).expand_as(a))
+        out[sel] = (f * wt).sum(-1)
+    return out
+
+
+@lru_cache(maxsize=8)
+def _gh_line_np(n: int):
+    """n-point Gauss-Hermite rule for N(0, 1): nodes, weights (sum 1)."""
+    x, w = np.polynomial.hermite.hermgauss(int(n))
+    return math.sqrt(2.0) * x, w / math.sqrt(math.pi)
 
 
 def _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes) -> torch.Tensor:
