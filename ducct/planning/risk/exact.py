@@ -124,15 +124,24 @@ RADIAL_TABLE = 128  # nodes per std of the isotropic-disk table (cubic Hermite e
 
 
 class DiskTables(NamedTuple):
-    """``disk_tables``: per std s (U,) the range start lo and node spacing step (U,), the
-    values f and the derivatives times the spacing g (U, n_tab), the radius R."""
+    """``disk_tables``: per std s (U,) the range start lo and the inverse node spacing
+    inv_step (U,), the cubic of each of the n_tab - 1 intervals in the local coordinate
+    t in [0, 1], coef (U * (n_tab - 1), 4) = (c0, c1, c2, c3), the radius R, the node
+    count n_tab and whether any std is below SD_FLOOR (those rows read the indicator)."""
 
     s: torch.Tensor
     lo: torch.Tensor
-    step: torch.Tensor
-    f: torch.Tensor
-    g: torch.Tensor
+    inv_step: torch.Tensor
+    coef: torch.Tensor
     R: float
+    n_tab: int
+    has_point: bool
+
+    def to(self, dtype: torch.dtype) -> "DiskTables":
+        """The same tables in dtype (the lookups run in the caller's precision)."""
+        if self.coef.dtype == dtype:
+            return self
+        return self._replace(lo=self.lo.to(dtype), inv_step=self.inv_step.to(dtype), coef=self.coef.to(dtype))
 
 
 def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_TABLE) -> torch.Tensor:
@@ -146,15 +155,28 @@ def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, nodes: int = 20,
     return disk_lookup(disk_tables(s_u, R, nodes, n_tab), a, inv)
 
 
+_TABLE_GL = 4  # Gauss-Legendre nodes per table interval for the integral of f'
+
+
+def _disk_slope(a, s2, R):
+    """f'(a) = d/da P(|z| <= R), z ~ N(m, s^2 I), |m| = a: -(R / s^2) exp(-(a - R)^2 / 2 s^2)
+    i1e(a R / s^2) (the derivative of the Marcum Q function; i1e keeps it finite)."""
+    return -(R / s2) * torch.exp(-0.5 * (a - R) ** 2 / s2) * torch.special.i1e(a * R / s2)
+
+
 def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_TABLE) -> DiskTables:
-    """Tables of f_s(a) (see ``ncx2_disk_table``) for the stds s (U,), in float64: n_tab
-    uniform nodes of [max(0, R - 6 s), R + 6 s], the value and its closed-form derivative
-    f'(a) = -(R / s^2) exp(-(a - R)^2 / 2 s^2) i1e(a R / s^2) (d/da of the Marcum Q
-    function). Cubic Hermite reads err by <= max|f^(4)| D^4 / 384, D = 12 s / (n_tab - 1),
-    i.e. < 3e-7 for n_tab = 128; outside the range f is 1 or 0 to < 1e-8. The values
-    come from the radial quadrature (``nodes`` Gauss-Legendre nodes) at every node. The
-    tables depend on the stds alone: a caller builds them once per (pedestrian, step) and
-    reads them for every rollout."""
+    """Tables of f_s(a) (see ``ncx2_disk_table``) for the stds s (U,), built in float64 on
+    n_tab uniform nodes of [max(0, R - 6 s), R + 6 s] and stored as the cubic Hermite
+    polynomial of each interval: the derivative at the nodes in closed form
+    (``_disk_slope``), the values f(a_j) = -int_{a_j}^{R + 6 s} f' (f(R + 6 s) < Phi(-6)
+    < 1e-9 taken as 0), each interval's piece by _TABLE_GL-point Gauss-Legendre (an
+    8th-order rule on a smooth integrand over 0.09 s: < 1e-12). Cubic Hermite errs by <=
+    max|f^(4)| D^4 / 384, D = 12 s / (n_tab - 1), i.e. < 3e-7 for n_tab = 128; outside the
+    range f is 1 or 0 to < 1e-8. ``nodes`` is kept for the signature (the values no
+    longer come from the radial quadrature). The tables depend on the stds alone: a
+    caller builds them once per call for its (pedestrian, step) pairs and reads them for
+    every rollout."""
+    del nodes
     f64 = torch.float64
     s = s.to(f64)
     ss = s.clamp(min=SD_FLOOR)
@@ -162,27 +184,39 @@ def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_
     step = (R + CLIP_SIGMAS * ss - lo) / (n_tab - 1)  # (U,)
     nodes_a = lo.view(-1, 1) + step.view(-1, 1) * torch.arange(n_tab, dtype=f64, device=s.device)  # (U, n_tab)
     s2 = ss.view(-1, 1) ** 2
-    f_tab = ncx2_cdf_2dof_radial(nodes_a, ss.view(-1, 1).expand_as(nodes_a), R, nodes)
-    d_tab = -(R / s2) * torch.exp(-0.5 * (nodes_a - R) ** 2 / s2) * torch.special.i1e(nodes_a * R / s2)
-    return DiskTables(s, lo, step, f_tab, d_tab * step.view(-1, 1), float(R))
+    g = _disk_slope(nodes_a, s2, R) * step.view(-1, 1)
+    x, w = _gl(_TABLE_GL, nodes_a)
+    mid = 0.5 * (nodes_a[:, :-1] + nodes_a[:, 1:])
+    pts = mid.unsqueeze(-1) + (0.5 * step).view(-1, 1, 1) * x  # (U, n_tab - 1, GL)
+    piece = (_disk_slope(pts, s2.unsqueeze(-1), R) * w).sum(-1) * (0.5 * step).view(-1, 1)  # int over each interval
+    tail = torch.flip(torch.cumsum(torch.flip(piece, (1,)), 1), (1,))  # int_{a_j}^{top} f'
+    f = torch.cat((-tail, torch.zeros_like(tail[:, :1])), 1).clamp(0.0, 1.0)
+    f0, f1, g0, g1 = f[:, :-1], f[:, 1:], g[:, :-1], g[:, 1:]
+    coef = torch.stack((f0, g0, 3.0 * (f1 - f0) - 2.0 * g0 - g1, 2.0 * (f0 - f1) + g0 + g1), -1).reshape(-1, 4)
+    return DiskTables(s, lo, 1.0 / step, coef, float(R), int(n_tab), bool((s < SD_FLOOR).any()))
 
 
-def disk_lookup(tables: "DiskTables", a: torch.Tensor, row: torch.Tensor) -> torch.Tensor:
-    """f_s(a) for distances a (...) read from row ``row`` (..., long) of ``disk_tables``,
-    in a's dtype; rows with s < 1e-5 give the indicator 1[a <= R] (in a's precision)."""
-    n_tab = tables.f.shape[-1]
-    a64 = a.to(torch.float64)
-    lo, step = tables.lo[row], tables.step[row]
-    u = ((a64 - lo) / step).clamp(0.0, n_tab - 1.0)
-    j = u.floor().clamp(max=n_tab - 2)
-    t = u - j
-    flat = row * n_tab + j.long()
-    f, g = tables.f.reshape(-1), tables.g.reshape(-1)
-    t2 = t * t
-    t3 = t2 * t
-    val = (2 * t3 - 3 * t2 + 1) * f[flat] + (t3 - 2 * t2 + t) * g[flat] + (3 * t2 - 2 * t3) * f[flat + 1] + (t3 - t2) * g[flat + 1]
-    ind = (a <= torch.as_tensor(tables.R, dtype=a.dtype)).to(torch.float64)
-    return torch.where(tables.s[row] < SD_FLOOR, ind, val.clamp(0.0, 1.0)).to(a.dtype)
+def _hypot(m: torch.Tensor) -> torch.Tensor:
+    """|m| over the last axis (size 2), elementwise (faster than a norm reduction)."""
+    return torch.hypot(m[..., 0], m[..., 1])
+
+
+def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch.Tensor:
+    """f_s(a) for distances a (...) read from rows ``row`` (long, broadcastable to a) of
+    ``disk_tables``, computed in a's dtype; rows with s < 1e-5 give the indicator
+    1[a <= R]. Beyond the table's range the end values hold (1 - 1e-9 or exactly 0)."""
+    tb = tables.to(a.dtype)
+    n_int = tb.n_tab - 1
+    u = ((a - tb.lo[row]) * tb.inv_step[row]).clamp_(0.0, float(n_int))
+    j = u.floor().clamp_(max=n_int - 1.0)
+    t = u.sub_(j)
+    idx = (j.long() + row * n_int).reshape(-1)
+    c0, c1, c2, c3 = tb.coef.index_select(0, idx).view(*t.shape, 4).unbind(-1)
+    val = torch.addcmul(c0, torch.addcmul(c1, torch.addcmul(c2, c3, t), t), t).clamp_(0.0, 1.0)
+    if tb.has_point:
+        ind = (a <= torch.as_tensor(tb.R, dtype=a.dtype)).to(a.dtype)
+        val = torch.where(tb.s[row] < SD_FLOOR, ind, val)
+    return val
 
 
 def ncx2_cdf_2dof(x: torch.Tensor, nc: torch.Tensor, nodes: int = 20) -> torch.Tensor:
@@ -266,71 +300,97 @@ def _pairwise(m, S, region, L, R, fcs, fsn, nodes):
 
     Closed form where it is exact (square with S diagonal in the footprint frame);
     triples whose mean is more than 6 (largest) stds outside / inside the region are
-    0 / 1 (error < 1e-8); the rest go through the radial ncx2 quadrature (disk,
-    isotropic S) or the 1-D reduction (general S), gathered so the quadrature only
-    runs where it matters."""
+    0 / 1 (error < 1e-8); the rest go through the radial ncx2 table (disk, isotropic S),
+    the Gauss-Hermite line over that table (disk, elongated S, ``_disk_line``) or the
+    1-D reduction (general S), gathered so the quadrature only runs where it matters."""
     P, K, _ = m.shape
     out = m.new_zeros(P, K)
     if P == 0:
         return out
+    if region == "disk":
+        return _pairwise_disk(m, S, R, fcs, fsn, nodes)
     lam, _, _ = principal_frame(S)
     margin = CLIP_SIGMAS * lam[:, 0].sqrt().view(-1, 1)
-    if region == "square":
-        c, s = fcs, fsn
-        a, b, d = S[:, 0, 0], 0.5 * (S[:, 0, 1] + S[:, 1, 0]), S[:, 1, 1]
-        s11 = c * c * a + 2 * c * s * b + s * s * d  # S in the footprint frame
-        s22 = s * s * a - 2 * c * s * b + c * c * d
-        s12 = -c * s * a + (c * c - s * s) * b + c * s * d
-        closed = s12.abs() <= 1e-6 * torch.sqrt((s11 * s22).clamp(min=0.0)) + 1e-14  # (P,)
-        m1 = c.view(-1, 1) * m[..., 0] + s.view(-1, 1) * m[..., 1]
-        m2 = -s.view(-1, 1) * m[..., 0] + c.view(-1, 1) * m[..., 1]
-        sd1 = s11.clamp(min=0).sqrt().view(-1, 1)
-        sd2 = s22.clamp(min=0).sqrt().view(-1, 1)
-        prod = interval_prob(-L, L, m1, sd1, SD_FLOOR) * interval_prob(-L, L, m2, sd2, SD_FLOOR)
-        out = torch.where(closed.view(-1, 1), prod, out)
-        d_out = torch.stack(((m1.abs() - L).clamp(min=0), (m2.abs() - L).clamp(min=0)), -1).norm(dim=-1)
-        d_in = L - torch.maximum(m1.abs(), m2.abs())
-    else:
-        closed = torch.zeros(P, dtype=torch.bool, device=m.device)
-        dist = m.norm(dim=-1)
-        d_out, d_in = dist - R, R - dist
+    c, s = fcs, fsn
+    a, b, d = S[:, 0, 0], 0.5 * (S[:, 0, 1] + S[:, 1, 0]), S[:, 1, 1]
+    s11 = c * c * a + 2 * c * s * b + s * s * d  # S in the footprint frame
+    s22 = s * s * a - 2 * c * s * b + c * c * d
+    s12 = -c * s * a + (c * c - s * s) * b + c * s * d
+    closed = s12.abs() <= 1e-6 * torch.sqrt((s11 * s22).clamp(min=0.0)) + 1e-14  # (P,)
+    m1 = c.view(-1, 1) * m[..., 0] + s.view(-1, 1) * m[..., 1]
+    m2 = -s.view(-1, 1) * m[..., 0] + c.view(-1, 1) * m[..., 1]
+    sd1 = s11.clamp(min=0).sqrt().view(-1, 1)
+    sd2 = s22.clamp(min=0).sqrt().view(-1, 1)
+    prod = interval_prob(-L, L, m1, sd1, SD_FLOOR) * interval_prob(-L, L, m2, sd2, SD_FLOOR)
+    out = torch.where(closed.view(-1, 1), prod, out)
+    d_out = torch.stack(((m1.abs() - L).clamp(min=0), (m2.abs() - L).clamp(min=0)), -1).norm(dim=-1)
+    d_in = L - torch.maximum(m1.abs(), m2.abs())
     far = d_out > margin
     deep = d_in > margin
     open_ = ~closed.view(-1, 1) & ~far & ~deep  # (P, K) triples needing quadrature
     out = torch.where(~closed.view(-1, 1) & deep, torch.ones_like(out), out)
-    if region == "disk":
-        iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14
-        open_ &= ~_disk_negligible(m, S, lam, R)
-        # general S = lam_minor I + (lam_major - lam_minor) e1 e1^T: the isotropic table
-        # along a Gauss-Hermite line in the major axis where that line is smooth enough
-        n_line = _line_order(lam)
-        line = open_ & (~iso & (n_line > 0)).view(-1, 1)
-        groups = (("radial", open_ & iso.view(-1, 1)), ("line", line), ("quad", open_ & ~iso.view(-1, 1) & ~line))
-        # one isotropic-disk table per distinct std of the pairs that read one (built once,
-        # read by every rollout): S's mean variance (isotropic S) or its minor one (line)
-        s_pair = torch.where(iso, 0.5 * (lam[:, 0] + lam[:, 1]), lam[:, 1]).sqrt()
-        reads = (open_ & iso.view(-1, 1)).any(-1) | line.any(-1)
-        s_u, inv = torch.unique(s_pair[reads].to(torch.float64), return_inverse=True)
-        tab_row = torch.full((P,), -1, dtype=torch.long, device=m.device)
+    _gathered(out, open_, lambda pp, kk: _quad_1d(m[pp, kk].unsqueeze(1), S[pp], region, L, R, fcs[pp], fsn[pp], nodes)[:, 0],
+              nodes * 3)
+    return out
+
+
+def _gathered(out, mask, fn, width):
+    """out[mask] = fn(pair index, rollout index) over the True entries of mask (P, K), in
+    chunks of about _CHUNK_ELEMS / width entries."""
+    pi, ki = mask.nonzero(as_tuple=True)
+    per = max(1, _CHUNK_ELEMS // width)
+    for i in range(0, int(pi.numel()), per):
+        pp, kk = pi[i : i + per], ki[i : i + per]
+        out[pp, kk] = fn(pp, kk)
+
+
+def _pairwise_disk(m, S, R, fcs, fsn, nodes):
+    """``_pairwise`` for the disk. Isotropic S: the table at |m| for every rollout of the
+    pair at once (dense; beyond the table's 6 stds it reads 0 exactly outside and 1 to
+    < 1e-8 inside, the far / deep rule). Elongated S where the Gauss-Hermite line meets LINE_TOL
+    (``_line_order``): the line over the table at the minor std, on the triples that are
+    neither far, deep nor bounded below NEGLIGIBLE (``_disk_negligible``). The rest: the
+    1-D reduction on those triples."""
+    P, K, _ = m.shape
+    out = m.new_zeros(P, K)
+    lam, c, s = principal_frame(S)
+    dist = _hypot(m)  # (P, K)
+    iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14  # (P,)
+    rest = (~iso).nonzero(as_tuple=True)[0]
+    n_line = torch.zeros(P, dtype=torch.long, device=m.device)
+    if rest.numel():
+        n_line[rest] = _line_order(lam[rest])
+    # one isotropic-disk table per distinct std of the pairs that read one (built once,
+    # read by every rollout): S's mean variance (isotropic S) or its minor one (line)
+    reads = iso | (n_line > 0)
+    tab_row = torch.full((P,), -1, dtype=torch.long, device=m.device)
+    tabs = None
+    if bool(reads.any()):
+        s_pair = torch.where(iso, 0.5 * (lam[:, 0] + lam[:, 1]), lam[:, 1]).clamp(min=0.0).sqrt()
+        s_u, inv = torch.unique(s_pair[reads].to(torch.float64), return_inverse=True)  # sorted: deterministic
         tab_row[reads] = inv
-        tabs = disk_tables(s_u, R, nodes) if s_u.numel() else None
-    else:
-        groups = (("quad", open_),)
-    for kind, mask in groups:
-        pi, ki = mask.nonzero(as_tuple=True)
-        n_sel = int(pi.numel())
-        if n_sel == 0:
-            continue
-        per = max(1, _CHUNK_ELEMS // (nodes * 3))
-        for i in range(0, n_sel, per):
-            pp, kk = pi[i : i + per], ki[i : i + per]
-            if kind == "radial":
-                val = disk_lookup(tabs, m[pp, kk].norm(dim=-1), tab_row[pp])
-            elif kind == "line":
-                val = _disk_line(m[pp, kk], lam[pp], S[pp], n_line[pp], tabs, tab_row[pp])
-            else:
-                val = _quad_1d(m[pp, kk].unsqueeze(1), S[pp], region, L, R, fcs[pp], fsn[pp], nodes)[:, 0]
-            out[pp, kk] = val
+        tabs = disk_tables(s_u, R, nodes)
+    iso_i = iso.nonzero(as_tuple=True)[0]
+    if iso_i.numel():
+        out[iso_i] = disk_lookup(tabs, dist[iso_i], tab_row[iso_i].view(-1, 1))
+    if rest.numel() == 0:
+        return out
+    m_r, d_r = m[rest], dist[rest]
+    mg = CLIP_SIGMAS * lam[rest, 0].sqrt().view(-1, 1)
+    open_ = (d_r - R <= mg) & (R - d_r <= mg) & ~_disk_negligible(m_r, d_r, S[rest], lam[rest], R)
+    sub = m_r.new_zeros(m_r.shape[:2])
+    sub = torch.where(R - d_r > mg, torch.ones_like(sub), sub)
+    nl = n_line[rest]
+    if bool((nl > 0).any()):
+        major = (lam[rest, 0] - lam[rest, 1]).clamp(min=0.0).sqrt()
+        for n in LINE_LADDER:
+            mask = open_ & (nl == n).view(-1, 1)
+            _gathered(sub, mask, lambda pp, kk, n=n: _disk_line(m_r[pp, kk], c[rest][pp], s[rest][pp], major[pp], n, tabs,
+                                                               tab_row[rest][pp]), 3 * n)
+    quad = open_ & (nl == 0).view(-1, 1)
+    _gathered(sub, quad, lambda pp, kk: _quad_1d(m_r[pp, kk].unsqueeze(1), S[rest][pp], "disk", 0.0, R, fcs[rest][pp],
+                                                fsn[rest][pp], nodes)[:, 0], nodes * 3)
+    out[rest] = sub
     return out
 
 
@@ -339,12 +399,12 @@ LINE_TOL = 1e-5  # the Gauss-Hermite line's error bound per pair (2 e_n(h) of th
 LINE_LADDER = (4, 6, 8, 10, 12)
 
 
-def _disk_negligible(m, S, lam, R):
-    """(P, K) bools: P(z in disk) < NEGLIGIBLE by an upper bound, z ~ N(m, S): the disk
-    lies in the half-plane n.z <= R (n = m / |m|), and n.z ~ N(|m|, n^T S n), so
-    P <= Phi((R - |m|) / sd_n). Pairs with a degenerate S (minor std < 1e-5) are left
+def _disk_negligible(m, dist, S, lam, R):
+    """(P, K) bools: P(z in disk) < NEGLIGIBLE by an upper bound, z ~ N(m, S), dist = |m|:
+    the disk lies in the half-plane n.z <= R (n = m / |m|), and n.z ~ N(|m|, n^T S n),
+    so P <= Phi((R - |m|) / sd_n). Pairs with a degenerate S (minor std < 1e-5) are left
     to the other branches."""
-    dist = m.norm(dim=-1).clamp(min=1e-12)
+    dist = dist.clamp(min=1e-12)
     n0, n1 = m[..., 0] / dist, m[..., 1] / dist
     a, b, d = S[:, 0, 0].view(-1, 1), (0.5 * (S[:, 0, 1] + S[:, 1, 0])).view(-1, 1), S[:, 1, 1].view(-1, 1)
     sd_n = (n0 * n0 * a + 2 * n0 * n1 * b + n1 * n1 * d).clamp(min=SD_FLOOR**2).sqrt()
@@ -375,28 +435,19 @@ def _line_order(lam):
     return torch.where(s2.sqrt() >= SD_FLOOR, n, torch.zeros_like(n))
 
 
-def _disk_line(m, lam, S, n_line, tabs, row):
-    """P(|z| <= R), z ~ N(m, S) for rows m (Q, 2), lam (Q, 2), S (Q, 2, 2), orders (Q,):
-    z = m + sd_minor w + sqrt(lam_major - lam_minor) xi e1 with w ~ N(0, I), xi ~ N(0, 1)
-    independent, so P = E_xi[f(|m + d xi e1|)], f the isotropic disk probability at std
-    sd_minor (table row ``row`` of ``tabs``); xi by an n-point Gauss-Hermite rule."""
-    _, c, s = principal_frame(S)
-    out = m.new_zeros(m.shape[0])
-    for n in LINE_LADDER:
-        sel = (n_line == n).nonzero(as_tuple=True)[0]
-        if sel.numel() == 0:
-            continue
-        xi_np, w_np = _gh_line_np(n)
-        xi = torch.as_tensor(xi_np, dtype=m.dtype, device=m.device)
-        wt = torch.as_tensor(w_np, dtype=m.dtype, device=m.device)
-        d = (lam[sel, 0] - lam[sel, 1]).clamp(min=0.0).sqrt().view(-1, 1)
-        mm = m[sel]
-        mu_b = c[sel] * mm[:, 0] + s[sel] * mm[:, 1]  # along the major axis
-        mu_a = -s[sel] * mm[:, 0] + c[sel] * mm[:, 1]
-        a = torch.sqrt(mu_a.view(-1, 1) ** 2 + (mu_b.view(-1, 1) + d * xi) ** 2)  # (q, n)
-        f = disk_lookup(tabs, a, row[sel].view(-1, 1).expand_as(a))
-        out[sel] = (f * wt).sum(-1)
-    return out
+def _disk_line(m, c, s, major, n, tabs, row):
+    """P(|z| <= R), z ~ N(m, S) for triples m (Q, 2) whose S has the major axis (c, s) (Q,),
+    the major std excess major = sqrt(lam_major - lam_minor) (Q,) and the table row of
+    its minor std row (Q,): z = m + sd_minor w + major xi e1 with w ~ N(0, I), xi ~ N(0, 1)
+    independent, so P = E_xi[f(|m + major xi e1|)], f the isotropic disk probability at
+    sd_minor; xi by the n-point Gauss-Hermite rule."""
+    xi_np, w_np = _gh_line_np(n)
+    xi = torch.as_tensor(xi_np, dtype=m.dtype, device=m.device)
+    wt = torch.as_tensor(w_np, dtype=m.dtype, device=m.device)
+    mu_b = c * m[:, 0] + s * m[:, 1]  # along the major axis
+    mu_a = -s * m[:, 0] + c * m[:, 1]
+    a = torch.sqrt(mu_a.view(-1, 1) ** 2 + (mu_b.view(-1, 1) + major.view(-1, 1) * xi) ** 2)  # (Q, n)
+    return disk_lookup(tabs, a, row.view(-1, 1)) @ wt
 
 
 @lru_cache(maxsize=8)
@@ -489,8 +540,8 @@ def _union_at(en, ce, u, mean, cov, geo, only=None):
     ci, mi = (en.ped_ok[ce] if only is None else only).nonzero(as_tuple=True)
     o, t = en.ped_o[ce[ci], mi], en.t[ce[ci]]
     pr = _pairwise(mean[o, t].unsqueeze(1) - p[ci], cov[o, t], region, L, R, fcs[t], fsn[t], nodes)  # (Rw, Q)
-    logs = p.new_zeros(ce.shape[0], en.ped_o.shape[1], u.shape[1])
-    logs[ci, mi] = torch.log1p(-pr.clamp(0.0, 1.0))
+    logs = p.new_zeros(ce.shape[0], en.ped_o.shape[1], u.shape[1])  # a scatter, then a sum: deterministic on any device
+    logs[ci, mi] = torch.log1p(pr.clamp_(0.0, 1.0).neg_())
     return joint_from_log(logs.sum(1))
 
 
