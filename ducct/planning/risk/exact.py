@@ -126,7 +126,7 @@ RADIAL_TABLE = 128  # nodes per std of the isotropic-disk table (cubic Hermite e
 class DiskTables(NamedTuple):
     """``disk_tables``: per std s (U,) the range start lo and the inverse node spacing
     inv_step (U,), the cubic of each of the n_tab - 1 intervals in the local coordinate
-    t in [0, 1], coef (U * (n_tab - 1), 4) = (c0, c1, c2, c3), the radius R, the node
+    t in [0, 1], coef (4, U * (n_tab - 1)) = (c0, c1, c2, c3), the radius R, the node
     count n_tab and whether any std is below SD_FLOOR (those rows read the indicator)."""
 
     s: torch.Tensor
@@ -192,13 +192,14 @@ def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_
     tail = torch.flip(torch.cumsum(torch.flip(piece, (1,)), 1), (1,))  # int_{a_j}^{top} f'
     f = torch.cat((-tail, torch.zeros_like(tail[:, :1])), 1).clamp(0.0, 1.0)
     f0, f1, g0, g1 = f[:, :-1], f[:, 1:], g[:, :-1], g[:, 1:]
-    coef = torch.stack((f0, g0, 3.0 * (f1 - f0) - 2.0 * g0 - g1, 2.0 * (f0 - f1) + g0 + g1), -1).reshape(-1, 4)
+    coef = torch.stack((f0, g0, 3.0 * (f1 - f0) - 2.0 * g0 - g1, 2.0 * (f0 - f1) + g0 + g1)).reshape(4, -1)
     return DiskTables(s, lo, 1.0 / step, coef, float(R), int(n_tab), bool((s < SD_FLOOR).any()))
 
 
 def _hypot(m: torch.Tensor) -> torch.Tensor:
     """|m| over the last axis (size 2), elementwise (faster than a norm reduction)."""
-    return torch.hypot(m[..., 0], m[..., 1])
+    x, y = m[..., 0], m[..., 1]
+    return torch.addcmul(x * x, y, y).sqrt_()
 
 
 def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch.Tensor:
@@ -210,8 +211,8 @@ def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch
     u = ((a - tb.lo[row]) * tb.inv_step[row]).clamp_(0.0, float(n_int))
     j = u.floor().clamp_(max=n_int - 1.0)
     t = u.sub_(j)
-    idx = (j.long() + row * n_int).reshape(-1)
-    c0, c1, c2, c3 = tb.coef.index_select(0, idx).view(*t.shape, 4).unbind(-1)
+    idx = j.add_((row * n_int).to(a.dtype)).reshape(-1).long()  # flat interval index (exact in float32 below 2^24)
+    c0, c1, c2, c3 = (tb.coef[i].index_select(0, idx).view(t.shape) for i in range(4))
     val = torch.addcmul(c0, torch.addcmul(c1, torch.addcmul(c2, c3, t), t), t).clamp_(0.0, 1.0)
     if tb.has_point:
         ind = (a <= torch.as_tensor(tb.R, dtype=a.dtype)).to(a.dtype)
@@ -370,31 +371,37 @@ def _pairwise_disk(m, S, R, fcs, fsn, nodes):
         s_u, inv = torch.unique(s_pair[reads].to(torch.float64), return_inverse=True)  # sorted: deterministic
         tab_row[reads] = inv
         tabs = disk_tables(s_u, R, nodes)
-    iso_i = iso.nonzero(as_tuple=True)[0]
-    if iso_i.numel():
+    n_rest = int(rest.numel())
+    if n_rest == 0:  # all isotropic: no gathers
+        return disk_lookup(tabs, dist, tab_row.view(-1, 1))
+    if n_rest < P:
+        iso_i = iso.nonzero(as_tuple=True)[0]
         out[iso_i] = disk_lookup(tabs, dist[iso_i], tab_row[iso_i].view(-1, 1))
-    if rest.numel() == 0:
-        return out
-    m_r, d_r = m[rest], dist[rest]
-    mg = CLIP_SIGMAS * lam[rest, 0].sqrt().view(-1, 1)
-    open_ = (d_r - R <= mg) & (R - d_r <= mg) & ~_disk_negligible(m_r, d_r, S[rest], lam[rest], R)
-    sub = m_r.new_zeros(m_r.shape[:2])
-    sub = torch.where(R - d_r > mg, torch.ones_like(sub), sub)
+    take = (lambda x: x) if n_rest == P else (lambda x: x[rest])  # the non-isotropic pairs
+    m_r, d_r, S_r, lam_r, c_r, s_r, row_r = (take(x) for x in (m, dist, S, lam, c, s, tab_row))
+    mg = CLIP_SIGMAS * lam_r[:, 0].sqrt().view(-1, 1)
+    open_ = (d_r - R <= mg) & (R - d_r <= mg) & ~_disk_negligible(m_r, d_r, S_r, lam_r, R)
+    sub = torch.where(R - d_r > mg, torch.ones_like(d_r), torch.zeros_like(d_r))
     nl = n_line[rest]
     if bool((nl > 0).any()):
-        major = (lam[rest, 0] - lam[rest, 1]).clamp(min=0.0).sqrt()
+        major = (lam_r[:, 0] - lam_r[:, 1]).clamp(min=0.0).sqrt()
         for n in LINE_LADDER:
             mask = open_ & (nl == n).view(-1, 1)
-            _gathered(sub, mask, lambda pp, kk, n=n: _disk_line(m_r[pp, kk], c[rest][pp], s[rest][pp], major[pp], n, tabs,
-                                                               tab_row[rest][pp]), 3 * n)
+            _gathered(sub, mask, lambda pp, kk, n=n: _disk_line(m_r[pp, kk], c_r[pp], s_r[pp], major[pp], n, tabs, row_r[pp]),
+                      3 * n)
     quad = open_ & (nl == 0).view(-1, 1)
-    _gathered(sub, quad, lambda pp, kk: _quad_1d(m_r[pp, kk].unsqueeze(1), S[rest][pp], "disk", 0.0, R, fcs[rest][pp],
-                                                fsn[rest][pp], nodes)[:, 0], nodes * 3)
+    if bool(quad.any()):
+        fcs_r, fsn_r = take(fcs), take(fsn)
+        _gathered(sub, quad, lambda pp, kk: _quad_1d(m_r[pp, kk].unsqueeze(1), S_r[pp], "disk", 0.0, R, fcs_r[pp], fsn_r[pp],
+                                                    nodes)[:, 0], nodes * 3)
+    if n_rest == P:
+        return sub
     out[rest] = sub
     return out
 
 
 NEGLIGIBLE = 1e-7  # a triple whose probability is bounded below this is 0
+_NEG_Z = 5.199337582192817  # Phi(-_NEG_Z) = NEGLIGIBLE
 LINE_TOL = 1e-5  # the Gauss-Hermite line's error bound per pair (2 e_n(h) of the step model)
 LINE_LADDER = (4, 6, 8, 10, 12)
 
@@ -402,14 +409,16 @@ LINE_LADDER = (4, 6, 8, 10, 12)
 def _disk_negligible(m, dist, S, lam, R):
     """(P, K) bools: P(z in disk) < NEGLIGIBLE by an upper bound, z ~ N(m, S), dist = |m|:
     the disk lies in the half-plane n.z <= R (n = m / |m|), and n.z ~ N(|m|, n^T S n),
-    so P <= Phi((R - |m|) / sd_n). Pairs with a degenerate S (minor std < 1e-5) are left
-    to the other branches."""
-    dist = dist.clamp(min=1e-12)
-    n0, n1 = m[..., 0] / dist, m[..., 1] / dist
+    so P <= Phi((R - |m|) / sd_n) < NEGLIGIBLE where |m| - R > _NEG_Z sd_n, sd_n^2 =
+    m^T S m / |m|^2 (floored at 1e-10), tested squared and times |m|^2 (no division, no
+    erfc). Pairs with a degenerate S (minor std < 1e-5) are left to the other branches."""
+    x, y = m[..., 0], m[..., 1]
     a, b, d = S[:, 0, 0].view(-1, 1), (0.5 * (S[:, 0, 1] + S[:, 1, 0])).view(-1, 1), S[:, 1, 1].view(-1, 1)
-    sd_n = (n0 * n0 * a + 2 * n0 * n1 * b + n1 * n1 * d).clamp(min=SD_FLOOR**2).sqrt()
-    half = 0.5 * torch.erfc((dist - R) / (sd_n * math.sqrt(2.0)))
-    return (half < NEGLIGIBLE) & (lam[:, 1] >= SD_FLOOR**2).view(-1, 1)
+    msm = x * x * a + 2.0 * x * y * b + y * y * d  # m^T S m = sd_n^2 |m|^2
+    d2 = dist * dist
+    gap = dist - R
+    far = (gap > 0) & (gap * gap * d2 > _NEG_Z**2 * torch.maximum(msm, SD_FLOOR**2 * d2))
+    return far & (lam[:, 1] >= SD_FLOOR**2).view(-1, 1)
 
 
 @lru_cache(maxsize=1)
@@ -464,7 +473,7 @@ def _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes) -> torch
     K, T, _ = positions.shape
     N = int(mean.shape[0])
     t_idx, o_idx = rel.nonzero(as_tuple=True)
-    m = mean[o_idx, t_idx].unsqueeze(1) - positions[:, t_idx].transpose(0, 1)  # (P, K, 2)
+    m = mean[o_idx, t_idx].unsqueeze(1) - positions.transpose(0, 1).contiguous()[t_idx]  # (P, K, 2), contiguous
     probs = _pairwise(m, S[o_idx, t_idx], region, L, R, fcs[t_idx], fsn[t_idx], nodes)
     out = positions.new_zeros(T, N, K)  # unique (t, o) pairs: deterministic on any device
     out[t_idx, o_idx] = probs.clamp(0.0, 1.0)
