@@ -155,7 +155,7 @@ def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, nodes: int = 20,
     return disk_lookup(disk_tables(s_u, R, nodes, n_tab), a, inv)
 
 
-_TABLE_GL = 4  # Gauss-Legendre nodes per table interval for the integral of f'
+_TABLE_GL = 3  # Gauss-Legendre nodes per table interval for the integral of f'
 
 
 def _disk_slope(a, s2, R):
@@ -170,7 +170,8 @@ def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_
     polynomial of each interval: the derivative at the nodes in closed form
     (``_disk_slope``), the values f(a_j) = -int_{a_j}^{R + 6 s} f' (f(R + 6 s) < Phi(-6)
     < 1e-9 taken as 0), each interval's piece by _TABLE_GL-point Gauss-Legendre (an
-    8th-order rule on a smooth integrand over 0.09 s: < 1e-12). Cubic Hermite errs by <=
+    rule exact to degree 5, on a smooth integrand over 0.09 s; the tables are within
+    1.2e-7 of scipy's ncx2 CDF on stds 5 mm-1.2 m, R = 0.8). Cubic Hermite errs by <=
     max|f^(4)| D^4 / 384, D = 12 s / (n_tab - 1), i.e. < 3e-7 for n_tab = 128; outside the
     range f is 1 or 0 to < 1e-8. ``nodes`` is kept for the signature (the values no
     longer come from the radial quadrature). The tables depend on the stds alone: a
@@ -296,20 +297,22 @@ def _quad_1d(m: torch.Tensor, S: torch.Tensor, region: str, L: float, R: float, 
     return p.clamp(0.0, 1.0)
 
 
-def _pairwise(m, S, region, L, R, fcs, fsn, nodes):
+def _pairwise(m, S, region, L, R, fcs, fsn, nodes, tables=None):
     """Per-pair probabilities for m (P, K, 2), S (P, 2, 2) -> (P, K).
 
     Closed form where it is exact (square with S diagonal in the footprint frame);
     triples whose mean is more than 6 (largest) stds outside / inside the region are
     0 / 1 (error < 1e-8); the rest go through the radial ncx2 table (disk, isotropic S),
     the Gauss-Hermite line over that table (disk, elongated S, ``_disk_line``) or the
-    1-D reduction (general S), gathered so the quadrature only runs where it matters."""
+    1-D reduction (general S), gathered so the quadrature only runs where it matters.
+    tables: (DiskTables, rows (P,)) built by the caller for these pairs with
+    ``_disk_pair_tables`` (disk only), or None (built here)."""
     P, K, _ = m.shape
     out = m.new_zeros(P, K)
     if P == 0:
         return out
     if region == "disk":
-        return _pairwise_disk(m, S, R, fcs, fsn, nodes)
+        return _pairwise_disk(m, S, R, fcs, fsn, nodes, tables)
     lam, _, _ = principal_frame(S)
     margin = CLIP_SIGMAS * lam[:, 0].sqrt().view(-1, 1)
     c, s = fcs, fsn
@@ -330,22 +333,50 @@ def _pairwise(m, S, region, L, R, fcs, fsn, nodes):
     deep = d_in > margin
     open_ = ~closed.view(-1, 1) & ~far & ~deep  # (P, K) triples needing quadrature
     out = torch.where(~closed.view(-1, 1) & deep, torch.ones_like(out), out)
-    _gathered(out, open_, lambda pp, kk: _quad_1d(m[pp, kk].unsqueeze(1), S[pp], region, L, R, fcs[pp], fsn[pp], nodes)[:, 0],
-              nodes * 3)
+    m_flat = m.reshape(-1, 2)
+    _gathered(out, *open_.nonzero(as_tuple=True), lambda pp, flat: _quad_1d(m_flat.index_select(0, flat).unsqueeze(1), S[pp], region, L, R,
+                                                                          fcs[pp], fsn[pp], nodes)[:, 0], nodes * 3)
     return out
 
 
-def _gathered(out, mask, fn, width):
-    """out[mask] = fn(pair index, rollout index) over the True entries of mask (P, K), in
-    chunks of about _CHUNK_ELEMS / width entries."""
-    pi, ki = mask.nonzero(as_tuple=True)
+def _gathered(out, pi, ki, fn, width):
+    """out[pi, ki] = fn(pi, flat index pi * K + ki) for the distinct entries (pi, ki) of
+    out (P, K) (contiguous), in chunks of about _CHUNK_ELEMS / width entries."""
+    K = out.shape[1]
     per = max(1, _CHUNK_ELEMS // width)
+    dst = out.view(-1)
     for i in range(0, int(pi.numel()), per):
-        pp, kk = pi[i : i + per], ki[i : i + per]
-        out[pp, kk] = fn(pp, kk)
+        pp = pi[i : i + per]
+        flat = pp * K + ki[i : i + per]
+        dst.index_copy_(0, flat, fn(pp, flat))
 
 
-def _pairwise_disk(m, S, R, fcs, fsn, nodes):
+def _disk_pair_tables(S, R, nodes, lam=None):
+    """The disk rules' per-pair data for covariances S (P, 2, 2): lam (P, 2), the
+    isotropic mask (P,), the line order (P,) (0: none, ``_line_order``) and the
+    isotropic-disk tables, one per distinct std of the pairs that read one: S's mean
+    variance (isotropic S) or its minor one (line) -> (lam, iso, n_line, (tables, rows
+    (P,), -1 where none is read))."""
+    if lam is None:
+        lam = principal_frame(S)[0]
+    P = lam.shape[0]
+    iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14  # (P,)
+    rest = (~iso).nonzero(as_tuple=True)[0]
+    n_line = torch.zeros(P, dtype=torch.long, device=lam.device)
+    if rest.numel():
+        n_line[rest] = _line_order(lam[rest])
+    reads = iso | (n_line > 0)
+    tab_row = torch.full((P,), -1, dtype=torch.long, device=lam.device)
+    tabs = None
+    if bool(reads.any()):
+        s_pair = torch.where(iso, 0.5 * (lam[:, 0] + lam[:, 1]), lam[:, 1]).clamp(min=0.0).sqrt()
+        s_u, inv = torch.unique(s_pair[reads].to(torch.float64), return_inverse=True)  # sorted: deterministic
+        tab_row[reads] = inv
+        tabs = disk_tables(s_u, R, nodes)
+    return lam, iso, n_line, (tabs, tab_row)
+
+
+def _pairwise_disk(m, S, R, fcs, fsn, nodes, tables=None):
     """``_pairwise`` for the disk. Isotropic S: the table at |m| for every rollout of the
     pair at once (dense; beyond the table's 6 stds it reads 0 exactly outside and 1 to
     < 1e-8 inside, the far / deep rule). Elongated S where the Gauss-Hermite line meets LINE_TOL
@@ -356,21 +387,15 @@ def _pairwise_disk(m, S, R, fcs, fsn, nodes):
     out = m.new_zeros(P, K)
     lam, c, s = principal_frame(S)
     dist = _hypot(m)  # (P, K)
-    iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14  # (P,)
+    if tables is None:  # built once per call, read by every rollout
+        _, iso, n_line, tables = _disk_pair_tables(S, R, nodes, lam)
+    else:
+        iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14
+        n_line = torch.zeros(P, dtype=torch.long, device=m.device)
+        if bool((~iso).any()):
+            n_line[~iso] = _line_order(lam[~iso])
+    tabs, tab_row = tables
     rest = (~iso).nonzero(as_tuple=True)[0]
-    n_line = torch.zeros(P, dtype=torch.long, device=m.device)
-    if rest.numel():
-        n_line[rest] = _line_order(lam[rest])
-    # one isotropic-disk table per distinct std of the pairs that read one (built once,
-    # read by every rollout): S's mean variance (isotropic S) or its minor one (line)
-    reads = iso | (n_line > 0)
-    tab_row = torch.full((P,), -1, dtype=torch.long, device=m.device)
-    tabs = None
-    if bool(reads.any()):
-        s_pair = torch.where(iso, 0.5 * (lam[:, 0] + lam[:, 1]), lam[:, 1]).clamp(min=0.0).sqrt()
-        s_u, inv = torch.unique(s_pair[reads].to(torch.float64), return_inverse=True)  # sorted: deterministic
-        tab_row[reads] = inv
-        tabs = disk_tables(s_u, R, nodes)
     n_rest = int(rest.numel())
     if n_rest == 0:  # all isotropic: no gathers
         return disk_lookup(tabs, dist, tab_row.view(-1, 1))
@@ -383,17 +408,21 @@ def _pairwise_disk(m, S, R, fcs, fsn, nodes):
     open_ = (d_r - R <= mg) & (R - d_r <= mg) & ~_disk_negligible(m_r, d_r, S_r, lam_r, R)
     sub = torch.where(R - d_r > mg, torch.ones_like(d_r), torch.zeros_like(d_r))
     nl = n_line[rest]
+    m_flat = m_r.reshape(-1, 2)
+    pi, ki = open_.nonzero(as_tuple=True)
+    n_t = nl[pi]  # the line order of each open triple (0: the 1-D reduction)
     if bool((nl > 0).any()):
         major = (lam_r[:, 0] - lam_r[:, 1]).clamp(min=0.0).sqrt()
         for n in LINE_LADDER:
-            mask = open_ & (nl == n).view(-1, 1)
-            _gathered(sub, mask, lambda pp, kk, n=n: _disk_line(m_r[pp, kk], c_r[pp], s_r[pp], major[pp], n, tabs, row_r[pp]),
-                      3 * n)
-    quad = open_ & (nl == 0).view(-1, 1)
-    if bool(quad.any()):
+            sel = (n_t == n).nonzero(as_tuple=True)[0]
+            if sel.numel():
+                _gathered(sub, pi[sel], ki[sel], lambda pp, flat, n=n: _disk_line(m_flat.index_select(0, flat), c_r[pp], s_r[pp],
+                                                                                major[pp], n, tabs, row_r[pp]), 3 * n)
+    sel = (n_t == 0).nonzero(as_tuple=True)[0]
+    if sel.numel():
         fcs_r, fsn_r = take(fcs), take(fsn)
-        _gathered(sub, quad, lambda pp, kk: _quad_1d(m_r[pp, kk].unsqueeze(1), S_r[pp], "disk", 0.0, R, fcs_r[pp], fsn_r[pp],
-                                                    nodes)[:, 0], nodes * 3)
+        _gathered(sub, pi[sel], ki[sel], lambda pp, flat: _quad_1d(m_flat.index_select(0, flat).unsqueeze(1), S_r[pp], "disk", 0.0, R,
+                                                                  fcs_r[pp], fsn_r[pp], nodes)[:, 0], nodes * 3)
     if n_rest == P:
         return sub
     out[rest] = sub
@@ -542,16 +571,23 @@ def _union_at(en, ce, u, mean, cov, geo, only=None):
     """g = 1 - prod_o (1 - P_o(p)) at whitened robot offsets u (C, Q, 2) of the entries ce
     (C,), P_o under Sigma_o alone; only (C, M) restricts the pedestrians evaluated (the
     others count as P_o = 0) -> (C, Q)."""
-    region, L, R, fcs, fsn, nodes = geo
+    region, L, R, fcs, fsn, nodes = geo[:6]
     a, b = en.sd[ce, 0:1] * u[..., 0], en.sd[ce, 1:2] * u[..., 1]  # along Sigma_p's axes
     c, s = en.c[ce].view(-1, 1), en.s[ce].view(-1, 1)
     p = en.p_hat[ce].unsqueeze(1) + torch.stack((c * a - s * b, s * a + c * b), -1)  # (C, Q, 2)
     ci, mi = (en.ped_ok[ce] if only is None else only).nonzero(as_tuple=True)
     o, t = en.ped_o[ce[ci], mi], en.t[ce[ci]]
-    pr = _pairwise(mean[o, t].unsqueeze(1) - p[ci], cov[o, t], region, L, R, fcs[t], fsn[t], nodes)  # (Rw, Q)
-    logs = p.new_zeros(ce.shape[0], en.ped_o.shape[1], u.shape[1])  # a scatter, then a sum: deterministic on any device
-    logs[ci, mi] = torch.log1p(pr.clamp_(0.0, 1.0).neg_())
-    return joint_from_log(logs.sum(1))
+    T = mean.shape[1]
+    ot = o * T + t  # flat (pedestrian, step) index
+    m = mean.reshape(-1, 2).index_select(0, ot).unsqueeze(1) - p.index_select(0, ci)
+    tables = None
+    if len(geo) > 6 and geo[6] is not None:  # the pedestrians' tables, shared by every call of this stage
+        tabs, ot_row = geo[6]
+        tables = (tabs, ot_row[ot])
+    pr = _pairwise(m, cov.reshape(-1, 2, 2).index_select(0, ot), region, L, R, fcs[t], fsn[t], nodes, tables)  # (Rw, Q)
+    logs = p.new_zeros(en.ped_o.shape[1], ce.shape[0], u.shape[1])  # a scatter, then a sum: deterministic on any device
+    logs[mi, ci] = torch.log1p(pr.clamp_(0.0, 1.0).neg_())
+    return joint_from_log(logs.sum(0))
 
 
 def _gh_expectation(en, ce, n, mean, cov, geo):
@@ -680,14 +716,25 @@ def _robot_expectation(tol, en, ped_sd, mean, cov, geo, stats):
     return out.clamp(0.0, 1.0)
 
 
+_SKIP_SHARE = 0.5  # entries whose coupling is bounded by this share of exact_tolerance keep the product
+
+
 def _conditioned(cfg, positions, mean, cov, ped_sd, probs, lam_p, fcs, fsn, geo, stats):
     """E_p[1 - prod_o (1 - P_o(p))] over N(p_hat, Sigma_p) for the (t, k) entries where
     >= 2 pedestrians have P_o > exact_couple_tol (probs (T, N, K) under S) and Sigma_p > 0
     (``_robot_expectation``); the pedestrians below the tolerance enter as independent
     factors (1 - P_o), an error of at most their P_o times the coupling; entries with < 2
-    pedestrians above it keep the independent product. -> (t_e, k_e, P_e) or None."""
+    pedestrians above it, or whose coupling is provably below _SKIP_SHARE x
+    exact_tolerance (sum - max of their P_o), keep the independent product.
+    -> (t_e, k_e, P_e) or None."""
     sig = probs > float(cfg.exact_couple_tol)  # (T, N, K)
-    multi = (sig.sum(dim=1) >= 2) & (lam_p[:, 0] >= SD_FLOOR**2).view(-1, 1)  # (T, K)
+    # both the conditioned joint of the pedestrians above the tolerance and their
+    # independent product lie in [max_o P_o, sum_o P_o] (E_p[g] >= E_p[P_o] and <= the
+    # sum), so where sum - max <= _SKIP_SHARE * exact_tolerance the product is within that
+    # of the conditioned value and is kept (no integration). Taken over all pedestrians:
+    # the max is one above the tolerance, so this slack is >= theirs (a safe test)
+    slack = probs.sum(dim=1) - probs.amax(dim=1)  # (T, K)
+    multi = (sig.sum(dim=1) >= 2) & (slack > _SKIP_SHARE * float(cfg.exact_tolerance)) & (lam_p[:, 0] >= SD_FLOOR**2).view(-1, 1)
     t_e, k_e = multi.nonzero(as_tuple=True)
     E = int(t_e.numel())
     if E == 0:
@@ -701,6 +748,13 @@ def _conditioned(cfg, positions, mean, cov, ped_sd, probs, lam_p, fcs, fsn, geo,
     ped_o[e_i, rank[e_i, o_i]] = o_i
     ped_ok[e_i, rank[e_i, o_i]] = True
     en = _Entries(positions[k_e, t_e], lam_p.sqrt()[t_e], fcs[t_e], fsn[t_e], t_e, ped_o, ped_ok)
+    if geo[0] == "disk":  # one set of tables for the (pedestrian, step) pairs of every entry, Sigma_o alone
+        T = mean.shape[1]
+        ot_u = torch.unique(ped_o[ped_ok] * T + t_e.view(-1, 1).expand_as(ped_o)[ped_ok])
+        _, _, _, (tabs, rows) = _disk_pair_tables(cov.reshape(-1, 2, 2).index_select(0, ot_u), geo[2], geo[5])
+        ot_row = torch.full((mean.shape[0] * T,), -1, dtype=torch.long, device=positions.device)
+        ot_row[ot_u] = rows
+        geo = (*geo[:6], (tabs, ot_row))
     p_cond = _robot_expectation(float(cfg.exact_tolerance), en, ped_sd, mean, cov, geo, stats)
     weak = torch.where(sig_e, torch.zeros_like(sig_e, dtype=probs.dtype), probs[t_e, :, k_e])  # (E, N) below tol
     log_weak = torch.log1p(-weak).sum(dim=1)
