@@ -209,8 +209,10 @@ def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch
     1[a <= R]. Beyond the table's range the end values hold (1 - 1e-9 or exactly 0)."""
     tb = tables.to(a.dtype)
     n_int = tb.n_tab - 1
-    u = ((a - tb.lo[row]) * tb.inv_step[row]).clamp_(0.0, float(n_int))
-    j = u.floor().clamp_(max=n_int - 1.0)
+    # u = (a - lo) / step in [0, n_int); the top is held just below n_int so floor(u) <= n_int - 1
+    # (there f is < 1e-9 and flat: the shift changes it by < 1e-12)
+    u = ((a - tb.lo[row]) * tb.inv_step[row]).clamp_(0.0, n_int * (1.0 - 1e-5))
+    j = u.floor()
     t = u.sub_(j)
     idx = j.add_((row * n_int).to(a.dtype)).reshape(-1).long()  # flat interval index (exact in float32 below 2^24)
     c0, c1, c2, c3 = (tb.coef[i].index_select(0, idx).view(t.shape) for i in range(4))
