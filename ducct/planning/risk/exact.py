@@ -20,10 +20,14 @@ S = Sigma_o + Sigma_p. The collision probability of pedestrian o is P_o = P(z in
   radial integral int_0^R (rho/s^2) exp(-(rho-a)^2/2s^2) i0e(a rho/s^2) d rho (a = |m|)
   by Gauss-Legendre on [a - 6s, a + 6s] cap [0, R] (smooth integrand; i0e is the
   exponentially scaled Bessel function, so nothing overflows). The model reads it from a
-  per-std table with cubic Hermite interpolation (``ncx2_disk_table``, error < 3e-7):
-  the K x Gauss-Hermite queries of one (pedestrian, step) pair share s. General S: the same 1-D
+  per-std table with cubic Hermite interpolation (``ncx2_disk_table``, error < 3e-7),
+  built once per call for the distinct stds of its pairs and read by every rollout.
+  General S = lam_minor I + (lam_major - lam_minor) e1 e1^T: the same table at
+  lam_minor along an n-point Gauss-Hermite line in e1 (``_disk_line``), n the smallest
+  order whose step-model bound is <= 1e-5 per pair; where none fits, the same 1-D
   reduction as the square with the chord +-sqrt(R^2 - w_a^2), substituted
-  w_a = R sin(phi) so the square-root end points become smooth.
+  w_a = R sin(phi) so the square-root end points become smooth. Triples whose
+  probability is bounded below 1e-7 (half-plane bound, ``_disk_negligible``) are 0.
 
 Zero / degenerate covariances (std < 1e-5 m) become indicators (interval_prob), never
 NaN. Joint: given the robot position p the pedestrians' collision events are
@@ -60,7 +64,9 @@ against a float64 brute force (1e6 draws per scene, docs/results/risk-exact-erro
 the largest |error| is 0.0019 (mean 0.0002), where the old fixed 4 x 4 rule reached
 0.27 (mean 0.018-0.050 on the class); tests/planning/test_risk_exact_class.py checks
 the class with hypothesis. Only the (k, t) entries with >= 2 pedestrians above
-``exact_couple_tol`` are conditioned; the rollout-independent parts (the pedestrians'
+``exact_couple_tol``, and whose coupling is not provably below exact_tolerance / 2
+(sum - max of their P_o: the conditioned and the independent value both lie in
+[max P_o, sum P_o]), are conditioned; the rollout-independent parts (the pedestrians'
 eigen-stds and the robot's per step, hence the rule chosen per step and pedestrian set)
 are computed once per call, outside the per-rollout evaluation.
 Cost O(K T N_o) (x nodes for non-diagonal pairs, x n^2 on the conditioned entries);
