@@ -20,10 +20,14 @@ S = Sigma_o + Sigma_p. The collision probability of pedestrian o is P_o = P(z in
   radial integral int_0^R (rho/s^2) exp(-(rho-a)^2/2s^2) i0e(a rho/s^2) d rho (a = |m|)
   by Gauss-Legendre on [a - 6s, a + 6s] cap [0, R] (smooth integrand; i0e is the
   exponentially scaled Bessel function, so nothing overflows). The model reads it from a
-  per-std table with cubic Hermite interpolation (``ncx2_disk_table``, error < 3e-7):
-  the K x Gauss-Hermite queries of one (pedestrian, step) pair share s. General S: the same 1-D
+  per-std table with cubic Hermite interpolation (``ncx2_disk_table``, error < 3e-7),
+  built once per call for the distinct stds of its pairs and read by every rollout.
+  General S = lam_minor I + (lam_major - lam_minor) e1 e1^T: the same table at
+  lam_minor along an n-point Gauss-Hermite line in e1 (``_disk_line``), n the smallest
+  order whose step-model bound is <= 1e-5 per pair; where none fits, the same 1-D
   reduction as the square with the chord +-sqrt(R^2 - w_a^2), substituted
-  w_a = R sin(phi) so the square-root end points become smooth.
+  w_a = R sin(phi) so the square-root end points become smooth. Triples whose
+  probability is bounded below 1e-7 (half-plane bound, ``_disk_negligible``) are 0.
 
 Zero / degenerate covariances (std < 1e-5 m) become indicators (interval_prob), never
 NaN. Joint: given the robot position p the pedestrians' collision events are
@@ -60,7 +64,9 @@ against a float64 brute force (1e6 draws per scene, docs/results/risk-exact-erro
 the largest |error| is 0.0019 (mean 0.0002), where the old fixed 4 x 4 rule reached
 0.27 (mean 0.018-0.050 on the class); tests/planning/test_risk_exact_class.py checks
 the class with hypothesis. Only the (k, t) entries with >= 2 pedestrians above
-``exact_couple_tol`` are conditioned; the rollout-independent parts (the pedestrians'
+``exact_couple_tol``, and whose coupling is not provably below exact_tolerance / 2
+(sum - max of their P_o: the conditioned and the independent value both lie in
+[max P_o, sum P_o]), are conditioned; the rollout-independent parts (the pedestrians'
 eigen-stds and the robot's per step, hence the rule chosen per step and pedestrian set)
 are computed once per call, outside the per-rollout evaluation.
 Cost O(K T N_o) (x nodes for non-diagonal pairs, x n^2 on the conditioned entries);
@@ -71,6 +77,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -122,41 +129,104 @@ def ncx2_cdf_2dof_radial(a: torch.Tensor, s: torch.Tensor, R: float | torch.Tens
 RADIAL_TABLE = 128  # nodes per std of the isotropic-disk table (cubic Hermite error < 3e-7)
 
 
+class DiskTables(NamedTuple):
+    """``disk_tables``: per std s (U,) the range start lo and the inverse node spacing
+    inv_step (U,), the cubic of each of the n_tab - 1 intervals in the local coordinate
+    t in [0, 1], coef (4, U * (n_tab - 1)) = (c0, c1, c2, c3), the radius R, the node
+    count n_tab and whether any std is below SD_FLOOR (those rows read the indicator)."""
+
+    s: torch.Tensor
+    lo: torch.Tensor
+    inv_step: torch.Tensor
+    coef: torch.Tensor
+    R: float
+    n_tab: int
+    has_point: bool
+
+    def to(self, dtype: torch.dtype) -> "DiskTables":
+        """The same tables in dtype (the lookups run in the caller's precision)."""
+        if self.coef.dtype == dtype:
+            return self
+        return self._replace(lo=self.lo.to(dtype), inv_step=self.inv_step.to(dtype), coef=self.coef.to(dtype))
+
+
 def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_TABLE) -> torch.Tensor:
     """``ncx2_cdf_2dof_radial`` for many distances a (M,) that share few stds s (M,).
 
     f_s(a) = P(|z| <= R), z ~ N(m, s^2 I), |m| = a, depends on a alone once s is fixed,
-    and the exact model asks for it at K rollouts x Gauss-Hermite robot nodes per
-    (pedestrian, step) pair. So per distinct s it is tabulated on n_tab uniform nodes of
-    [max(0, R - 6 s), R + 6 s] (float64, the radial quadrature) with its closed-form
-    derivative f'(a) = -(R / s^2) exp(-(a - R)^2 / 2 s^2) i1e(a R / s^2) (d/da of the
-    Marcum Q function), and read by cubic Hermite interpolation: error <= max|f^(4)| D^4 / 384,
-    D = 12 s / (n_tab - 1), i.e. < 3e-7 for n_tab = 128, where the direct form costs 20
-    quadrature nodes x ~40 operations per query. Outside the range f is 1 or 0 to < 1e-8.
-    s < 1e-5 -> the indicator, as the radial form."""
-    out_dt = a.dtype
+    and the exact model asks for it at K rollouts x robot nodes per (pedestrian, step)
+    pair. So per distinct s it is tabulated (``disk_tables``) and read by cubic Hermite
+    interpolation (``disk_lookup``). s < 1e-5 -> the indicator, as the radial form."""
+    s_u, inv = torch.unique(s.to(torch.float64), return_inverse=True)  # sorted: deterministic
+    return disk_lookup(disk_tables(s_u, R, nodes, n_tab), a, inv)
+
+
+_TABLE_GL = 3  # Gauss-Legendre nodes per table interval for the integral of f'
+
+
+def _disk_slope(a, s2, R):
+    """f'(a) = d/da P(|z| <= R), z ~ N(m, s^2 I), |m| = a: -(R / s^2) exp(-(a - R)^2 / 2 s^2)
+    i1e(a R / s^2) (the derivative of the Marcum Q function; i1e keeps it finite)."""
+    return -(R / s2) * torch.exp(-0.5 * (a - R) ** 2 / s2) * torch.special.i1e(a * R / s2)
+
+
+def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_TABLE) -> DiskTables:
+    """Tables of f_s(a) (see ``ncx2_disk_table``) for the stds s (U,), built in float64 on
+    n_tab uniform nodes of [max(0, R - 6 s), R + 6 s] and stored as the cubic Hermite
+    polynomial of each interval: the derivative at the nodes in closed form
+    (``_disk_slope``), the values f(a_j) = -int_{a_j}^{R + 6 s} f' (f(R + 6 s) < Phi(-6)
+    < 1e-9 taken as 0), each interval's piece by _TABLE_GL-point Gauss-Legendre (an
+    rule exact to degree 5, on a smooth integrand over 0.09 s; the tables are within
+    1.2e-7 of scipy's ncx2 CDF on stds 5 mm-1.2 m, R = 0.8). Cubic Hermite errs by <=
+    max|f^(4)| D^4 / 384, D = 12 s / (n_tab - 1), i.e. < 3e-7 for n_tab = 128; outside the
+    range f is 1 or 0 to < 1e-8. ``nodes`` is kept for the signature (the values no
+    longer come from the radial quadrature). The tables depend on the stds alone: a
+    caller builds them once per call for its (pedestrian, step) pairs and reads them for
+    every rollout."""
+    del nodes
     f64 = torch.float64
-    out = (a <= torch.as_tensor(R, dtype=out_dt)).to(f64)  # the indicator in the caller's precision
-    smooth = s >= SD_FLOOR
-    a, s = a.to(f64), s.to(f64)
-    if bool(smooth.any()):
-        a_q = a[smooth]
-        s_u, inv = torch.unique(s[smooth], return_inverse=True)  # sorted: deterministic
-        lo = (R - CLIP_SIGMAS * s_u).clamp(min=0.0)
-        step = (R + CLIP_SIGMAS * s_u - lo) / (n_tab - 1)  # (U,)
-        nodes_a = lo.view(-1, 1) + step.view(-1, 1) * torch.arange(n_tab, dtype=f64, device=a.device)  # (U, n_tab)
-        s2 = s_u.view(-1, 1) ** 2
-        f_tab = ncx2_cdf_2dof_radial(nodes_a, s_u.view(-1, 1).expand_as(nodes_a), R, nodes).reshape(-1)
-        d_tab = (-(R / s2) * torch.exp(-0.5 * (nodes_a - R) ** 2 / s2) * torch.special.i1e(nodes_a * R / s2)).reshape(-1)
-        u = ((a_q - lo[inv]) / step[inv]).clamp(0.0, n_tab - 1.0)
-        j = u.floor().clamp(max=n_tab - 2)
-        t = u - j
-        flat = inv * n_tab + j.long()
-        g0, g1 = d_tab[flat] * step[inv], d_tab[flat + 1] * step[inv]
-        t2, t3 = t * t, t * t * t
-        val = (2 * t3 - 3 * t2 + 1) * f_tab[flat] + (t3 - 2 * t2 + t) * g0 + (3 * t2 - 2 * t3) * f_tab[flat + 1] + (t3 - t2) * g1
-        out[smooth] = val.clamp(0.0, 1.0)
-    return out.to(out_dt)
+    s = s.to(f64)
+    ss = s.clamp(min=SD_FLOOR)
+    lo = (R - CLIP_SIGMAS * ss).clamp(min=0.0)
+    step = (R + CLIP_SIGMAS * ss - lo) / (n_tab - 1)  # (U,)
+    nodes_a = lo.view(-1, 1) + step.view(-1, 1) * torch.arange(n_tab, dtype=f64, device=s.device)  # (U, n_tab)
+    s2 = ss.view(-1, 1) ** 2
+    g = _disk_slope(nodes_a, s2, R) * step.view(-1, 1)
+    x, w = _gl(_TABLE_GL, nodes_a)
+    mid = 0.5 * (nodes_a[:, :-1] + nodes_a[:, 1:])
+    pts = mid.unsqueeze(-1) + (0.5 * step).view(-1, 1, 1) * x  # (U, n_tab - 1, GL)
+    piece = (_disk_slope(pts, s2.unsqueeze(-1), R) * w).sum(-1) * (0.5 * step).view(-1, 1)  # int over each interval
+    tail = torch.flip(torch.cumsum(torch.flip(piece, (1,)), 1), (1,))  # int_{a_j}^{top} f'
+    f = torch.cat((-tail, torch.zeros_like(tail[:, :1])), 1).clamp(0.0, 1.0)
+    f0, f1, g0, g1 = f[:, :-1], f[:, 1:], g[:, :-1], g[:, 1:]
+    coef = torch.stack((f0, g0, 3.0 * (f1 - f0) - 2.0 * g0 - g1, 2.0 * (f0 - f1) + g0 + g1)).reshape(4, -1)
+    return DiskTables(s, lo, 1.0 / step, coef, float(R), int(n_tab), bool((s < SD_FLOOR).any()))
+
+
+def _hypot(m: torch.Tensor) -> torch.Tensor:
+    """|m| over the last axis (size 2), elementwise (faster than a norm reduction)."""
+    x, y = m[..., 0], m[..., 1]
+    return torch.addcmul(x * x, y, y).sqrt_()
+
+
+def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch.Tensor:
+    """f_s(a) for distances a (...) read from rows ``row`` (long, broadcastable to a) of
+    ``disk_tables``, computed in a's dtype; rows with s < 1e-5 give the indicator
+    1[a <= R]. Beyond the table's range the end values hold (1 - 1e-9 or exactly 0)."""
+    tb = tables.to(a.dtype)
+    n_int = tb.n_tab - 1
+    # u = (a - lo) / step in [0, n_int); the top is held just below n_int so floor(u) <= n_int - 1
+    # (there f is < 1e-9 and flat: the shift changes it by < 1e-12)
+    u = ((a - tb.lo[row]) * tb.inv_step[row]).clamp_(0.0, n_int * (1.0 - 1e-5))
+    j = u.floor()
+    t = u.sub_(j)
+    idx = j.add_((row * n_int).to(a.dtype)).reshape(-1).long()  # flat interval index (exact in float32 below 2^24)
+    c0, c1, c2, c3 = (tb.coef[i].index_select(0, idx).view(t.shape) for i in range(4))
+    val = torch.addcmul(c0, torch.addcmul(c1, torch.addcmul(c2, c3, t), t), t).clamp_(0.0, 1.0)
+    if tb.has_point:
+        ind = (a <= torch.as_tensor(tb.R, dtype=a.dtype)).to(a.dtype)
+        val = torch.where(tb.s[row] < SD_FLOOR, ind, val)
+    return val
 
 
 def ncx2_cdf_2dof(x: torch.Tensor, nc: torch.Tensor, nodes: int = 20) -> torch.Tensor:
@@ -235,63 +305,202 @@ def _quad_1d(m: torch.Tensor, S: torch.Tensor, region: str, L: float, R: float, 
     return p.clamp(0.0, 1.0)
 
 
-def _pairwise(m, S, region, L, R, fcs, fsn, nodes):
+def _pairwise(m, S, region, L, R, fcs, fsn, nodes, tables=None):
     """Per-pair probabilities for m (P, K, 2), S (P, 2, 2) -> (P, K).
 
     Closed form where it is exact (square with S diagonal in the footprint frame);
     triples whose mean is more than 6 (largest) stds outside / inside the region are
-    0 / 1 (error < 1e-8); the rest go through the radial ncx2 quadrature (disk,
-    isotropic S) or the 1-D reduction (general S), gathered so the quadrature only
-    runs where it matters."""
+    0 / 1 (error < 1e-8); the rest go through the radial ncx2 table (disk, isotropic S),
+    the Gauss-Hermite line over that table (disk, elongated S, ``_disk_line``) or the
+    1-D reduction (general S), gathered so the quadrature only runs where it matters.
+    tables: (DiskTables, rows (P,)) built by the caller for these pairs with
+    ``_disk_pair_tables`` (disk only), or None (built here)."""
     P, K, _ = m.shape
     out = m.new_zeros(P, K)
     if P == 0:
         return out
+    if region == "disk":
+        return _pairwise_disk(m, S, R, fcs, fsn, nodes, tables)
     lam, _, _ = principal_frame(S)
     margin = CLIP_SIGMAS * lam[:, 0].sqrt().view(-1, 1)
-    if region == "square":
-        c, s = fcs, fsn
-        a, b, d = S[:, 0, 0], 0.5 * (S[:, 0, 1] + S[:, 1, 0]), S[:, 1, 1]
-        s11 = c * c * a + 2 * c * s * b + s * s * d  # S in the footprint frame
-        s22 = s * s * a - 2 * c * s * b + c * c * d
-        s12 = -c * s * a + (c * c - s * s) * b + c * s * d
-        closed = s12.abs() <= 1e-6 * torch.sqrt((s11 * s22).clamp(min=0.0)) + 1e-14  # (P,)
-        m1 = c.view(-1, 1) * m[..., 0] + s.view(-1, 1) * m[..., 1]
-        m2 = -s.view(-1, 1) * m[..., 0] + c.view(-1, 1) * m[..., 1]
-        sd1 = s11.clamp(min=0).sqrt().view(-1, 1)
-        sd2 = s22.clamp(min=0).sqrt().view(-1, 1)
-        prod = interval_prob(-L, L, m1, sd1, SD_FLOOR) * interval_prob(-L, L, m2, sd2, SD_FLOOR)
-        out = torch.where(closed.view(-1, 1), prod, out)
-        d_out = torch.stack(((m1.abs() - L).clamp(min=0), (m2.abs() - L).clamp(min=0)), -1).norm(dim=-1)
-        d_in = L - torch.maximum(m1.abs(), m2.abs())
-    else:
-        closed = torch.zeros(P, dtype=torch.bool, device=m.device)
-        dist = m.norm(dim=-1)
-        d_out, d_in = dist - R, R - dist
+    c, s = fcs, fsn
+    a, b, d = S[:, 0, 0], 0.5 * (S[:, 0, 1] + S[:, 1, 0]), S[:, 1, 1]
+    s11 = c * c * a + 2 * c * s * b + s * s * d  # S in the footprint frame
+    s22 = s * s * a - 2 * c * s * b + c * c * d
+    s12 = -c * s * a + (c * c - s * s) * b + c * s * d
+    closed = s12.abs() <= 1e-6 * torch.sqrt((s11 * s22).clamp(min=0.0)) + 1e-14  # (P,)
+    m1 = c.view(-1, 1) * m[..., 0] + s.view(-1, 1) * m[..., 1]
+    m2 = -s.view(-1, 1) * m[..., 0] + c.view(-1, 1) * m[..., 1]
+    sd1 = s11.clamp(min=0).sqrt().view(-1, 1)
+    sd2 = s22.clamp(min=0).sqrt().view(-1, 1)
+    prod = interval_prob(-L, L, m1, sd1, SD_FLOOR) * interval_prob(-L, L, m2, sd2, SD_FLOOR)
+    out = torch.where(closed.view(-1, 1), prod, out)
+    d_out = torch.stack(((m1.abs() - L).clamp(min=0), (m2.abs() - L).clamp(min=0)), -1).norm(dim=-1)
+    d_in = L - torch.maximum(m1.abs(), m2.abs())
     far = d_out > margin
     deep = d_in > margin
     open_ = ~closed.view(-1, 1) & ~far & ~deep  # (P, K) triples needing quadrature
     out = torch.where(~closed.view(-1, 1) & deep, torch.ones_like(out), out)
-    if region == "disk":
-        iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14
-        groups = (("radial", open_ & iso.view(-1, 1)), ("quad", open_ & ~iso.view(-1, 1)))
-    else:
-        groups = (("quad", open_),)
-    for kind, mask in groups:
-        pi, ki = mask.nonzero(as_tuple=True)
-        n_sel = int(pi.numel())
-        if n_sel == 0:
-            continue
-        per = max(1, _CHUNK_ELEMS // (nodes * 3))
-        for i in range(0, n_sel, per):
-            pp, kk = pi[i : i + per], ki[i : i + per]
-            if kind == "radial":
-                sd = (0.5 * (lam[pp, 0] + lam[pp, 1])).sqrt()
-                val = ncx2_disk_table(m[pp, kk].norm(dim=-1), sd, R, nodes)
-            else:
-                val = _quad_1d(m[pp, kk].unsqueeze(1), S[pp], region, L, R, fcs[pp], fsn[pp], nodes)[:, 0]
-            out[pp, kk] = val
+    m_flat = m.reshape(-1, 2)
+    _gathered(out, *open_.nonzero(as_tuple=True), lambda pp, flat: _quad_1d(m_flat.index_select(0, flat).unsqueeze(1), S[pp], region, L, R,
+                                                                          fcs[pp], fsn[pp], nodes)[:, 0], nodes * 3)
     return out
+
+
+def _gathered(out, pi, ki, fn, width):
+    """out[pi, ki] = fn(pi, flat index pi * K + ki) for the distinct entries (pi, ki) of
+    out (P, K) (contiguous), in chunks of about _CHUNK_ELEMS / width entries."""
+    K = out.shape[1]
+    per = max(1, _CHUNK_ELEMS // width)
+    dst = out.view(-1)
+    for i in range(0, int(pi.numel()), per):
+        pp = pi[i : i + per]
+        flat = pp * K + ki[i : i + per]
+        dst.index_copy_(0, flat, fn(pp, flat))
+
+
+def _disk_pair_tables(S, R, nodes, lam=None):
+    """The disk rules' per-pair data for covariances S (P, 2, 2): lam (P, 2), the
+    isotropic mask (P,), the line order (P,) (0: none, ``_line_order``) and the
+    isotropic-disk tables, one per distinct std of the pairs that read one: S's mean
+    variance (isotropic S) or its minor one (line) -> (lam, iso, n_line, (tables, rows
+    (P,), -1 where none is read))."""
+    if lam is None:
+        lam = principal_frame(S)[0]
+    P = lam.shape[0]
+    iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14  # (P,)
+    rest = (~iso).nonzero(as_tuple=True)[0]
+    n_line = torch.zeros(P, dtype=torch.long, device=lam.device)
+    if rest.numel():
+        n_line[rest] = _line_order(lam[rest])
+    reads = iso | (n_line > 0)
+    tab_row = torch.full((P,), -1, dtype=torch.long, device=lam.device)
+    tabs = None
+    if bool(reads.any()):
+        s_pair = torch.where(iso, 0.5 * (lam[:, 0] + lam[:, 1]), lam[:, 1]).clamp(min=0.0).sqrt()
+        s_u, inv = torch.unique(s_pair[reads].to(torch.float64), return_inverse=True)  # sorted: deterministic
+        tab_row[reads] = inv
+        tabs = disk_tables(s_u, R, nodes)
+    return lam, iso, n_line, (tabs, tab_row)
+
+
+def _pairwise_disk(m, S, R, fcs, fsn, nodes, tables=None):
+    """``_pairwise`` for the disk. Isotropic S: the table at |m| for every rollout of the
+    pair at once (dense; beyond the table's 6 stds it reads 0 exactly outside and 1 to
+    < 1e-8 inside, the far / deep rule). Elongated S where the Gauss-Hermite line meets LINE_TOL
+    (``_line_order``): the line over the table at the minor std, on the triples that are
+    neither far, deep nor bounded below NEGLIGIBLE (``_disk_negligible``). The rest: the
+    1-D reduction on those triples."""
+    P, K, _ = m.shape
+    out = m.new_zeros(P, K)
+    lam, c, s = principal_frame(S)
+    dist = _hypot(m)  # (P, K)
+    if tables is None:  # built once per call, read by every rollout
+        _, iso, n_line, tables = _disk_pair_tables(S, R, nodes, lam)
+    else:
+        iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14
+        n_line = torch.zeros(P, dtype=torch.long, device=m.device)
+        if bool((~iso).any()):
+            n_line[~iso] = _line_order(lam[~iso])
+    tabs, tab_row = tables
+    rest = (~iso).nonzero(as_tuple=True)[0]
+    n_rest = int(rest.numel())
+    if n_rest == 0:  # all isotropic: no gathers
+        return disk_lookup(tabs, dist, tab_row.view(-1, 1))
+    if n_rest < P:
+        iso_i = iso.nonzero(as_tuple=True)[0]
+        out[iso_i] = disk_lookup(tabs, dist[iso_i], tab_row[iso_i].view(-1, 1))
+    take = (lambda x: x) if n_rest == P else (lambda x: x[rest])  # the non-isotropic pairs
+    m_r, d_r, S_r, lam_r, c_r, s_r, row_r = (take(x) for x in (m, dist, S, lam, c, s, tab_row))
+    mg = CLIP_SIGMAS * lam_r[:, 0].sqrt().view(-1, 1)
+    open_ = (d_r - R <= mg) & (R - d_r <= mg) & ~_disk_negligible(m_r, d_r, S_r, lam_r, R)
+    sub = torch.where(R - d_r > mg, torch.ones_like(d_r), torch.zeros_like(d_r))
+    nl = n_line[rest]
+    m_flat = m_r.reshape(-1, 2)
+    pi, ki = open_.nonzero(as_tuple=True)
+    n_t = nl[pi]  # the line order of each open triple (0: the 1-D reduction)
+    if bool((nl > 0).any()):
+        major = (lam_r[:, 0] - lam_r[:, 1]).clamp(min=0.0).sqrt()
+        for n in LINE_LADDER:
+            sel = (n_t == n).nonzero(as_tuple=True)[0]
+            if sel.numel():
+                _gathered(sub, pi[sel], ki[sel], lambda pp, flat, n=n: _disk_line(m_flat.index_select(0, flat), c_r[pp], s_r[pp],
+                                                                                major[pp], n, tabs, row_r[pp]), 3 * n)
+    sel = (n_t == 0).nonzero(as_tuple=True)[0]
+    if sel.numel():
+        fcs_r, fsn_r = take(fcs), take(fsn)
+        _gathered(sub, pi[sel], ki[sel], lambda pp, flat: _quad_1d(m_flat.index_select(0, flat).unsqueeze(1), S_r[pp], "disk", 0.0, R,
+                                                                  fcs_r[pp], fsn_r[pp], nodes)[:, 0], nodes * 3)
+    if n_rest == P:
+        return sub
+    out[rest] = sub
+    return out
+
+
+NEGLIGIBLE = 1e-7  # a triple whose probability is bounded below this is 0
+_NEG_Z = 5.199337582192817  # Phi(-_NEG_Z) = NEGLIGIBLE
+LINE_TOL = 1e-5  # the Gauss-Hermite line's error bound per pair (2 e_n(h) of the step model)
+LINE_LADDER = (4, 6, 8, 10, 12)
+
+
+def _disk_negligible(m, dist, S, lam, R):
+    """(P, K) bools: P(z in disk) < NEGLIGIBLE by an upper bound, z ~ N(m, S), dist = |m|:
+    the disk lies in the half-plane n.z <= R (n = m / |m|), and n.z ~ N(|m|, n^T S n),
+    so P <= Phi((R - |m|) / sd_n) < NEGLIGIBLE where |m| - R > _NEG_Z sd_n, sd_n^2 =
+    m^T S m / |m|^2 (floored at 1e-10), tested squared and times |m|^2 (no division, no
+    erfc). Pairs with a degenerate S (minor std < 1e-5) are left to the other branches."""
+    x, y = m[..., 0], m[..., 1]
+    a, b, d = S[:, 0, 0].view(-1, 1), (0.5 * (S[:, 0, 1] + S[:, 1, 0])).view(-1, 1), S[:, 1, 1].view(-1, 1)
+    msm = x * x * a + 2.0 * x * y * b + y * y * d  # m^T S m = sd_n^2 |m|^2
+    d2 = dist * dist
+    gap = dist - R
+    far = (gap > 0) & (gap * gap * d2 > _NEG_Z**2 * torch.maximum(msm, SD_FLOOR**2 * d2))
+    return far & (lam[:, 1] >= SD_FLOOR**2).view(-1, 1)
+
+
+@lru_cache(maxsize=1)
+def _line_table():
+    h, tab = gh_step_error()
+    cols = [GH_LADDER.index(n) for n in LINE_LADDER]
+    return h, tab[:, cols]
+
+
+def _line_order(lam):
+    """(P,) Gauss-Hermite order of the line rule per pair (0: use the 1-D reduction)."""
+    h_grid, tab = _line_table()
+    s2 = lam[:, 1].clamp(min=0.0)
+    d2 = (lam[:, 0] - lam[:, 1]).clamp(min=1e-30)
+    h = (s2 / d2).sqrt()
+    hg = torch.as_tensor(h_grid, dtype=lam.dtype, device=lam.device)
+    err = torch.as_tensor(tab, dtype=lam.dtype, device=lam.device)
+    row = torch.searchsorted(hg, h.contiguous(), right=True) - 1
+    row = torch.where(h > hg[-1], torch.full_like(row, len(h_grid) - 1), row)
+    fits = (2.0 * err[row.clamp(min=0)] <= LINE_TOL) & (row >= 0).view(-1, 1)
+    ladder = torch.as_tensor(LINE_LADDER, device=lam.device)
+    n = torch.where(fits.any(-1), ladder[fits.to(torch.int8).argmax(-1)], torch.zeros_like(row))
+    return torch.where(s2.sqrt() >= SD_FLOOR, n, torch.zeros_like(n))
+
+
+def _disk_line(m, c, s, major, n, tabs, row):
+    """P(|z| <= R), z ~ N(m, S) for triples m (Q, 2) whose S has the major axis (c, s) (Q,),
+    the major std excess major = sqrt(lam_major - lam_minor) (Q,) and the table row of
+    its minor std row (Q,): z = m + sd_minor w + major xi e1 with w ~ N(0, I), xi ~ N(0, 1)
+    independent, so P = E_xi[f(|m + major xi e1|)], f the isotropic disk probability at
+    sd_minor; xi by the n-point Gauss-Hermite rule."""
+    xi_np, w_np = _gh_line_np(n)
+    xi = torch.as_tensor(xi_np, dtype=m.dtype, device=m.device)
+    wt = torch.as_tensor(w_np, dtype=m.dtype, device=m.device)
+    mu_b = c * m[:, 0] + s * m[:, 1]  # along the major axis
+    mu_a = -s * m[:, 0] + c * m[:, 1]
+    a = torch.sqrt(mu_a.view(-1, 1) ** 2 + (mu_b.view(-1, 1) + major.view(-1, 1) * xi) ** 2)  # (Q, n)
+    return disk_lookup(tabs, a, row.view(-1, 1)) @ wt
+
+
+@lru_cache(maxsize=8)
+def _gh_line_np(n: int):
+    """n-point Gauss-Hermite rule for N(0, 1): nodes, weights (sum 1)."""
+    x, w = np.polynomial.hermite.hermgauss(int(n))
+    return math.sqrt(2.0) * x, w / math.sqrt(math.pi)
 
 
 def _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes) -> torch.Tensor:
@@ -301,7 +510,7 @@ def _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes) -> torch
     K, T, _ = positions.shape
     N = int(mean.shape[0])
     t_idx, o_idx = rel.nonzero(as_tuple=True)
-    m = mean[o_idx, t_idx].unsqueeze(1) - positions[:, t_idx].transpose(0, 1)  # (P, K, 2)
+    m = mean[o_idx, t_idx].unsqueeze(1) - positions.transpose(0, 1).contiguous()[t_idx]  # (P, K, 2), contiguous
     probs = _pairwise(m, S[o_idx, t_idx], region, L, R, fcs[t_idx], fsn[t_idx], nodes)
     out = positions.new_zeros(T, N, K)  # unique (t, o) pairs: deterministic on any device
     out[t_idx, o_idx] = probs.clamp(0.0, 1.0)
@@ -370,16 +579,23 @@ def _union_at(en, ce, u, mean, cov, geo, only=None):
     """g = 1 - prod_o (1 - P_o(p)) at whitened robot offsets u (C, Q, 2) of the entries ce
     (C,), P_o under Sigma_o alone; only (C, M) restricts the pedestrians evaluated (the
     others count as P_o = 0) -> (C, Q)."""
-    region, L, R, fcs, fsn, nodes = geo
+    region, L, R, fcs, fsn, nodes = geo[:6]
     a, b = en.sd[ce, 0:1] * u[..., 0], en.sd[ce, 1:2] * u[..., 1]  # along Sigma_p's axes
     c, s = en.c[ce].view(-1, 1), en.s[ce].view(-1, 1)
     p = en.p_hat[ce].unsqueeze(1) + torch.stack((c * a - s * b, s * a + c * b), -1)  # (C, Q, 2)
     ci, mi = (en.ped_ok[ce] if only is None else only).nonzero(as_tuple=True)
     o, t = en.ped_o[ce[ci], mi], en.t[ce[ci]]
-    pr = _pairwise(mean[o, t].unsqueeze(1) - p[ci], cov[o, t], region, L, R, fcs[t], fsn[t], nodes)  # (Rw, Q)
-    logs = p.new_zeros(ce.shape[0], en.ped_o.shape[1], u.shape[1])
-    logs[ci, mi] = torch.log1p(-pr.clamp(0.0, 1.0))
-    return joint_from_log(logs.sum(1))
+    T = mean.shape[1]
+    ot = o * T + t  # flat (pedestrian, step) index
+    m = mean.reshape(-1, 2).index_select(0, ot).unsqueeze(1) - p.index_select(0, ci)
+    tables = None
+    if len(geo) > 6 and geo[6] is not None:  # the pedestrians' tables, shared by every call of this stage
+        tabs, ot_row = geo[6]
+        tables = (tabs, ot_row[ot])
+    pr = _pairwise(m, cov.reshape(-1, 2, 2).index_select(0, ot), region, L, R, fcs[t], fsn[t], nodes, tables)  # (Rw, Q)
+    logs = p.new_zeros(en.ped_o.shape[1], ce.shape[0], u.shape[1])  # a scatter, then a sum: deterministic on any device
+    logs[mi, ci] = torch.log1p(pr.clamp_(0.0, 1.0).neg_())
+    return joint_from_log(logs.sum(0))
 
 
 def _gh_expectation(en, ce, n, mean, cov, geo):
@@ -508,14 +724,25 @@ def _robot_expectation(tol, en, ped_sd, mean, cov, geo, stats):
     return out.clamp(0.0, 1.0)
 
 
+_SKIP_SHARE = 0.5  # entries whose coupling is bounded by this share of exact_tolerance keep the product
+
+
 def _conditioned(cfg, positions, mean, cov, ped_sd, probs, lam_p, fcs, fsn, geo, stats):
     """E_p[1 - prod_o (1 - P_o(p))] over N(p_hat, Sigma_p) for the (t, k) entries where
     >= 2 pedestrians have P_o > exact_couple_tol (probs (T, N, K) under S) and Sigma_p > 0
     (``_robot_expectation``); the pedestrians below the tolerance enter as independent
     factors (1 - P_o), an error of at most their P_o times the coupling; entries with < 2
-    pedestrians above it keep the independent product. -> (t_e, k_e, P_e) or None."""
+    pedestrians above it, or whose coupling is provably below _SKIP_SHARE x
+    exact_tolerance (sum - max of their P_o), keep the independent product.
+    -> (t_e, k_e, P_e) or None."""
     sig = probs > float(cfg.exact_couple_tol)  # (T, N, K)
-    multi = (sig.sum(dim=1) >= 2) & (lam_p[:, 0] >= SD_FLOOR**2).view(-1, 1)  # (T, K)
+    # both the conditioned joint of the pedestrians above the tolerance and their
+    # independent product lie in [max_o P_o, sum_o P_o] (E_p[g] >= E_p[P_o] and <= the
+    # sum), so where sum - max <= _SKIP_SHARE * exact_tolerance the product is within that
+    # of the conditioned value and is kept (no integration). Taken over all pedestrians:
+    # the max is one above the tolerance, so this slack is >= theirs (a safe test)
+    slack = probs.sum(dim=1) - probs.amax(dim=1)  # (T, K)
+    multi = (sig.sum(dim=1) >= 2) & (slack > _SKIP_SHARE * float(cfg.exact_tolerance)) & (lam_p[:, 0] >= SD_FLOOR**2).view(-1, 1)
     t_e, k_e = multi.nonzero(as_tuple=True)
     E = int(t_e.numel())
     if E == 0:
@@ -529,6 +756,13 @@ def _conditioned(cfg, positions, mean, cov, ped_sd, probs, lam_p, fcs, fsn, geo,
     ped_o[e_i, rank[e_i, o_i]] = o_i
     ped_ok[e_i, rank[e_i, o_i]] = True
     en = _Entries(positions[k_e, t_e], lam_p.sqrt()[t_e], fcs[t_e], fsn[t_e], t_e, ped_o, ped_ok)
+    if geo[0] == "disk":  # one set of tables for the (pedestrian, step) pairs of every entry, Sigma_o alone
+        T = mean.shape[1]
+        ot_u = torch.unique(ped_o[ped_ok] * T + t_e.view(-1, 1).expand_as(ped_o)[ped_ok])
+        _, _, _, (tabs, rows) = _disk_pair_tables(cov.reshape(-1, 2, 2).index_select(0, ot_u), geo[2], geo[5])
+        ot_row = torch.full((mean.shape[0] * T,), -1, dtype=torch.long, device=positions.device)
+        ot_row[ot_u] = rows
+        geo = (*geo[:6], (tabs, ot_row))
     p_cond = _robot_expectation(float(cfg.exact_tolerance), en, ped_sd, mean, cov, geo, stats)
     weak = torch.where(sig_e, torch.zeros_like(sig_e, dtype=probs.dtype), probs[t_e, :, k_e])  # (E, N) below tol
     log_weak = torch.log1p(-weak).sum(dim=1)
