@@ -148,6 +148,56 @@ def check_run_id(run_dir: Path, episode: dict, steps: pd.DataFrame | None, recor
             raise RunFolderError(f"{run_dir}/{name}: belongs to another run (run id {rid}, episode.json has {ref})")
 
 
+# ----------------------------------------------------------------------------- labels
+
+OUR_PACKAGES = ("ducct", "sim", "viewer", "hydra_plugins")  # a _target_ in one of these names a class of ours
+OUR_CONTROLLERS = ("vanilla", "dra", "dra_official", "ducct")  # conf/controller/: the paper's controllers
+
+
+def is_user_target(target) -> bool:
+    """Whether a ``_target_`` value names a class of the user's (not of our packages)."""
+    return isinstance(target, str) and bool(target) and target.split(".")[0] not in OUR_PACKAGES
+
+
+def user_targets(cfg) -> dict[str, str]:
+    """Dotted key -> value of every ``_target_`` in a stored config (a mapping) that names a
+    class not of ours (docs/extending.md): ``{"controller._target_": "my_ext.straight.StraightToGoal"}``;
+    Hydra's own node is skipped."""
+    out: dict[str, str] = {}
+
+    def walk(node, prefix):
+        for k, v in node.items():
+            if isinstance(v, dict):
+                if not (prefix == "" and k == "hydra"):
+                    walk(v, f"{prefix}{k}.")
+            elif k == "_target_" and is_user_target(v):
+                out[prefix + k] = v
+
+    if isinstance(cfg, dict):
+        walk(cfg, "")
+    return out
+
+
+def class_name(target) -> str:
+    """``my_ext.straight.StraightToGoal`` -> ``StraightToGoal``."""
+    return str(target).rsplit(".", 1)[-1]
+
+
+def controller_name(cfg, choice: str | None = None) -> str | None:
+    """The controller's label: Hydra's group choice (``choice``), else ``controller.name``
+    — unless ``controller._target_`` is a user's class and that label names one of ours (a
+    ``controller._target_=...`` override keeps the default group, ``ducct``): then the
+    class's name. A yaml of the user's (``controller=straight``) keeps its own name."""
+    label = choice
+    if label is None and isinstance(cfg, dict):
+        ctrl = cfg.get("controller")
+        label = ctrl.get("name") if isinstance(ctrl, dict) else None
+    target = user_targets(cfg).get("controller._target_")
+    if target is not None and (label is None or str(label) in OUR_CONTROLLERS or not str(label)):
+        return class_name(target)
+    return None if label is None else str(label)
+
+
 # ----------------------------------------------------------------------------- writing
 
 def write_atomic(path: Path, data: bytes | str) -> None:

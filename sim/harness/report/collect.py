@@ -210,12 +210,15 @@ def setup_diff(cfg: dict, reference: dict = PAPER_SETUP) -> str:
     """"key=value (paper: value)" for each reference key the stored config sets to
     something else, joined by "; "; "" when it matches (missing keys not compared). With the
     paper's reference the scenario counts too: a paper scenario's name and its shipped
-    layout (:func:`sim.harness.reference.scenario_diff`)."""
+    layout (:func:`sim.harness.reference.scenario_diff`), and so does every ``_target_``
+    naming a class of the user's (``controller._target_=StraightToGoal (paper: ours)``)."""
     out = []
     if reference is PAPER_SETUP and "scenario" in cfg:
         from sim.harness.reference import scenario_diff
 
         out += [d for d in (scenario_diff(cfg["scenario"]),) if d]
+    if reference is PAPER_SETUP:  # a component of the user's (docs/extending.md) is not the paper's setup either
+        out += [f"{key}={runfolder.class_name(t)} (paper: ours)" for key, t in runfolder.user_targets(cfg).items()]
     for key, ref in reference.items():
         v = get_dotted(cfg, key, _MISSING)
         if v is _MISSING or _same(v, ref):
@@ -234,7 +237,13 @@ def setup_label(diff: str) -> str:
     episode.time_limit_s=8")."""
     if not diff:
         return "paper"
-    return ", ".join(d.split(" (paper:")[0].removeprefix("controller.") for d in diff.split("; "))
+    return ", ".join(_target_label(d.split(" (paper:")[0]).removeprefix("controller.") for d in diff.split("; "))
+
+
+def _target_label(item: str) -> str:
+    """``controller._target_=StraightToGoal`` -> ``controller=StraightToGoal`` (other items as they are)."""
+    key, sep, value = item.partition("=")
+    return f"{key.removesuffix('._target_')}={value}" if sep and key.endswith("._target_") else item
 
 
 def _short(v) -> str:
@@ -292,6 +301,7 @@ def read_run(run_dir: Path, root: Path | None = None) -> tuple[dict, list[tuple[
         if val is None and fallback is not None:
             val = get_dotted(cfg, fallback)
         row[col] = None if val is None else str(val)
+    row["controller"] = runfolder.controller_name(cfg, row["controller"])  # a user's _target_: its class
     name = get_dotted(cfg, "scenario.name")
     if name is not None and str(name) != row["scenario"]:  # a scene named in the config (experiment=smoke's
         row["scenario"] = str(name)  # "smoke" over the c3p3 group, a user's own layout): its own name

@@ -100,6 +100,16 @@ def short_key(col: str) -> str:
 
 
 def item_label(col: str, v) -> str:
+    """``risk.weight=10``; a ``_target_`` key names its class by its last part
+    (``prediction=ConstantVelocityPredictor``, ``critics.centre_line=CentreLine``); where
+    the value is missing: ``default`` for an override not given, ``none`` for a component
+    absent from the config."""
+    key = short_key(col)
+    if key == "_target_" or key.endswith("._target_"):
+        group = key.removesuffix("_target_").removesuffix(".") or "controller"
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            return f"{group}={'default' if col.startswith('ov:') else 'none'}"
+        return f"{group}={str(v).rsplit('.', 1)[-1]}"
     lab = value_label(v)
     return f"{short_key(col)}{lab}" if lab.startswith("#") else f"{short_key(col)}={lab}"
 
