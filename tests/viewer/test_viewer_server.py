@@ -158,6 +158,23 @@ def test_export_is_one_self_contained_html(run_data, tmp_path):
     assert times == sorted(times) and times[-1] > 1.0  # frames are spread over the timeline
 
 
+def test_a_long_run_exports_at_most_150_frames_ending_on_its_last_step():
+    """What keeps an export of a 90-s or longer run under 5 MB (issue 31: 4.1 MB for a
+    110.6-s c6p6 run, docs/screenshots/issue31/README.md): at most EXPORT_MAX_FRAMES recorded
+    cycles, evenly strided, plus the last step."""
+    from viewer.app import EXPORT_MAX_FRAMES, export_frames
+
+    n_steps = 2213  # 110.6 s at 20 Hz, a record every 2nd cycle
+    run = SimpleNamespace(n_steps=n_steps, n_cycles=1107, cycle_step=np.arange(0, n_steps, 2),
+                          t=np.arange(n_steps) * 0.05)
+    steps = export_frames(run)
+    assert EXPORT_MAX_FRAMES == 150 and len(steps) <= EXPORT_MAX_FRAMES + 1
+    assert steps[0] == 0 and steps[-1] == n_steps - 1 and np.all(np.diff(steps) > 0)
+    assert set(np.diff(steps[:-1])) == {16}  # ceil(1107 / 150) = 8 cycles of 2 steps: evenly strided
+    late = export_frames(run, t_start=60.0)
+    assert run.t[late[0]] >= 60.0 and len(late) <= EXPORT_MAX_FRAMES + 1
+
+
 def test_cli_export(synth_run_dir, tmp_path):
     from viewer.cli import main
 
