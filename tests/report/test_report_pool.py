@@ -14,7 +14,7 @@ SHORT = {"world": {"goal": [7.0, 3.0]}, "episode": {"time_limit_s": 8.0}}
 
 def _two_weights(tmp_path):
     """The issue's case: two sweeps of DUCCT c3p3 seeds 0, 1 differing only in controller.risk.weight."""
-    a, b = tmp_path / "w100", tmp_path / "w10"
+    a, b = tmp_path / "a_w100", tmp_path / "b_w10"
     for root, weight, td in ((a, 100.0, 4.0), (b, 10.0, 6.0)):
         for seed in (0, 1):
             make_run(root, seed, "ducct", "c3p3", seed, ep=episode(td=td + seed),
@@ -46,3 +46,16 @@ def test_pool_averages_them_and_says_so(tmp_path, capsys):
     assert "`controller.risk.weight`" in md
     assert main([str(a), str(b), "--pool", "--no-figures", "--out", str(tmp_path / "cli")]) == 0
     assert "4/4" in (tmp_path / "cli" / "baseline.md").read_text()
+
+
+def test_by_sweep_names_the_differing_key_first_and_has_the_calibration_metrics(tmp_path):
+    a, b = _two_weights(tmp_path)
+    rep = build_report([a, b], tmp_path / "by", make_figures=False, by="sweep")
+    t = rep.tables["sweeps"]
+    labels = [c[0] for c in t.columns]
+    for want in ("A: APR [%]", "A: BS [1]", "A: LL [nats]", "B: APR [%]", "B: BS [1]", "B: LL [nats]"):
+        assert want in labels, want
+    assert table_cell(t, ["c3p3", "DUCCT-MPPI"], "B−A: TD [s]").text == "+2.00"  # 6.5 − 4.5, signed
+    md = (tmp_path / "by" / "report.md").read_text()
+    key = md.index("`controller.risk.weight`: 100 (A), 10 (B)")
+    assert key < md.index("differs: controller.risk.weight: 100 (A), 10 (B)") < md.index("| Scenario |")
