@@ -8,8 +8,6 @@ half-valid.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import subprocess
 import sys
@@ -23,12 +21,23 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from sim.harness import runfolder
+from sim.harness.jobconfig import config_hash, register_resolvers
 from sim.harness.runfolder import RUN_FILES  # noqa: F401  (the run folder's files: sim/harness/runfolder.py)
-from sim.harness.schema import register_configs, strip_default_targets, to_config
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
-register_configs()
+# Light on purpose: a sweep's launcher workers import this module to run a job, and a job that
+# finished in an earlier, interrupted sweep is skipped before torch or the ducct components
+# are imported (sim/harness/jobconfig.py). The typed schema (sim/harness/schema.py) is
+# registered where a config is composed: main(), validate_overrides, sweep_size.
+register_resolvers()
+
+
+def register_configs() -> None:
+    """Register the typed schema with Hydra (imports the components; once is enough)."""
+    from sim.harness.schema import register_configs as register
+
+    register()
 
 
 def provenance() -> dict:
@@ -101,18 +110,6 @@ def verbose() -> bool:
     return os.environ.get("DUCCT_VERBOSE", "") == "1"
 
 
-def config_hash(dcfg: DictConfig) -> str:
-    """sha256 of the resolved job config (without hydra's own node, and without the
-    ``_target_`` keys that name our default classes, so runs from before targets resume):
-    what a run's episode.json must carry for a resume to count it as this job's."""
-    from omegaconf import OmegaConf
-
-    cont = OmegaConf.to_container(dcfg, resolve=True)
-    cont.pop("hydra", None)
-    cont = strip_default_targets(cont)
-    return hashlib.sha256(json.dumps(cont, sort_keys=True, default=str).encode()).hexdigest()
-
-
 def completed_summary(out_dir: Path, job_hash: str | None = None) -> dict | None:
     """The episode.json of a finished (success / timeout / aborted: Nav2's FollowPath
     abort, a navigation outcome like the others) run in out_dir whose stored
@@ -155,10 +152,6 @@ def report_sweep_progress(sweep_dir: Path, outcome: str, line: str = "") -> None
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def _task(dcfg: DictConfig) -> bool:
-    from sim.harness.episode import run_episode
-    from sim.harness.process import configure_worker
-    from sim.harness.stack import build_live_hook
-
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
     single = hc.mode is None or hc.mode.name == "RUN"
@@ -175,6 +168,12 @@ def _task(dcfg: DictConfig) -> bool:
     if (out_dir / runfolder.EPISODE).exists():  # never leave the old run's files next to the new ones
         print(f"rerun (stored run is failed or of another config): {out_dir}")
         runfolder.clear(out_dir)
+    # the job runs: only now the platform (torch, the components)
+    from sim.harness.episode import run_episode
+    from sim.harness.process import configure_worker
+    from sim.harness.schema import to_config
+    from sim.harness.stack import build_live_hook
+
     cfg = to_config(dcfg)
     configure_worker(cfg.torch_threads, cfg.keep_freed_memory)
     extra = {**provenance(), "torch_threads": cfg.torch_threads, "seed": cfg.seed, "config_hash": job_hash}
@@ -255,6 +254,9 @@ def validate_overrides(overrides: list[str], config_dirs: tuple[str, ...] = ()) 
     """
     from hydra import compose, initialize_config_dir
 
+    from sim.harness.schema import to_config
+
+    register_configs()
     try:
         parsed = expand_overrides(overrides)
     except Exception as exc:
@@ -365,6 +367,7 @@ def sweep_size(overrides: list[str]) -> int:
     ``hydra.sweeper.params`` combined with the command line (which wins per key)."""
     from hydra import compose, initialize_config_dir
 
+    register_configs()
     cli = dict(expand_overrides(overrides))
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         hcfg = compose(config_name="config", overrides=[o for o in overrides if "," not in o
@@ -424,6 +427,7 @@ def main() -> None:
         if hydra_flags:
             os.environ["DUCCT_SWEEP_TOTAL"] = str(sweep_size(overrides))
             os.environ["DUCCT_SWEEP_START"] = str(time.time())
+    register_configs()  # Hydra composes over the typed schema (--help, --cfg too)
     _task()
 
 

@@ -82,8 +82,9 @@ def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrid
     """Run one episode for ``sim_s`` simulated seconds and time its stages."""
     from sim.harness.app import CONF_DIR
     from sim.harness.episode import Episode
-    from sim.harness.schema import to_config
+    from sim.harness.schema import register_configs, to_config
 
+    register_configs()
     ovs = [f"controller={controller}", f"scenario={scenario}", f"seed={seed}", "log.cycles=false",
            f"episode.time_limit_s={sim_s}", *overrides]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):

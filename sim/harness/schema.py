@@ -24,12 +24,14 @@ a bad ``_target_`` or key is refused before anything is written (docs/design.md)
 from __future__ import annotations
 
 import copy
+import functools
 import inspect
 import typing
 from dataclasses import MISSING, dataclass, field, fields, is_dataclass, make_dataclass
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
+import omegaconf
 from omegaconf import DictConfig, OmegaConf
 
 from ducct import interfaces
@@ -42,14 +44,12 @@ from ducct.estimation.tracking import TrackerConfig
 from ducct.navigation.navigator import NavigatorConfig
 from ducct.planning.controller import ControllerConfig
 from sim.harness.evaluation import EvaluationConfig
+from sim.harness.jobconfig import (BASE_CONFIG, LOCALIZERS, builtin_targets, register_resolvers,  # noqa: F401
+                                   run_dirname, strip_default_targets)
 from sim.harness.validate import check_config
 from sim.world.scenario import ScenarioConfig
 from sim.world.world import WorldConfig
 
-
-# our localizers by kind: their _target_ must match localization.kind (the label reports use)
-LOCALIZERS = {"amcl": "ducct.estimation.localization.AmclLocalizer",
-              "ground_truth": "sim.harness.stack.GroundTruthLocalizer"}
 
 
 @dataclass
@@ -150,13 +150,6 @@ class Config:
         check_config(self)  # every number finite and in range, cross-key checks, memory estimate
 
 
-def _run_dirname(override_dirname: str) -> str:
-    """A sweep job's folder name from its overrides: ``controller=dra,seed=3``.
-    Group paths' slashes become dots so one job is one folder level; the name depends
-    only on the job's overrides, which is what lets an interrupted sweep resume."""
-    return override_dirname.replace("/", ".") or "default"
-
-
 # ----------------------------------------------------------------------------- components
 
 
@@ -249,30 +242,6 @@ def component_cfg(cfg: Config, path: str):
     return node
 
 
-def default_targets() -> dict[str, str]:
-    """Dotted path of every ``_target_`` key of the schema -> its default."""
-    out: dict[str, str] = {}
-
-    def walk(cls, prefix):
-        hints = typing.get_type_hints(cls)
-        for f in fields(cls):
-            if f.name == "_target_":
-                out[prefix + f.name] = f.default
-            elif isinstance(hints[f.name], type) and is_dataclass(hints[f.name]):
-                walk(hints[f.name], f"{prefix}{f.name}.")
-
-    walk(Config, "")
-    return out
-
-
-def builtin_targets() -> dict[str, set[str]]:
-    """Dotted path of every ``_target_`` key -> the classes of ours it may name (the
-    default; for localization, the one of each kind, which kind pins)."""
-    out = {k: {v} for k, v in default_targets().items()}
-    out["localization._target_"] |= set(LOCALIZERS.values())
-    return out
-
-
 def chosen_targets(cfg: Config) -> dict[str, str]:
     """The ``_target_`` values of a Config that name a class not of ours (a run of our
     components has none: its run id and config hash are what they were before targets)."""
@@ -286,23 +255,17 @@ def chosen_targets(cfg: Config) -> dict[str, str]:
     return out
 
 
-def strip_default_targets(cont: dict) -> dict:
-    """A config container without the ``_target_`` keys that name our classes."""
-    cont = copy.deepcopy(cont)
-    for key, ours in builtin_targets().items():
-        *parents, leaf = key.split(".")
-        node = cont
-        for part in parents:
-            node = node.get(part) if isinstance(node, dict) else None
-        if isinstance(node, dict) and node.get(leaf) in ours:
-            del node[leaf]
-    return cont
-
-
 def composition_schema(cls: type = None, prefix: str = ""):
     """The schema Hydra composes over: :class:`Config` with each component group an open
     mapping holding our dataclass's defaults (``_target_`` included), so a user's class
-    can bring its own keys; they are checked in :func:`to_config`."""
+    can bring its own keys; they are checked in :func:`to_config`.
+
+    Its other groups are typed by copies of our dataclasses (:func:`_plain_dataclass`:
+    the same names, fields, types and defaults, no methods), made here: Hydra pickles the
+    ConfigStore and each job's composed config to a launcher's workers, and a copy travels
+    by value, so a worker imports neither torch nor the components to read its job; it
+    imports them only when the job really runs (a resumed sweep skips finished jobs fast;
+    sim/harness/jobconfig.py)."""
     cls = Config if cls is None else cls
     hints = typing.get_type_hints(cls)
     out = []
@@ -315,11 +278,71 @@ def composition_schema(cls: type = None, prefix: str = ""):
         elif any(c.startswith(path + ".") for c in COMPONENTS):
             sub = composition_schema(tp, path + ".")
             out.append((f.name, sub, field(default_factory=sub)))
-        elif f.default_factory is not MISSING:
-            out.append((f.name, tp, field(default_factory=f.default_factory)))
         else:
-            out.append((f.name, tp, field(default=f.default)))
+            out.append(_plain_field(cls, f, tp))
     return make_dataclass(f"{cls.__name__}Composition", out)
+
+
+@functools.cache
+def _plain_dataclass(cls: type) -> type:
+    """A copy of dataclass ``cls`` for the composition schema: its name, fields, types and
+    defaults (nested dataclasses copied too), none of its methods or its module."""
+    hints = typing.get_type_hints(cls)
+    return make_dataclass(cls.__name__, [_plain_field(cls, f, hints[f.name]) for f in fields(cls)])
+
+
+def _plain_field(cls: type, f, tp) -> tuple:
+    """(name, type, field) of the copy. Every field gets a plain default, never a
+    default_factory: dataclasses' MISSING sentinel, which a factory field's ``default`` is,
+    does not survive a pickle, and OmegaConf would take the unpickled one for a default. So
+    a list's default is a tuple, a nested dataclass's is its copy's class (OmegaConf builds
+    its defaults), a required key OmegaConf's "???"."""
+    where = f"{cls.__name__}.{f.name}"
+    ptype = _plain_type(tp, where)
+    if f.default_factory is not MISSING:
+        value = f.default_factory()
+        if is_dataclass(value):
+            if value != type(value)():
+                raise TypeError(f"composition schema: {where}: the default differs from {type(value).__name__}()'s")
+            return f.name, ptype, field(default=_plain_dataclass(type(value)))
+        default = _plain_value(value, where)
+    elif f.default is MISSING:
+        default = omegaconf.MISSING
+    else:
+        default = _plain_value(f.default, where)
+    return f.name, ptype, field(default=default)
+
+
+def _plain_type(tp, where: str):
+    """``tp`` with every dataclass in it replaced by its copy; a type of another module
+    than builtins and typing is refused (a job's config would import that module)."""
+    if isinstance(tp, type) and is_dataclass(tp):
+        return _plain_dataclass(tp)
+    args = typing.get_args(tp)
+    if args:
+        plain = tuple(_plain_type(a, where) for a in args)
+        if plain == args:
+            return tp
+        origin = typing.get_origin(tp)
+        if origin is typing.Union:
+            return typing.Union[plain]
+        generic = {list: typing.List, dict: typing.Dict, tuple: typing.Tuple}.get(origin)
+        if generic is None:
+            raise TypeError(f"composition schema: {where}: cannot copy the type {tp}")
+        return generic[plain if len(plain) > 1 else plain[0]]
+    if tp is Any or tp is type(None) or getattr(tp, "__module__", None) in ("builtins", "typing"):
+        return tp
+    raise TypeError(f"composition schema: {where}: the type {tp} is of module {tp.__module__}, which every "
+                    "sweep job would import to read its config (use a builtin type or a dataclass)")
+
+
+def _plain_value(val, where: str):
+    """A default as an immutable plain value (lists as tuples), for a field's ``default``."""
+    if isinstance(val, (list, tuple)):
+        return tuple(_plain_value(v, where) for v in val)
+    if val is None or isinstance(val, (bool, int, float, str)):
+        return val
+    raise TypeError(f"composition schema: {where}: cannot copy the default {val!r} (plain values and lists only)")
 
 
 def typed_schema(dcfg: DictConfig) -> DictConfig:
@@ -336,9 +359,8 @@ def typed_schema(dcfg: DictConfig) -> DictConfig:
 
 
 def register_configs() -> None:
-    ConfigStore.instance().store(name="base_config", node=composition_schema())
-    if not OmegaConf.has_resolver("ducct_dirname"):
-        OmegaConf.register_new_resolver("ducct_dirname", _run_dirname)
+    ConfigStore.instance().store(name=BASE_CONFIG, node=composition_schema())
+    register_resolvers()
 
 
 def to_config(cfg: DictConfig) -> Config:

@@ -1,9 +1,13 @@
 """ducct-run's console (issue 31 §4): the single run's table has units and keeps the run
-folder on one line; a sweep job is one line; -v is ours (Hydra never sees it)."""
+folder on one line; a sweep job is one line; -v is ours (Hydra never sees it); a resumed
+sweep skips a finished job without importing torch or the components."""
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 from sim.harness import app
@@ -55,3 +59,51 @@ def test_verbose_flag_is_taken_off_before_hydra(monkeypatch):
     app.main()
     assert seen["argv"] == ["ducct-run", "-m", "experiment=smoke"] and os.environ["DUCCT_VERBOSE"] == "1"
     assert app.verbose()
+
+
+LIGHT_WORKER = """
+import pickle, sys
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.singleton import Singleton
+state, cfg, task_cfg, run = pickle.load(open(sys.argv[1], "rb"))  # what a launcher's worker unpickles
+Singleton.set_state(state)
+HydraConfig.instance().set_config(cfg)
+from sim.harness import app
+ok = app._task.__wrapped__(task_cfg)  # the job, as Hydra's run_job calls it
+heavy = sorted(m for m in sys.modules if m == "torch" or m.startswith(("ducct", "sim.harness.schema")))
+print("ok" if ok else "not skipped", "heavy:", ",".join(heavy) or "none")
+"""
+
+
+def test_a_resumed_job_is_skipped_without_importing_torch_or_the_components(tmp_path):
+    """Issue 31 §4: a finished job of a resumed sweep is recognised (its episode.json and
+    config hash) in a worker that never imports torch or the ducct components; they load
+    only for a job that runs. The job's config and Hydra's state travel pickled, as the
+    joblib and submitit launchers send them."""
+    import cloudpickle
+    from hydra import compose, initialize_config_dir
+    from hydra.core.singleton import Singleton
+    from omegaconf import open_dict
+
+    from sim.harness.runfolder import EPISODE
+
+    app.register_configs()
+    run = tmp_path / "controller=vanilla,seed=0"
+    run.mkdir()
+    with initialize_config_dir(config_dir=str(app.CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["controller=vanilla", "localization=ground_truth"],
+                      return_hydra_config=True)
+    with open_dict(cfg):
+        cfg.hydra.runtime.output_dir = str(run)
+    task_cfg = cfg.copy()
+    with open_dict(task_cfg):
+        del task_cfg["hydra"]
+    summary = {"outcome": "success", "success": True, "config_hash": app.config_hash(task_cfg)}
+    (run / EPISODE).write_text(json.dumps(summary))
+    job = tmp_path / "job.pkl"
+    job.write_bytes(cloudpickle.dumps((Singleton.get_state(), cfg, task_cfg, run)))
+    res = subprocess.run([sys.executable, "-c", LIGHT_WORKER, str(job)], capture_output=True, text=True,
+                         timeout=300, env={**os.environ, "DUCCT_SWEEP_TOTAL": ""})
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert f"skip (complete): {run}" in res.stdout  # the stored hash is the job's: the same targets stripped
+    assert res.stdout.strip().endswith("ok heavy: none"), res.stdout

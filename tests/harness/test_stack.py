@@ -65,6 +65,14 @@ def test_config_hash_leaves_out_only_the_targets_of_our_classes():
     assert config_hash(mine) != plain_hash(mine)
 
 
+def test_the_hash_reads_our_default_targets_from_the_composition_schema():
+    from sim.harness.jobconfig import default_targets
+    from sim.harness.schema import COMPONENTS, ViewerConfig
+
+    ours = {f"{path}._target_": comp.default for path, comp in COMPONENTS.items()}
+    assert default_targets() == {**ours, "viewer._target_": ViewerConfig._target_}
+
+
 def test_rollout_subset_strides_evenly_over_the_batch():
     assert runfolder.rollout_subset(10, 4).tolist() == [0, 3, 6, 9]
     assert runfolder.rollout_subset(9, 3).tolist() == [0, 4, 8]
