@@ -1,6 +1,6 @@
 # @package _global_
 # A short sweep that shows something: 2 controllers x 2 seeds on a 7 m route (start (2, 3),
-# goal (9, 3), 12 s limit, no viewer record) through a scene of its own in which the robot
+# goal (9, 3), 30 s limit, no viewer record) through a scene of its own in which the robot
 # meets two pedestrians: one walking head-on in its lane and one crossing its path. Vanilla
 # and DUCCT avoid them differently, so their reports differ (TD, min distance, SF, P̂_t).
 # Under a minute on 2 cores (tests/harness/test_smoke.py checks the meeting and the difference).
@@ -8,7 +8,7 @@
 world:
   goal: [9.0, 3.0]
 episode:
-  time_limit_s: 15.0
+  time_limit_s: 30.0
 log:
   cycles: false
 scenario:

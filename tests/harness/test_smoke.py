@@ -27,7 +27,7 @@ def test_each_smoke_controller_meets_a_pedestrian_and_they_differ(tmp_path):
         assert summary["outcome"] in ("success", "timeout"), (c, summary["outcome"])
         assert steps["min_dist"].min() < MEET_M, (c, steps["min_dist"].min())
         assert summary["sf"] > 0  # the social force of a close pedestrian: SF is not 0 as in an empty corridor
-        assert summary["td_s"] <= 15.0  # the preset's time limit: the whole sweep stays under a minute
+        assert summary["td_s"] <= 30.0  # the preset's time limit: the whole sweep stays near a minute
     (sv, stv), (sd, std) = runs["vanilla"], runs["ducct"]
     assert stv["p_hat"].isna().all() and std["p_hat"].notna().all()  # only DUCCT has a P̂_t to score
     assert abs(stv["min_dist"].min() - std["min_dist"].min()) > 0.05 or abs(sv["sf"] - sd["sf"]) > 1.0

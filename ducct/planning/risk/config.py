@@ -79,7 +79,7 @@ class RiskConfig:
         allowed in the expectation over the robot position that couples the pedestrians
         (a Gauss-Hermite order chosen from the robot and pedestrian stds, or adaptive
         cubature where no order suffices; measured worst case 0.0019 at 0.002 on the
-        issue-30 class, docs/risk-models.md; 1: no conditioning, the independent product
+        class of scenes in docs/risk-models.md; 1: no conditioning, the independent product
         of the pedestrians' probabilities under Sigma_o + Sigma_p).
     exact_couple_tol: a pedestrian enters the conditioned product at (k, t) only if its
         P_o there exceeds this; the others are independent factors (their coupling error
