@@ -73,7 +73,7 @@ def test_users_predictor_is_a_variant_named_by_its_class(tmp_path):
     rep = build_report([root], tmp_path / "out", make_figures=False)
     t = rep.tables["baseline"]
     labels = sorted(r[2].text for r in t.rows)
-    assert labels == ["prediction=ConstantVelocityPredictor", "prediction=default"], labels
+    assert labels == ["prediction=ConstantVelocityPredictor", "prediction=GoalDirectedPredictor"], labels  # by the resolved class
     assert table_cell(t, ["c6p6", "DRA-MPPI", "prediction=ConstantVelocityPredictor"], "TD [s] ↓").text \
         == "55.00 (—)"
 
@@ -106,3 +106,16 @@ def test_viewer_title_names_the_users_class():
     ours = world_info_from_config({"controller": {"name": "dra", "_target_": "ducct.planning.controller.Controller"},
                                    "scenario": {"name": "c6p6"}, "seed": 1})
     assert ours.title == "dra c6p6 seed 1"
+
+
+def test_a_value_set_in_a_users_yaml_is_named_by_its_value_not_default(tmp_path):
+    """docs/extending.md's cv_cli / cv_yaml: one run overrides prediction.sigma_rate on the
+    command line, the other takes it from its own yaml (no override): the variants are named
+    by the resolved values, never "default" for the yaml's."""
+    root = tmp_path / "cv"
+    make_run(root, 0, "dra", "c6p6", 0, ep=episode(td=50.0), overrides=[f"prediction._target_={CV}", "+prediction.sigma_rate=0.5"],
+             config=_with({"prediction": {"_target_": CV, "sigma_rate": 0.5}}))
+    make_run(root, 1, "dra", "c6p6", 0, ep=episode(td=55.0), config=_with({"prediction": {"_target_": CV, "sigma_rate": 0.3}}))
+    rep = build_report([root], tmp_path / "out", make_figures=False)
+    labels = sorted(r[2].text for r in rep.tables["baseline"].rows)
+    assert labels == ["prediction.sigma_rate=0.3", "prediction.sigma_rate=0.5"], labels

@@ -224,7 +224,14 @@ def _candidates(runs: pd.DataFrame, keys: list[str], extra: tuple[str, ...]) -> 
         k = c[3:]
         if k in _NOT_VARIANT or k.startswith("hydra") or k in covered or k in keys or _GROUP_COLUMN.get(k) in keys:
             continue
-        cands.append(c)
+        # name a variant by the resolved value where the config has the key, so a run that set
+        # it in a yaml of its own is not labelled "default" (docs/extending.md's cv_yaml)
+        # (an override whose resolved value is the same in every run names no difference)
+        cfg_col = variants.PREFIX + k
+        if cfg_col in runs.columns:
+            cands.append(cfg_col)
+        elif not any(col.startswith(variants.PREFIX) for col in runs.columns):
+            cands.append(c)  # no config read: the override is all there is
     return cands
 
 
