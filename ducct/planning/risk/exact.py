@@ -82,8 +82,10 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from ducct.planning.kernels import cpu_pass
 from ducct.planning.occupancy import interval_prob, principal_frame
 from ducct.planning.risk.common import box_relevance, joint_from_log, rollout_boxes
+from ducct.planning.risk.exact_passes import disk_lookup_cpu, line_open_cpu, line_sum_cpu
 from ducct.planning.risk.geometry import CollisionGeometry
 
 SD_FLOOR = 1e-5  # [m]
@@ -215,6 +217,13 @@ def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch
     1[a <= R]. Beyond the table's range the end values hold (1 - 1e-9 or exactly 0)."""
     tb = tables.to(a.dtype)
     n_int = tb.n_tab - 1
+    if cpu_pass(a):  # one compiled pass (exact_passes.disk_lookup_cpu), the same float32 operations
+        rows = _pass_rows(a, row)
+        if rows is not None:
+            a2 = a.reshape(rows.shape[0], -1).contiguous()
+            out = torch.empty_like(a2)
+            disk_lookup_cpu(a2.numpy(), rows.numpy(), *_table_args(tb), out.numpy())
+            return out.view(a.shape)
     # u = (a - lo) / step in [0, n_int); the top is held just below n_int so floor(u) <= n_int - 1
     # (there f is < 1e-9 and flat: the shift changes it by < 1e-12)
     u = ((a - tb.lo[row]) * tb.inv_step[row]).clamp_(0.0, n_int * (1.0 - 1e-5))
@@ -222,11 +231,31 @@ def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch
     t = u.sub_(j)
     idx = j.add_((row * n_int).to(a.dtype)).reshape(-1).long()  # flat interval index (exact in float32 below 2^24)
     c0, c1, c2, c3 = (tb.coef[i].index_select(0, idx).view(t.shape) for i in range(4))
-    val = torch.addcmul(c0, torch.addcmul(c1, torch.addcmul(c2, c3, t), t), t).clamp_(0.0, 1.0)
+    val = (c3.mul_(t).add_(c2).mul_(t).add_(c1).mul_(t).add_(c0)).clamp_(0.0, 1.0)  # Horner (no fused multiply-add, as the pass)
     if tb.has_point:
         ind = (a <= torch.as_tensor(tb.R, dtype=a.dtype)).to(a.dtype)
         val = torch.where(tb.s[row] < SD_FLOOR, ind, val)
     return val
+
+
+def _pass_rows(a, row):
+    """row as one table row per row of a.reshape(A, -1) (A,) int64 contiguous, or None
+    where its broadcast is not of that form."""
+    row = torch.as_tensor(row, device=a.device)
+    if row.shape == a.shape:
+        return row.reshape(-1).to(torch.int64).contiguous()
+    if a.dim() >= 1 and row.dim() == a.dim() and row.shape[-1] == 1 and row.shape[:-1] == a.shape[:-1]:
+        return row.reshape(-1).to(torch.int64).contiguous()
+    return None
+
+
+def _table_args(tb: DiskTables):
+    """The float32 tables of tb as a compiled pass reads them: lo, inv_step, coef, the
+    interval count, the clamp's top, the point-mass rows and R."""
+    n_int = tb.n_tab - 1
+    point = (tb.s < SD_FLOOR).numpy() if tb.has_point else np.zeros(tb.s.shape[0], dtype=np.bool_)
+    return (tb.lo.contiguous().numpy(), tb.inv_step.contiguous().numpy(), tb.coef.contiguous().numpy(), n_int,
+            np.float32(n_int * (1.0 - 1e-5)), point, np.float32(tb.R))
 
 
 def ncx2_cdf_2dof(x: torch.Tensor, nc: torch.Tensor, nodes: int = 20) -> torch.Tensor:
@@ -413,9 +442,20 @@ def _pairwise_disk(m, S, R, fcs, fsn, nodes, tables=None):
     take = (lambda x: x) if n_rest == P else (lambda x: x[rest])  # the non-isotropic pairs
     m_r, d_r, S_r, lam_r, c_r, s_r, row_r = (take(x) for x in (m, dist, S, lam, c, s, tab_row))
     mg = CLIP_SIGMAS * lam_r[:, 0].sqrt().view(-1, 1)
+    nl = n_line[rest]
+    if cpu_pass(m_r):  # two compiled passes around one sqrt (exact_passes), the same float32 operations
+        sub, flat0 = _line_cpu(m_r, d_r, S_r, lam_r, mg, c_r, s_r, nl, tabs, row_r, R)
+        if flat0.numel():
+            fcs_r, fsn_r = take(fcs), take(fsn)
+            m_flat = m_r.reshape(-1, 2)
+            _gathered(sub, flat0 // K, flat0 % K, lambda pp, flat: _quad_1d(m_flat.index_select(0, flat).unsqueeze(1), S_r[pp], "disk", 0.0, R,
+                                                                            fcs_r[pp], fsn_r[pp], nodes)[:, 0], nodes * 3)
+        if n_rest == P:
+            return sub
+        out[rest] = sub
+        return out
     open_ = (d_r - R <= mg) & (R - d_r <= mg) & ~_disk_negligible(m_r, d_r, S_r, lam_r, R)
     sub = torch.where(R - d_r > mg, torch.ones_like(d_r), torch.zeros_like(d_r))
-    nl = n_line[rest]
     m_flat = m_r.reshape(-1, 2)
     pi, ki = open_.nonzero(as_tuple=True)
     n_t = nl[pi]  # the line order of each open triple (0: the 1-D reduction)
@@ -492,8 +532,49 @@ def _disk_line(m, c, s, major, n, tabs, row):
     wt = torch.as_tensor(w_np, dtype=m.dtype, device=m.device)
     mu_b = c * m[:, 0] + s * m[:, 1]  # along the major axis
     mu_a = -s * m[:, 0] + c * m[:, 1]
-    a = torch.sqrt(mu_a.view(-1, 1) ** 2 + (mu_b.view(-1, 1) + major.view(-1, 1) * xi) ** 2)  # (Q, n)
-    return disk_lookup(tabs, a, row.view(-1, 1)) @ wt
+    b = mu_b.view(-1, 1) + major.view(-1, 1) * xi
+    a = (mu_a * mu_a).view(-1, 1) + b * b  # (Q, n); the float32 operations of exact_passes.line_open_cpu
+    v = disk_lookup(tabs, a.sqrt_(), row.view(-1, 1))
+    acc = v[:, 0] * wt[0]  # the nodes summed in order (as exact_passes.line_sum_cpu)
+    for j in range(1, n):
+        acc = acc + v[:, j] * wt[j]
+    return acc
+
+
+def _line_cpu(m, dist, S, lam, mg, c, s, order, tabs, row, R):
+    """``_pairwise_disk``'s elongated branch on a CPU in float32: the triple tests and the
+    line rule's node distances in one pass (``line_open_cpu``), their sqrt in torch, the
+    table reads and Gauss-Hermite sums in a second (``line_sum_cpu``); the same float32
+    operations as the torch branch (``_disk_negligible``, ``_disk_line``). -> (sub (P, K)
+    with the line triples and the deep ones (1) filled, the flat indices p K + k of the
+    triples left to the 1-D reduction)."""
+    K = m.shape[1]
+    xi, wt = _gh_line_tables()
+    f32 = lambda x: x.contiguous().numpy()  # noqa: E731
+    sb = 0.5 * (S[:, 0, 1] + S[:, 1, 0])
+    major = (lam[:, 0] - lam[:, 1]).clamp(min=0.0).sqrt()
+    lam_ok = (lam[:, 1] >= SD_FLOOR**2).numpy()
+    sub, flat, q, flat0 = line_open_cpu(f32(m), f32(dist), f32(S[:, 0, 0]), f32(sb), f32(S[:, 1, 1]), lam_ok, f32(mg.view(-1)),
+                                        f32(c), f32(s), f32(major), order.contiguous().numpy(), xi, np.float32(R),
+                                        np.float32(_NEG_Z**2), np.float32(SD_FLOOR**2))
+    sub = torch.from_numpy(sub)
+    if flat.shape[0]:
+        a = torch.from_numpy(q).sqrt_()
+        tb = tabs.to(m.dtype)
+        line_sum_cpu(a.numpy(), flat, order.contiguous().numpy(), wt, f32(row), K, *_table_args(tb), sub.numpy())
+    return sub, torch.from_numpy(flat0)
+
+
+@lru_cache(maxsize=1)
+def _gh_line_tables():
+    """The line rule's nodes and weights per order n (row n, first n entries), float32
+    (13, 12) each, as ``_disk_line`` rounds them."""
+    xi = np.zeros((13, 12), dtype=np.float32)
+    wt = np.zeros((13, 12), dtype=np.float32)
+    for n in LINE_LADDER:
+        x, w = _gh_line_np(n)
+        xi[n, :n], wt[n, :n] = torch.as_tensor(x, dtype=torch.float32).numpy(), torch.as_tensor(w, dtype=torch.float32).numpy()
+    return xi, wt
 
 
 @lru_cache(maxsize=8)
