@@ -44,28 +44,33 @@ def test_disk_lookup_pass_equals_the_torch_ops(monkeypatch):
     assert float(hand[0, 0]) < 1e-9 and abs(float(hand[0, 1]) - (1.0 - math.exp(-8.0))) < 1e-6
 
 
-def _scene(seed, n_peds=9, K=64, T=6):
+def _scene(seed, n_peds=9, K=64, T=6, wide=False):
+    """Pedestrians within 1.6 m (every third isotropic, one point-mass minor std); wide:
+    stds 0.1-0.5 m against a robot of 0.01-0.1 m (the conditioned stage's Gauss-Hermite
+    rules), else 5 mm-0.5 m against 0.01-0.4 m (mostly its adaptive cubature)."""
     rng = np.random.default_rng(seed)
     mean = rng.uniform(-1.6, 1.6, (n_peds, T, 2))
     cov = np.zeros((n_peds, T, 2, 2))
     for o in range(n_peds):
         for t in range(T):
-            major = 10 ** rng.uniform(-2.3, -0.3)
+            major = 10 ** rng.uniform(-1.0 if wide else -2.3, -0.3)
             kind = o % 3
-            minor = major if kind == 0 else major / 10 ** rng.uniform(0.0, 1.7)
+            minor = major if kind == 0 else major / 10 ** rng.uniform(0.0, 0.3 if wide else 1.7)
             cov[o, t] = _cov(major, 0.0 if (o == 4 and t == 0) else minor, rng.uniform(0, math.pi))
     pos = rng.uniform(-0.5, 0.5, (K, T, 2))
-    rc = np.stack([_cov(rng.uniform(0.01, 0.4), rng.uniform(0.0, 0.2), rng.uniform(0, math.pi)) for _ in range(T)])
+    top = 0.1 if wide else 0.4
+    rc = np.stack([_cov(rng.uniform(0.01, top), rng.uniform(0.0, top / 2), rng.uniform(0, math.pi)) for _ in range(T)])
     f = lambda x: torch.tensor(x, dtype=torch.float32)  # noqa: E731
     return f(pos), f(rc), f(mean), f(cov)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_pair_probabilities_pass_equals_the_torch_ops(seed, monkeypatch):
+@pytest.mark.parametrize("seed,wide", [(0, False), (1, False), (2, False), (3, True), (4, True)])
+def test_pair_probabilities_pass_equals_the_torch_ops(seed, wide, monkeypatch):
     """``_pair_probs`` on the disk (elongated S: the triple tests, every line order and the
-    1-D reduction; isotropic S: the table) and the whole model (the conditioned stage
-    reads the tables through the lookup pass) agree bitwise with the torch twins."""
-    pos, rc, mean, cov = _scene(seed)
+    1-D reduction; isotropic S: the table) and the whole model (the conditioned stage's
+    relative means and table reads, Gauss-Hermite and adaptive) agree bitwise with the
+    torch twins."""
+    pos, rc, mean, cov = _scene(seed, wide=wide)
     S = cov + rc.unsqueeze(0)
     lamS = ex.principal_frame(S)[0]
     rel = torch.ones(pos.shape[1], mean.shape[0], dtype=torch.bool)
@@ -73,11 +78,13 @@ def test_pair_probabilities_pass_equals_the_torch_ops(seed, monkeypatch):
     fcs = torch.ones(pos.shape[1])
     fsn = torch.zeros(pos.shape[1])
     orders = ex._line_order(lamS.reshape(-1, 2))
-    assert {0, 4, 6}.issubset(set(orders.tolist())), orders.unique()
+    assert {0, 4, 6}.issubset(set(orders.tolist())) or wide, orders.unique()
     tube = PredictionTube(np.arange(mean.shape[0]), mean[:, 0], mean, cov)
     cfg = RiskConfig(model="exact", region="disk")
-    few = pos[:6].contiguous()  # the whole model on a few rollouts (its adaptive cubature is slow in torch)
-    got = ex._pair_probs(pos, mean, S, rel, "disk", 0.0, R, fcs, fsn, 20), estimate_risk(cfg, few, rc, tube).p
+    few = pos if wide else pos[:6].contiguous()  # the whole model on a few rollouts (its adaptive cubature is slow in torch)
+    got = ex._pair_probs(pos, mean, S, rel, "disk", 0.0, R, fcs, fsn, 20), estimate_risk(cfg, few, rc, tube)
+    assert got[1].info["gh_nodes" if wide else "adaptive"] > 0, got[1].info
+    got = got[0], got[1].p
     _torch_only(monkeypatch)
     want = ex._pair_probs(pos, mean, S, rel, "disk", 0.0, R, fcs, fsn, 20), estimate_risk(cfg, few, rc, tube).p
     assert torch.equal(got[0], want[0])

@@ -85,7 +85,7 @@ import torch
 from ducct.planning.kernels import cpu_pass
 from ducct.planning.occupancy import interval_prob, principal_frame
 from ducct.planning.risk.common import box_relevance, joint_from_log, rollout_boxes
-from ducct.planning.risk.exact_passes import disk_lookup_cpu, line_open_cpu, line_sum_cpu
+from ducct.planning.risk.exact_passes import disk_lookup_cpu, line_open_cpu, line_sum_cpu, sq_norm_cpu, union_rel_cpu
 from ducct.planning.risk.geometry import CollisionGeometry
 
 SD_FLOOR = 1e-5  # [m]
@@ -163,9 +163,6 @@ def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, nodes: int = 20,
     return disk_lookup(disk_tables(s_u, R, nodes, n_tab), a, inv)
 
 
-_TABLE_GL = 3  # Gauss-Legendre nodes per table interval for the integral of f'
-
-
 def _disk_slope(a, s2, R):
     """f'(a) = d/da P(|z| <= R), z ~ N(m, s^2 I), |m| = a: -(R / s^2) exp(-(a - R)^2 / 2 s^2)
     i1e(a R / s^2) (the derivative of the Marcum Q function; i1e keeps it finite)."""
@@ -177,27 +174,27 @@ def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_
     n_tab uniform nodes of [max(0, R - 6 s), R + 6 s] and stored as the cubic Hermite
     polynomial of each interval: the derivative at the nodes in closed form
     (``_disk_slope``), the values f(a_j) = -int_{a_j}^{R + 6 s} f' (f(R + 6 s) < Phi(-6)
-    < 1e-9 taken as 0), each interval's piece by _TABLE_GL-point Gauss-Legendre (an
-    rule exact to degree 5, on a smooth integrand over 0.09 s; the tables are within
-    1.2e-7 of scipy's ncx2 CDF on stds 5 mm-1.2 m, R = 0.8). Cubic Hermite errs by <=
-    max|f^(4)| D^4 / 384, D = 12 s / (n_tab - 1), i.e. < 3e-7 for n_tab = 128; outside the
-    range f is 1 or 0 to < 1e-8. ``nodes`` is kept for the signature (the values no
-    longer come from the radial quadrature). The tables depend on the stds alone: a
-    caller builds them once per call for its (pedestrian, step) pairs and reads them for
-    every rollout."""
+    < 1e-9 taken as 0), each interval's piece by Simpson's rule on f' at its ends (the
+    Hermite derivatives) and its midpoint, so 2 n_tab - 1 slope evaluations per std (exact
+    to degree 3, error <= D^5 max|f^(5)| / 2880 per interval on a smooth integrand over
+    D = 0.09 s; the tables are within 1e-7 of scipy's ncx2 CDF on stds 5 mm-1.2 m, R =
+    0.8). Cubic Hermite errs by <= max|f^(4)| D^4 / 384, D = 12 s / (n_tab - 1), i.e. <
+    3e-7 for n_tab = 128; outside the range f is 1 or 0 to < 1e-8. ``nodes`` is kept for
+    the signature (the values no longer come from the radial quadrature). The tables
+    depend on the stds alone: a caller builds them once per call for its (pedestrian,
+    step) pairs and reads them for every rollout."""
     del nodes
     f64 = torch.float64
     s = s.to(f64)
     ss = s.clamp(min=SD_FLOOR)
     lo = (R - CLIP_SIGMAS * ss).clamp(min=0.0)
     step = (R + CLIP_SIGMAS * ss - lo) / (n_tab - 1)  # (U,)
-    nodes_a = lo.view(-1, 1) + step.view(-1, 1) * torch.arange(n_tab, dtype=f64, device=s.device)  # (U, n_tab)
-    s2 = ss.view(-1, 1) ** 2
-    g = _disk_slope(nodes_a, s2, R) * step.view(-1, 1)
-    x, w = _gl(_TABLE_GL, nodes_a)
-    mid = 0.5 * (nodes_a[:, :-1] + nodes_a[:, 1:])
-    pts = mid.unsqueeze(-1) + (0.5 * step).view(-1, 1, 1) * x  # (U, n_tab - 1, GL)
-    piece = (_disk_slope(pts, s2.unsqueeze(-1), R) * w).sum(-1) * (0.5 * step).view(-1, 1)  # int over each interval
+    # the nodes and the intervals' midpoints, interleaved: one slope evaluation for both
+    pts = lo.view(-1, 1) + (0.5 * step).view(-1, 1) * torch.arange(2 * n_tab - 1, dtype=f64, device=s.device)
+    slope = _disk_slope(pts, ss.view(-1, 1) ** 2, R)  # (U, 2 n_tab - 1)
+    g_n, g_m = slope[:, 0::2], slope[:, 1::2]
+    g = g_n * step.view(-1, 1)
+    piece = (g_n[:, :-1] + 4.0 * g_m + g_n[:, 1:]) * (step / 6.0).view(-1, 1)  # int over each interval
     tail = torch.flip(torch.cumsum(torch.flip(piece, (1,)), 1), (1,))  # int_{a_j}^{top} f'
     f = torch.cat((-tail, torch.zeros_like(tail[:, :1])), 1).clamp(0.0, 1.0)
     f0, f1, g0, g1 = f[:, :-1], f[:, 1:], g[:, :-1], g[:, 1:]
@@ -206,9 +203,14 @@ def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_
 
 
 def _hypot(m: torch.Tensor) -> torch.Tensor:
-    """|m| over the last axis (size 2), elementwise (faster than a norm reduction)."""
+    """|m| over the last axis (size 2), elementwise (faster than a norm reduction); on a
+    CPU the squares' sum is one compiled pass (``sq_norm_cpu``, the same float32 ops)."""
+    if m.dim() == 3 and cpu_pass(m):
+        out = m.new_empty(m.shape[:2])
+        sq_norm_cpu(m.contiguous().numpy(), out.numpy())
+        return out.sqrt_()
     x, y = m[..., 0], m[..., 1]
-    return torch.addcmul(x * x, y, y).sqrt_()
+    return (x * x + y * y).sqrt_()
 
 
 def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch.Tensor:
@@ -413,20 +415,27 @@ def _disk_pair_tables(S, R, nodes, lam=None):
     return lam, iso, n_line, (tabs, tab_row)
 
 
-def _pairwise_disk(m, S, R, fcs, fsn, nodes, tables=None):
+def _pairwise_disk(m, S, R, fcs, fsn, nodes, tables=None, frame=None, dist=None):
     """``_pairwise`` for the disk. Isotropic S: the table at |m| for every rollout of the
     pair at once (dense; beyond the table's 6 stds it reads 0 exactly outside and 1 to
     < 1e-8 inside, the far / deep rule). Elongated S where the Gauss-Hermite line meets LINE_TOL
     (``_line_order``): the line over the table at the minor std, on the triples that are
     neither far, deep nor bounded below NEGLIGIBLE (``_disk_negligible``). The rest: the
-    1-D reduction on those triples."""
+    1-D reduction on those triples. frame: the pairs' (lam, c, s, iso, line order) where
+    the caller has them (``_disk_pair_tables`` with principal_frame), dist: |m|."""
     P, K, _ = m.shape
     out = m.new_zeros(P, K)
-    lam, c, s = principal_frame(S)
-    dist = _hypot(m)  # (P, K)
+    if P == 0:
+        return out
+    if dist is None:
+        dist = _hypot(m)  # (P, K)
+    if frame is not None:
+        lam, c, s, iso, n_line = frame
+    else:
+        lam, c, s = principal_frame(S)
     if tables is None:  # built once per call, read by every rollout
         _, iso, n_line, tables = _disk_pair_tables(S, R, nodes, lam)
-    else:
+    elif frame is None:
         iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14
         n_line = torch.zeros(P, dtype=torch.long, device=m.device)
         if bool((~iso).any()):
@@ -661,20 +670,32 @@ def _union_at(en, ce, u, mean, cov, geo, only=None):
     (C,), P_o under Sigma_o alone; only (C, M) restricts the pedestrians evaluated (the
     others count as P_o = 0) -> (C, Q)."""
     region, L, R, fcs, fsn, nodes = geo[:6]
-    a, b = en.sd[ce, 0:1] * u[..., 0], en.sd[ce, 1:2] * u[..., 1]  # along Sigma_p's axes
-    c, s = en.c[ce].view(-1, 1), en.s[ce].view(-1, 1)
-    p = en.p_hat[ce].unsqueeze(1) + torch.stack((c * a - s * b, s * a + c * b), -1)  # (C, Q, 2)
     ci, mi = (en.ped_ok[ce] if only is None else only).nonzero(as_tuple=True)
     o, t = en.ped_o[ce[ci], mi], en.t[ce[ci]]
     T = mean.shape[1]
     ot = o * T + t  # flat (pedestrian, step) index
-    m = mean.reshape(-1, 2).index_select(0, ot).unsqueeze(1) - p.index_select(0, ci)
-    tables = None
-    if len(geo) > 6 and geo[6] is not None:  # the pedestrians' tables, shared by every call of this stage
-        tabs, ot_row = geo[6]
-        tables = (tabs, ot_row[ot])
-    pr = _pairwise(m, cov.reshape(-1, 2, 2).index_select(0, ot), region, L, R, fcs[t], fsn[t], nodes, tables)  # (Rw, Q)
-    logs = p.new_zeros(en.ped_o.shape[1], ce.shape[0], u.shape[1])  # a scatter, then a sum: deterministic on any device
+    dist = None
+    if cpu_pass(u):  # one compiled pass for the robot nodes, the relative means and |m|^2 (union_rel_cpu)
+        m = u.new_empty(ci.shape[0], u.shape[1], 2)
+        dist = u.new_empty(ci.shape[0], u.shape[1])
+        u_ = u[:1] if u.shape[0] > 1 and u.stride(0) == 0 else u
+        union_rel_cpu(en.p_hat.contiguous().numpy(), en.sd.contiguous().numpy(), en.c.contiguous().numpy(), en.s.contiguous().numpy(),
+                      ce.contiguous().numpy(), u_.contiguous().numpy(), ci.numpy(), ot.numpy(), mean.reshape(-1, 2).contiguous().numpy(),
+                      m.numpy(), dist.numpy())
+        dist.sqrt_()
+    else:
+        a, b = en.sd[ce, 0:1] * u[..., 0], en.sd[ce, 1:2] * u[..., 1]  # along Sigma_p's axes
+        c, s = en.c[ce].view(-1, 1), en.s[ce].view(-1, 1)
+        p = en.p_hat[ce].unsqueeze(1) + torch.stack((c * a - s * b, s * a + c * b), -1)  # (C, Q, 2)
+        m = mean.reshape(-1, 2).index_select(0, ot).unsqueeze(1) - p.index_select(0, ci)
+    S = cov.reshape(-1, 2, 2).index_select(0, ot)
+    if len(geo) > 6 and geo[6] is not None:  # the pedestrians' tables and frames, shared by every call of this stage
+        tabs, ot_idx, lam_u, c_u, s_u, iso_u, nl_u, rows_u = geo[6]
+        j = ot_idx[ot]
+        pr = _pairwise_disk(m, S, R, fcs[t], fsn[t], nodes, (tabs, rows_u[j]), (lam_u[j], c_u[j], s_u[j], iso_u[j], nl_u[j]), dist)
+    else:
+        pr = _pairwise(m, S, region, L, R, fcs[t], fsn[t], nodes)  # (Rw, Q)
+    logs = m.new_zeros(en.ped_o.shape[1], ce.shape[0], u.shape[1])  # a scatter, then a sum: deterministic on any device
     logs[mi, ci] = torch.log1p(pr.clamp_(0.0, 1.0).neg_())
     return joint_from_log(logs.sum(0))
 
@@ -840,10 +861,11 @@ def _conditioned(cfg, positions, mean, cov, ped_sd, probs, lam_p, fcs, fsn, geo,
     if geo[0] == "disk":  # one set of tables for the (pedestrian, step) pairs of every entry, Sigma_o alone
         T = mean.shape[1]
         ot_u = torch.unique(ped_o[ped_ok] * T + t_e.view(-1, 1).expand_as(ped_o)[ped_ok])
-        _, _, _, (tabs, rows) = _disk_pair_tables(cov.reshape(-1, 2, 2).index_select(0, ot_u), geo[2], geo[5])
-        ot_row = torch.full((mean.shape[0] * T,), -1, dtype=torch.long, device=positions.device)
-        ot_row[ot_u] = rows
-        geo = (*geo[:6], (tabs, ot_row))
+        lam_u, c_u, s_u = principal_frame(cov.reshape(-1, 2, 2).index_select(0, ot_u))
+        _, iso_u, nl_u, (tabs, rows) = _disk_pair_tables(None, geo[2], geo[5], lam_u)
+        ot_idx = torch.full((mean.shape[0] * T,), -1, dtype=torch.long, device=positions.device)
+        ot_idx[ot_u] = torch.arange(ot_u.shape[0], device=positions.device)
+        geo = (*geo[:6], (tabs, ot_idx, lam_u, c_u, s_u, iso_u, nl_u, rows))
     p_cond = _robot_expectation(float(cfg.exact_tolerance), en, ped_sd, mean, cov, geo, stats)
     weak = torch.where(sig_e, torch.zeros_like(sig_e, dtype=probs.dtype), probs[t_e, :, k_e])  # (E, N) below tol
     log_weak = torch.log1p(-weak).sum(dim=1)

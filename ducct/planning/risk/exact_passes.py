@@ -119,3 +119,35 @@ def line_sum_cpu(a, flat, order, wt, row, K, lo, inv, coef, n_int, top, point, R
             acc = acc + _table_read(a[iq + j], r, lo, inv, coef, n_int, top, point, R) * wt[n, j]
         iq += n
         sub[p, k] = acc
+
+
+@njit(cache=True, nogil=True)
+def sq_norm_cpu(m, out):  # pragma: no cover - compiled
+    """x * x + y * y of m (A, B, 2) -> out (A, B) (``_hypot`` before its sqrt)."""
+    for p in range(m.shape[0]):
+        for k in range(m.shape[1]):
+            x, y = m[p, k, 0], m[p, k, 1]
+            out[p, k] = x * x + y * y
+
+
+@njit(cache=True, nogil=True)
+def union_rel_cpu(p_hat, sd, c, s, ce, u, ci, ot, mean, m, d2):  # pragma: no cover - compiled
+    """``_union_at``'s relative means: the robot at p_hat_e + V_e diag(sd_e) u of the
+    entries e = ce[ci[r]] (u (Cu, Q, 2), Cu = 1: the same nodes for every entry), the
+    pedestrian mean[ot[r]] -> m (Rw, Q, 2) = mean - p and d2 (Rw, Q) = |m|^2."""
+    for r in range(ci.shape[0]):
+        i = ci[r]
+        e = ce[i]
+        iu = i if u.shape[0] > 1 else 0
+        ce_, se_ = c[e], s[e]
+        mx0, my0 = mean[ot[r], 0], mean[ot[r], 1]
+        for q in range(u.shape[1]):
+            a = sd[e, 0] * u[iu, q, 0]
+            b = sd[e, 1] * u[iu, q, 1]
+            px = p_hat[e, 0] + (ce_ * a - se_ * b)
+            py = p_hat[e, 1] + (se_ * a + ce_ * b)
+            mx = mx0 - px
+            my = my0 - py
+            m[r, q, 0] = mx
+            m[r, q, 1] = my
+            d2[r, q] = mx * mx + my * my
