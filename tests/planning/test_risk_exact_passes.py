@@ -87,9 +87,9 @@ def test_pair_probabilities_pass_equals_the_torch_ops(seed, wide, monkeypatch):
     got = got[0], got[1].p
     _torch_only(monkeypatch)
     want = ex._pair_probs(pos, mean, S, rel, "disk", 0.0, R, fcs, fsn, 20), estimate_risk(cfg, few, rc, tube).p
-    assert torch.equal(got[0], want[0])
+    assert torch.equal(got[0][0], want[0][0]) and torch.equal(got[0][1], want[0][1])
     assert torch.equal(got[1], want[1])
-    assert float(got[0].max()) > 0.99 and float(got[0].min()) == 0.0
+    assert float(got[0][0].max()) > 0.99 and float(got[0][0].min()) == 0.0
 
 
 def test_line_pass_by_hand():

@@ -85,7 +85,7 @@ import torch
 from ducct.planning.kernels import cpu_pass
 from ducct.planning.occupancy import interval_prob, principal_frame
 from ducct.planning.risk.common import box_relevance, joint_from_log, rollout_boxes
-from ducct.planning.risk.exact_passes import disk_lookup_cpu, line_open_cpu, line_sum_cpu, sq_norm_cpu, union_rel_cpu
+from ducct.planning.risk.exact_passes import disk_lookup_cpu, line_open_cpu, line_sum_cpu, pair_rel_cpu, sq_norm_cpu, union_rel_cpu
 from ducct.planning.risk.geometry import CollisionGeometry
 
 SD_FLOOR = 1e-5  # [m]
@@ -596,15 +596,23 @@ def _gh_line_np(n: int):
 def _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes) -> torch.Tensor:
     """P_o = P(x_o - p in region), z ~ N(mean - p, S), for the relevant pairs rel (T, N)
     (0 elsewhere): positions (K, T, 2), mean (N, T, 2), S (N, T, 2, 2), footprint axes
-    fcs/fsn (T,) -> (T, N, K)."""
+    fcs/fsn (T,) -> (T, N, K) and sum_o log(1 - P_o) (T, K) (the logs of the relevant pairs
+    only)."""
     K, T, _ = positions.shape
     N = int(mean.shape[0])
     t_idx, o_idx = rel.nonzero(as_tuple=True)
-    m = mean[o_idx, t_idx].unsqueeze(1) - positions.transpose(0, 1).contiguous()[t_idx]  # (P, K, 2), contiguous
-    probs = _pairwise(m, S[o_idx, t_idx], region, L, R, fcs[t_idx], fsn[t_idx], nodes)
+    mu = mean[o_idx, t_idx]
+    if cpu_pass(positions):  # one compiled pass (pair_rel_cpu), the same float32 subtractions
+        m = positions.new_empty(mu.shape[0], K, 2)
+        pair_rel_cpu(mu.contiguous().numpy(), positions.contiguous().numpy(), t_idx.numpy(), m.numpy())
+    else:
+        m = mu.unsqueeze(1) - positions.transpose(0, 1).contiguous()[t_idx]  # (P, K, 2), contiguous
+    probs = _pairwise(m, S[o_idx, t_idx], region, L, R, fcs[t_idx], fsn[t_idx], nodes).clamp_(0.0, 1.0)
     out = positions.new_zeros(T, N, K)  # unique (t, o) pairs: deterministic on any device
-    out[t_idx, o_idx] = probs.clamp(0.0, 1.0)
-    return out
+    out[t_idx, o_idx] = probs
+    logs = positions.new_zeros(T, N, K)
+    logs[t_idx, o_idx] = torch.log1p(probs.neg_())
+    return out, logs.sum(dim=1)
 
 
 _CELL_N = 3  # Gauss-Legendre nodes per axis of a cell of the adaptive robot rule
@@ -893,8 +901,8 @@ def exact_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, mean: torc
     lo, hi = rollout_boxes(positions, geo.extent)
     rel = box_relevance(lo, hi, mean, lamS[..., 0].sqrt(), cfg.relevance_sigmas)  # (T, N)
     lam_p, fcs, fsn = geo.kernel_frame(robot_cov)  # Sigma_p's variances and the square's axes per step
-    probs = _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes)  # (T, N, K)
-    P = joint_from_log(torch.log1p(-probs).sum(dim=1))  # (T, K)
+    probs, log_free = _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes)  # (T, N, K), (T, K)
+    P = joint_from_log(log_free)  # (T, K)
     stats = dict(pairs=int(rel.sum()), conditioned=0, conditioned_pairs=0, gh_nodes=0, adaptive=0, robot_cells=0)
     if float(cfg.exact_tolerance) < 1.0:
         # rollout-independent: the pedestrians' stds per (o, t), minor first

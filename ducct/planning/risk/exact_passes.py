@@ -151,3 +151,15 @@ def union_rel_cpu(p_hat, sd, c, s, ce, u, ci, ot, mean, m, d2):  # pragma: no co
             m[r, q, 0] = mx
             m[r, q, 1] = my
             d2[r, q] = mx * mx + my * my
+
+
+@njit(cache=True, nogil=True)
+def pair_rel_cpu(mu, positions, t_idx, out):  # pragma: no cover - compiled
+    """``_pair_probs``' relative means: out (P, K, 2) = mu[p] - positions[k, t_idx[p]] for
+    the pairs' means mu (P, 2) and the rollouts positions (K, T, 2)."""
+    for p in range(mu.shape[0]):
+        t = t_idx[p]
+        mx, my = mu[p, 0], mu[p, 1]
+        for k in range(positions.shape[0]):
+            out[p, k, 0] = mx - positions[k, t, 0]
+            out[p, k, 1] = my - positions[k, t, 1]
