@@ -70,7 +70,11 @@ the class with hypothesis. Only the (k, t) entries with >= 2 pedestrians above
 eigen-stds and the robot's per step, hence the rule chosen per step and pedestrian set)
 are computed once per call, outside the per-rollout evaluation.
 Cost O(K T N_o) (x nodes for non-diagonal pairs, x n^2 on the conditioned entries);
-pedestrians more than relevance_sigmas stds of S from the rollout box are skipped.
+pedestrians more than relevance_sigmas stds of S from the rollout box are skipped. On a
+CPU in float32 the disk's chains of small ops (the triple tests and line nodes, the table
+reads and Gauss-Hermite sums, the relative means of the pairs and of the conditioned
+stage's robot nodes) run as numba passes (``exact_passes``), bitwise equal to the torch
+ops kept here for other devices and dtypes.
 """
 
 from __future__ import annotations
