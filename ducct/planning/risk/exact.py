@@ -70,7 +70,11 @@ the class with hypothesis. Only the (k, t) entries with >= 2 pedestrians above
 eigen-stds and the robot's per step, hence the rule chosen per step and pedestrian set)
 are computed once per call, outside the per-rollout evaluation.
 Cost O(K T N_o) (x nodes for non-diagonal pairs, x n^2 on the conditioned entries);
-pedestrians more than relevance_sigmas stds of S from the rollout box are skipped.
+pedestrians more than relevance_sigmas stds of S from the rollout box are skipped. On a
+CPU in float32 the disk's chains of small ops (the triple tests and line nodes, the table
+reads and Gauss-Hermite sums, the relative means of the pairs and of the conditioned
+stage's robot nodes) run as numba passes (``exact_passes``), bitwise equal to the torch
+ops kept here for other devices and dtypes.
 """
 
 from __future__ import annotations
@@ -82,8 +86,10 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from ducct.planning.kernels import cpu_pass
 from ducct.planning.occupancy import interval_prob, principal_frame
 from ducct.planning.risk.common import box_relevance, joint_from_log, rollout_boxes
+from ducct.planning.risk.exact_passes import disk_lookup_cpu, line_open_cpu, line_sum_cpu, pair_rel_cpu, sq_norm_cpu, union_rel_cpu
 from ducct.planning.risk.geometry import CollisionGeometry
 
 SD_FLOOR = 1e-5  # [m]
@@ -161,9 +167,6 @@ def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, nodes: int = 20,
     return disk_lookup(disk_tables(s_u, R, nodes, n_tab), a, inv)
 
 
-_TABLE_GL = 3  # Gauss-Legendre nodes per table interval for the integral of f'
-
-
 def _disk_slope(a, s2, R):
     """f'(a) = d/da P(|z| <= R), z ~ N(m, s^2 I), |m| = a: -(R / s^2) exp(-(a - R)^2 / 2 s^2)
     i1e(a R / s^2) (the derivative of the Marcum Q function; i1e keeps it finite)."""
@@ -175,27 +178,27 @@ def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_
     n_tab uniform nodes of [max(0, R - 6 s), R + 6 s] and stored as the cubic Hermite
     polynomial of each interval: the derivative at the nodes in closed form
     (``_disk_slope``), the values f(a_j) = -int_{a_j}^{R + 6 s} f' (f(R + 6 s) < Phi(-6)
-    < 1e-9 taken as 0), each interval's piece by _TABLE_GL-point Gauss-Legendre (an
-    rule exact to degree 5, on a smooth integrand over 0.09 s; the tables are within
-    1.2e-7 of scipy's ncx2 CDF on stds 5 mm-1.2 m, R = 0.8). Cubic Hermite errs by <=
-    max|f^(4)| D^4 / 384, D = 12 s / (n_tab - 1), i.e. < 3e-7 for n_tab = 128; outside the
-    range f is 1 or 0 to < 1e-8. ``nodes`` is kept for the signature (the values no
-    longer come from the radial quadrature). The tables depend on the stds alone: a
-    caller builds them once per call for its (pedestrian, step) pairs and reads them for
-    every rollout."""
+    < 1e-9 taken as 0), each interval's piece by Simpson's rule on f' at its ends (the
+    Hermite derivatives) and its midpoint, so 2 n_tab - 1 slope evaluations per std (exact
+    to degree 3, error <= D^5 max|f^(5)| / 2880 per interval on a smooth integrand over
+    D = 0.09 s; the tables are within 1e-7 of scipy's ncx2 CDF on stds 5 mm-1.2 m, R =
+    0.8). Cubic Hermite errs by <= max|f^(4)| D^4 / 384, D = 12 s / (n_tab - 1), i.e. <
+    3e-7 for n_tab = 128; outside the range f is 1 or 0 to < 1e-8. ``nodes`` is kept for
+    the signature (the values no longer come from the radial quadrature). The tables
+    depend on the stds alone: a caller builds them once per call for its (pedestrian,
+    step) pairs and reads them for every rollout."""
     del nodes
     f64 = torch.float64
     s = s.to(f64)
     ss = s.clamp(min=SD_FLOOR)
     lo = (R - CLIP_SIGMAS * ss).clamp(min=0.0)
     step = (R + CLIP_SIGMAS * ss - lo) / (n_tab - 1)  # (U,)
-    nodes_a = lo.view(-1, 1) + step.view(-1, 1) * torch.arange(n_tab, dtype=f64, device=s.device)  # (U, n_tab)
-    s2 = ss.view(-1, 1) ** 2
-    g = _disk_slope(nodes_a, s2, R) * step.view(-1, 1)
-    x, w = _gl(_TABLE_GL, nodes_a)
-    mid = 0.5 * (nodes_a[:, :-1] + nodes_a[:, 1:])
-    pts = mid.unsqueeze(-1) + (0.5 * step).view(-1, 1, 1) * x  # (U, n_tab - 1, GL)
-    piece = (_disk_slope(pts, s2.unsqueeze(-1), R) * w).sum(-1) * (0.5 * step).view(-1, 1)  # int over each interval
+    # the nodes and the intervals' midpoints, interleaved: one slope evaluation for both
+    pts = lo.view(-1, 1) + (0.5 * step).view(-1, 1) * torch.arange(2 * n_tab - 1, dtype=f64, device=s.device)
+    slope = _disk_slope(pts, ss.view(-1, 1) ** 2, R)  # (U, 2 n_tab - 1)
+    g_n, g_m = slope[:, 0::2], slope[:, 1::2]
+    g = g_n * step.view(-1, 1)
+    piece = (g_n[:, :-1] + 4.0 * g_m + g_n[:, 1:]) * (step / 6.0).view(-1, 1)  # int over each interval
     tail = torch.flip(torch.cumsum(torch.flip(piece, (1,)), 1), (1,))  # int_{a_j}^{top} f'
     f = torch.cat((-tail, torch.zeros_like(tail[:, :1])), 1).clamp(0.0, 1.0)
     f0, f1, g0, g1 = f[:, :-1], f[:, 1:], g[:, :-1], g[:, 1:]
@@ -204,9 +207,14 @@ def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_
 
 
 def _hypot(m: torch.Tensor) -> torch.Tensor:
-    """|m| over the last axis (size 2), elementwise (faster than a norm reduction)."""
+    """|m| over the last axis (size 2), elementwise (faster than a norm reduction); on a
+    CPU the squares' sum is one compiled pass (``sq_norm_cpu``, the same float32 ops)."""
+    if m.dim() == 3 and cpu_pass(m):
+        out = m.new_empty(m.shape[:2])
+        sq_norm_cpu(m.contiguous().numpy(), out.numpy())
+        return out.sqrt_()
     x, y = m[..., 0], m[..., 1]
-    return torch.addcmul(x * x, y, y).sqrt_()
+    return (x * x + y * y).sqrt_()
 
 
 def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch.Tensor:
@@ -215,6 +223,13 @@ def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch
     1[a <= R]. Beyond the table's range the end values hold (1 - 1e-9 or exactly 0)."""
     tb = tables.to(a.dtype)
     n_int = tb.n_tab - 1
+    if cpu_pass(a):  # one compiled pass (exact_passes.disk_lookup_cpu), the same float32 operations
+        rows = _pass_rows(a, row)
+        if rows is not None:
+            a2 = a.reshape(rows.shape[0], -1).contiguous()
+            out = torch.empty_like(a2)
+            disk_lookup_cpu(a2.numpy(), rows.numpy(), *_table_args(tb), out.numpy())
+            return out.view(a.shape)
     # u = (a - lo) / step in [0, n_int); the top is held just below n_int so floor(u) <= n_int - 1
     # (there f is < 1e-9 and flat: the shift changes it by < 1e-12)
     u = ((a - tb.lo[row]) * tb.inv_step[row]).clamp_(0.0, n_int * (1.0 - 1e-5))
@@ -222,11 +237,31 @@ def disk_lookup(tables: DiskTables, a: torch.Tensor, row: torch.Tensor) -> torch
     t = u.sub_(j)
     idx = j.add_((row * n_int).to(a.dtype)).reshape(-1).long()  # flat interval index (exact in float32 below 2^24)
     c0, c1, c2, c3 = (tb.coef[i].index_select(0, idx).view(t.shape) for i in range(4))
-    val = torch.addcmul(c0, torch.addcmul(c1, torch.addcmul(c2, c3, t), t), t).clamp_(0.0, 1.0)
+    val = (c3.mul_(t).add_(c2).mul_(t).add_(c1).mul_(t).add_(c0)).clamp_(0.0, 1.0)  # Horner (no fused multiply-add, as the pass)
     if tb.has_point:
         ind = (a <= torch.as_tensor(tb.R, dtype=a.dtype)).to(a.dtype)
         val = torch.where(tb.s[row] < SD_FLOOR, ind, val)
     return val
+
+
+def _pass_rows(a, row):
+    """row as one table row per row of a.reshape(A, -1) (A,) int64 contiguous, or None
+    where its broadcast is not of that form."""
+    row = torch.as_tensor(row, device=a.device)
+    if row.shape == a.shape:
+        return row.reshape(-1).to(torch.int64).contiguous()
+    if a.dim() >= 1 and row.dim() == a.dim() and row.shape[-1] == 1 and row.shape[:-1] == a.shape[:-1]:
+        return row.reshape(-1).to(torch.int64).contiguous()
+    return None
+
+
+def _table_args(tb: DiskTables):
+    """The float32 tables of tb as a compiled pass reads them: lo, inv_step, coef, the
+    interval count, the clamp's top, the point-mass rows and R."""
+    n_int = tb.n_tab - 1
+    point = (tb.s < SD_FLOOR).numpy() if tb.has_point else np.zeros(tb.s.shape[0], dtype=np.bool_)
+    return (tb.lo.contiguous().numpy(), tb.inv_step.contiguous().numpy(), tb.coef.contiguous().numpy(), n_int,
+            np.float32(n_int * (1.0 - 1e-5)), point, np.float32(tb.R))
 
 
 def ncx2_cdf_2dof(x: torch.Tensor, nc: torch.Tensor, nodes: int = 20) -> torch.Tensor:
@@ -384,20 +419,27 @@ def _disk_pair_tables(S, R, nodes, lam=None):
     return lam, iso, n_line, (tabs, tab_row)
 
 
-def _pairwise_disk(m, S, R, fcs, fsn, nodes, tables=None):
+def _pairwise_disk(m, S, R, fcs, fsn, nodes, tables=None, frame=None, dist=None):
     """``_pairwise`` for the disk. Isotropic S: the table at |m| for every rollout of the
     pair at once (dense; beyond the table's 6 stds it reads 0 exactly outside and 1 to
     < 1e-8 inside, the far / deep rule). Elongated S where the Gauss-Hermite line meets LINE_TOL
     (``_line_order``): the line over the table at the minor std, on the triples that are
     neither far, deep nor bounded below NEGLIGIBLE (``_disk_negligible``). The rest: the
-    1-D reduction on those triples."""
+    1-D reduction on those triples. frame: the pairs' (lam, c, s, iso, line order) where
+    the caller has them (``_disk_pair_tables`` with principal_frame), dist: |m|."""
     P, K, _ = m.shape
     out = m.new_zeros(P, K)
-    lam, c, s = principal_frame(S)
-    dist = _hypot(m)  # (P, K)
+    if P == 0:
+        return out
+    if dist is None:
+        dist = _hypot(m)  # (P, K)
+    if frame is not None:
+        lam, c, s, iso, n_line = frame
+    else:
+        lam, c, s = principal_frame(S)
     if tables is None:  # built once per call, read by every rollout
         _, iso, n_line, tables = _disk_pair_tables(S, R, nodes, lam)
-    else:
+    elif frame is None:
         iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14
         n_line = torch.zeros(P, dtype=torch.long, device=m.device)
         if bool((~iso).any()):
@@ -413,9 +455,20 @@ def _pairwise_disk(m, S, R, fcs, fsn, nodes, tables=None):
     take = (lambda x: x) if n_rest == P else (lambda x: x[rest])  # the non-isotropic pairs
     m_r, d_r, S_r, lam_r, c_r, s_r, row_r = (take(x) for x in (m, dist, S, lam, c, s, tab_row))
     mg = CLIP_SIGMAS * lam_r[:, 0].sqrt().view(-1, 1)
+    nl = n_line[rest]
+    if cpu_pass(m_r):  # two compiled passes around one sqrt (exact_passes), the same float32 operations
+        sub, flat0 = _line_cpu(m_r, d_r, S_r, lam_r, mg, c_r, s_r, nl, tabs, row_r, R)
+        if flat0.numel():
+            fcs_r, fsn_r = take(fcs), take(fsn)
+            m_flat = m_r.reshape(-1, 2)
+            _gathered(sub, flat0 // K, flat0 % K, lambda pp, flat: _quad_1d(m_flat.index_select(0, flat).unsqueeze(1), S_r[pp], "disk", 0.0, R,
+                                                                            fcs_r[pp], fsn_r[pp], nodes)[:, 0], nodes * 3)
+        if n_rest == P:
+            return sub
+        out[rest] = sub
+        return out
     open_ = (d_r - R <= mg) & (R - d_r <= mg) & ~_disk_negligible(m_r, d_r, S_r, lam_r, R)
     sub = torch.where(R - d_r > mg, torch.ones_like(d_r), torch.zeros_like(d_r))
-    nl = n_line[rest]
     m_flat = m_r.reshape(-1, 2)
     pi, ki = open_.nonzero(as_tuple=True)
     n_t = nl[pi]  # the line order of each open triple (0: the 1-D reduction)
@@ -492,8 +545,49 @@ def _disk_line(m, c, s, major, n, tabs, row):
     wt = torch.as_tensor(w_np, dtype=m.dtype, device=m.device)
     mu_b = c * m[:, 0] + s * m[:, 1]  # along the major axis
     mu_a = -s * m[:, 0] + c * m[:, 1]
-    a = torch.sqrt(mu_a.view(-1, 1) ** 2 + (mu_b.view(-1, 1) + major.view(-1, 1) * xi) ** 2)  # (Q, n)
-    return disk_lookup(tabs, a, row.view(-1, 1)) @ wt
+    b = mu_b.view(-1, 1) + major.view(-1, 1) * xi
+    a = (mu_a * mu_a).view(-1, 1) + b * b  # (Q, n); the float32 operations of exact_passes.line_open_cpu
+    v = disk_lookup(tabs, a.sqrt_(), row.view(-1, 1))
+    acc = v[:, 0] * wt[0]  # the nodes summed in order (as exact_passes.line_sum_cpu)
+    for j in range(1, n):
+        acc = acc + v[:, j] * wt[j]
+    return acc
+
+
+def _line_cpu(m, dist, S, lam, mg, c, s, order, tabs, row, R):
+    """``_pairwise_disk``'s elongated branch on a CPU in float32: the triple tests and the
+    line rule's node distances in one pass (``line_open_cpu``), their sqrt in torch, the
+    table reads and Gauss-Hermite sums in a second (``line_sum_cpu``); the same float32
+    operations as the torch branch (``_disk_negligible``, ``_disk_line``). -> (sub (P, K)
+    with the line triples and the deep ones (1) filled, the flat indices p K + k of the
+    triples left to the 1-D reduction)."""
+    K = m.shape[1]
+    xi, wt = _gh_line_tables()
+    f32 = lambda x: x.contiguous().numpy()  # noqa: E731
+    sb = 0.5 * (S[:, 0, 1] + S[:, 1, 0])
+    major = (lam[:, 0] - lam[:, 1]).clamp(min=0.0).sqrt()
+    lam_ok = (lam[:, 1] >= SD_FLOOR**2).numpy()
+    sub, flat, q, flat0 = line_open_cpu(f32(m), f32(dist), f32(S[:, 0, 0]), f32(sb), f32(S[:, 1, 1]), lam_ok, f32(mg.view(-1)),
+                                        f32(c), f32(s), f32(major), order.contiguous().numpy(), xi, np.float32(R),
+                                        np.float32(_NEG_Z**2), np.float32(SD_FLOOR**2))
+    sub = torch.from_numpy(sub)
+    if flat.shape[0]:
+        a = torch.from_numpy(q).sqrt_()
+        tb = tabs.to(m.dtype)
+        line_sum_cpu(a.numpy(), flat, order.contiguous().numpy(), wt, f32(row), K, *_table_args(tb), sub.numpy())
+    return sub, torch.from_numpy(flat0)
+
+
+@lru_cache(maxsize=1)
+def _gh_line_tables():
+    """The line rule's nodes and weights per order n (row n, first n entries), float32
+    (13, 12) each, as ``_disk_line`` rounds them."""
+    xi = np.zeros((13, 12), dtype=np.float32)
+    wt = np.zeros((13, 12), dtype=np.float32)
+    for n in LINE_LADDER:
+        x, w = _gh_line_np(n)
+        xi[n, :n], wt[n, :n] = torch.as_tensor(x, dtype=torch.float32).numpy(), torch.as_tensor(w, dtype=torch.float32).numpy()
+    return xi, wt
 
 
 @lru_cache(maxsize=8)
@@ -506,15 +600,23 @@ def _gh_line_np(n: int):
 def _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes) -> torch.Tensor:
     """P_o = P(x_o - p in region), z ~ N(mean - p, S), for the relevant pairs rel (T, N)
     (0 elsewhere): positions (K, T, 2), mean (N, T, 2), S (N, T, 2, 2), footprint axes
-    fcs/fsn (T,) -> (T, N, K)."""
+    fcs/fsn (T,) -> (T, N, K) and sum_o log(1 - P_o) (T, K) (the logs of the relevant pairs
+    only)."""
     K, T, _ = positions.shape
     N = int(mean.shape[0])
     t_idx, o_idx = rel.nonzero(as_tuple=True)
-    m = mean[o_idx, t_idx].unsqueeze(1) - positions.transpose(0, 1).contiguous()[t_idx]  # (P, K, 2), contiguous
-    probs = _pairwise(m, S[o_idx, t_idx], region, L, R, fcs[t_idx], fsn[t_idx], nodes)
+    mu = mean[o_idx, t_idx]
+    if cpu_pass(positions):  # one compiled pass (pair_rel_cpu), the same float32 subtractions
+        m = positions.new_empty(mu.shape[0], K, 2)
+        pair_rel_cpu(mu.contiguous().numpy(), positions.contiguous().numpy(), t_idx.numpy(), m.numpy())
+    else:
+        m = mu.unsqueeze(1) - positions.transpose(0, 1).contiguous()[t_idx]  # (P, K, 2), contiguous
+    probs = _pairwise(m, S[o_idx, t_idx], region, L, R, fcs[t_idx], fsn[t_idx], nodes).clamp_(0.0, 1.0)
     out = positions.new_zeros(T, N, K)  # unique (t, o) pairs: deterministic on any device
-    out[t_idx, o_idx] = probs.clamp(0.0, 1.0)
-    return out
+    out[t_idx, o_idx] = probs
+    logs = positions.new_zeros(T, N, K)
+    logs[t_idx, o_idx] = torch.log1p(probs.neg_())
+    return out, logs.sum(dim=1)
 
 
 _CELL_N = 3  # Gauss-Legendre nodes per axis of a cell of the adaptive robot rule
@@ -580,20 +682,32 @@ def _union_at(en, ce, u, mean, cov, geo, only=None):
     (C,), P_o under Sigma_o alone; only (C, M) restricts the pedestrians evaluated (the
     others count as P_o = 0) -> (C, Q)."""
     region, L, R, fcs, fsn, nodes = geo[:6]
-    a, b = en.sd[ce, 0:1] * u[..., 0], en.sd[ce, 1:2] * u[..., 1]  # along Sigma_p's axes
-    c, s = en.c[ce].view(-1, 1), en.s[ce].view(-1, 1)
-    p = en.p_hat[ce].unsqueeze(1) + torch.stack((c * a - s * b, s * a + c * b), -1)  # (C, Q, 2)
     ci, mi = (en.ped_ok[ce] if only is None else only).nonzero(as_tuple=True)
     o, t = en.ped_o[ce[ci], mi], en.t[ce[ci]]
     T = mean.shape[1]
     ot = o * T + t  # flat (pedestrian, step) index
-    m = mean.reshape(-1, 2).index_select(0, ot).unsqueeze(1) - p.index_select(0, ci)
-    tables = None
-    if len(geo) > 6 and geo[6] is not None:  # the pedestrians' tables, shared by every call of this stage
-        tabs, ot_row = geo[6]
-        tables = (tabs, ot_row[ot])
-    pr = _pairwise(m, cov.reshape(-1, 2, 2).index_select(0, ot), region, L, R, fcs[t], fsn[t], nodes, tables)  # (Rw, Q)
-    logs = p.new_zeros(en.ped_o.shape[1], ce.shape[0], u.shape[1])  # a scatter, then a sum: deterministic on any device
+    dist = None
+    if cpu_pass(u):  # one compiled pass for the robot nodes, the relative means and |m|^2 (union_rel_cpu)
+        m = u.new_empty(ci.shape[0], u.shape[1], 2)
+        dist = u.new_empty(ci.shape[0], u.shape[1])
+        u_ = u[:1] if u.shape[0] > 1 and u.stride(0) == 0 else u
+        union_rel_cpu(en.p_hat.contiguous().numpy(), en.sd.contiguous().numpy(), en.c.contiguous().numpy(), en.s.contiguous().numpy(),
+                      ce.contiguous().numpy(), u_.contiguous().numpy(), ci.numpy(), ot.numpy(), mean.reshape(-1, 2).contiguous().numpy(),
+                      m.numpy(), dist.numpy())
+        dist.sqrt_()
+    else:
+        a, b = en.sd[ce, 0:1] * u[..., 0], en.sd[ce, 1:2] * u[..., 1]  # along Sigma_p's axes
+        c, s = en.c[ce].view(-1, 1), en.s[ce].view(-1, 1)
+        p = en.p_hat[ce].unsqueeze(1) + torch.stack((c * a - s * b, s * a + c * b), -1)  # (C, Q, 2)
+        m = mean.reshape(-1, 2).index_select(0, ot).unsqueeze(1) - p.index_select(0, ci)
+    S = cov.reshape(-1, 2, 2).index_select(0, ot)
+    if len(geo) > 6 and geo[6] is not None:  # the pedestrians' tables and frames, shared by every call of this stage
+        tabs, ot_idx, lam_u, c_u, s_u, iso_u, nl_u, rows_u = geo[6]
+        j = ot_idx[ot]
+        pr = _pairwise_disk(m, S, R, fcs[t], fsn[t], nodes, (tabs, rows_u[j]), (lam_u[j], c_u[j], s_u[j], iso_u[j], nl_u[j]), dist)
+    else:
+        pr = _pairwise(m, S, region, L, R, fcs[t], fsn[t], nodes)  # (Rw, Q)
+    logs = m.new_zeros(en.ped_o.shape[1], ce.shape[0], u.shape[1])  # a scatter, then a sum: deterministic on any device
     logs[mi, ci] = torch.log1p(pr.clamp_(0.0, 1.0).neg_())
     return joint_from_log(logs.sum(0))
 
@@ -759,10 +873,11 @@ def _conditioned(cfg, positions, mean, cov, ped_sd, probs, lam_p, fcs, fsn, geo,
     if geo[0] == "disk":  # one set of tables for the (pedestrian, step) pairs of every entry, Sigma_o alone
         T = mean.shape[1]
         ot_u = torch.unique(ped_o[ped_ok] * T + t_e.view(-1, 1).expand_as(ped_o)[ped_ok])
-        _, _, _, (tabs, rows) = _disk_pair_tables(cov.reshape(-1, 2, 2).index_select(0, ot_u), geo[2], geo[5])
-        ot_row = torch.full((mean.shape[0] * T,), -1, dtype=torch.long, device=positions.device)
-        ot_row[ot_u] = rows
-        geo = (*geo[:6], (tabs, ot_row))
+        lam_u, c_u, s_u = principal_frame(cov.reshape(-1, 2, 2).index_select(0, ot_u))
+        _, iso_u, nl_u, (tabs, rows) = _disk_pair_tables(None, geo[2], geo[5], lam_u)
+        ot_idx = torch.full((mean.shape[0] * T,), -1, dtype=torch.long, device=positions.device)
+        ot_idx[ot_u] = torch.arange(ot_u.shape[0], device=positions.device)
+        geo = (*geo[:6], (tabs, ot_idx, lam_u, c_u, s_u, iso_u, nl_u, rows))
     p_cond = _robot_expectation(float(cfg.exact_tolerance), en, ped_sd, mean, cov, geo, stats)
     weak = torch.where(sig_e, torch.zeros_like(sig_e, dtype=probs.dtype), probs[t_e, :, k_e])  # (E, N) below tol
     log_weak = torch.log1p(-weak).sum(dim=1)
@@ -790,8 +905,8 @@ def exact_risk(cfg, positions: torch.Tensor, robot_cov: torch.Tensor, mean: torc
     lo, hi = rollout_boxes(positions, geo.extent)
     rel = box_relevance(lo, hi, mean, lamS[..., 0].sqrt(), cfg.relevance_sigmas)  # (T, N)
     lam_p, fcs, fsn = geo.kernel_frame(robot_cov)  # Sigma_p's variances and the square's axes per step
-    probs = _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes)  # (T, N, K)
-    P = joint_from_log(torch.log1p(-probs).sum(dim=1))  # (T, K)
+    probs, log_free = _pair_probs(positions, mean, S, rel, region, L, R, fcs, fsn, nodes)  # (T, N, K), (T, K)
+    P = joint_from_log(log_free)  # (T, K)
     stats = dict(pairs=int(rel.sum()), conditioned=0, conditioned_pairs=0, gh_nodes=0, adaptive=0, robot_cells=0)
     if float(cfg.exact_tolerance) < 1.0:
         # rollout-independent: the pedestrians' stds per (o, t), minor first
