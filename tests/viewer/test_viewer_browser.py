@@ -110,7 +110,7 @@ def test_exported_field_peaks_sit_on_the_pedestrians_while_playing(run_data, tmp
     few cm of a pedestrian's ring (it lagged 1-3 m behind when the field was a texture)."""
     import math
 
-    from viewer.app import CAMERA_FOV_DEG, _distance_for_width, FOLLOW_SPAN_M, export_html
+    from viewer.app import CAMERA_FOV_DEG, PANEL_FRACTION, _distance_for_width, FOLLOW_SPAN_M, export_html
     from viewer.browser import metres_per_pixel
 
     opts = ViewOptions(horizon=1)
@@ -118,8 +118,10 @@ def test_exported_field_peaks_sit_on_the_pedestrians_while_playing(run_data, tmp
         opts.layers[layer] = False  # lines crossing a ring or the peak would move their centroids
     export_html(run_data, tmp_path / "replay.html", opts, follow=True, t_start=0.0)
     dist = _distance_for_width(FOLLOW_SPAN_M)
+    # only the scene left of the export's side panel: its P_joint colour bar ends in the peak colour
     offsets = _offsets_while_playing((tmp_path / "replay.html").as_uri(),
-                                     lambda h: metres_per_pixel(dist, math.radians(CAMERA_FOV_DEG), h), tmp_path)
+                                     lambda h: metres_per_pixel(dist, math.radians(CAMERA_FOV_DEG), h), tmp_path,
+                                     x_max_frac=PANEL_FRACTION)
     print("export: heat-peak to ring offsets [m] per screenshot:", offsets)
     assert all(d <= LAG_TOL_M for shot in offsets for d in shot), offsets
 
