@@ -45,6 +45,10 @@ class MppiConfig:
     gamma: float = 0.015
     all_rejected: str = "least_risk"  # least_risk | brake
     fallback_keep: int = 10
+    # the chance constraint's survivors all in the costmap's lethal zone while clear rollouts
+    # exist: keep (weight the survivors, today's behaviour) | fallback (treat as all rejected:
+    # the least-risk clear rollouts); docs/results/baseline-navigator-s0-19, DRA's wall aborts
+    colliding_survivors: str = "keep"
     retry_attempt_limit: int = 1  # Nav2's: resets + resamples when every rollout collides
 
     def __post_init__(self):
@@ -62,6 +66,8 @@ class MppiConfig:
             raise ValueError(f"controller.mppi.v_min ({self.v_min}) must be <= v_max ({self.v_max})")
         if self.all_rejected not in ("least_risk", "brake"):
             raise ValueError(f"controller.mppi.all_rejected must be least_risk or brake, got {self.all_rejected!r}")
+        if self.colliding_survivors not in ("keep", "fallback"):
+            raise ValueError(f"controller.mppi.colliding_survivors must be keep or fallback, got {self.colliding_survivors!r}")
 
 
 def clamp_sequences(u: torch.Tensor, u_prev: torch.Tensor, cfg: MppiConfig, velocity: bool = True) -> torch.Tensor:
@@ -209,10 +215,16 @@ class Mppi:
         risk among those clear of the costmap's lethal cells (``collide`` (K,) bool, from
         the costmap critic), then the colliding ones. As in Nav2, where a colliding
         rollout's collision cost keeps it out of the average while any other exists, the
-        fallback never drives into a wall or a detected pedestrian when it has a choice."""
+        fallback never drives into a wall or a detected pedestrian when it has a choice.
+        With ``colliding_survivors: fallback`` the same fallback also takes over when every
+        rollout the constraint kept collides while a clear one exists (then all_rejected
+        is returned True)."""
         cfg = self.cfg
         valid = ~reject
         all_rejected = not bool(valid.any())
+        if (not all_rejected and cfg.colliding_survivors == "fallback" and collide is not None
+                and not bool((valid & ~collide).any()) and not bool(collide.all())):
+            all_rejected = True  # every survivor collides, a clear rollout exists: the fallback picks among the clear
         if all_rejected and cfg.all_rejected == "brake":
             u_star = braking_sequence(self.u_prev, cfg)
             weights = torch.zeros_like(cost)

@@ -470,3 +470,27 @@ def test_set_warm_start_after_a_step_gives_writable_copies():
     assert torch.equal(c.mppi.u_nominal, cruise.expand(6, 2)) and torch.equal(c.mppi.u_prev, cruise)
     c.mppi.u_nominal[0, 0] = 0.5  # writable, and not an alias of the argument
     assert float(cruise[0]) == pytest.approx(0.8)
+
+
+def test_colliding_survivors_fallback_picks_among_the_clear_rollouts():
+    """The wall trap of DRA's aborts: the chance constraint keeps only rollouts 0-2, and all
+    three enter a lethal cell (collision cost 750); 3-9 are rejected but clear. ``keep``
+    weights the colliding survivors; ``fallback`` treats them as all rejected and the
+    fallback keeps the least-risk clear rollouts (3 and 4 with fallback_keep 2)."""
+    K = 10
+    reject = torch.arange(K) >= 3
+    collide = torch.arange(K) < 3
+    risk = (torch.arange(K, dtype=torch.float32) / 20.0)[:, None].expand(K, 10).clone()
+    cost = torch.where(collide, torch.full((K,), 750.0), torch.ones(K))
+    for mode, want, flag_want in (("keep", {0, 1, 2}, False), ("fallback", {3, 4}, True)):
+        m = Mppi(MppiConfig(K=K, T=10, fallback_keep=2, colliding_survivors=mode), "cpu", torch.Generator().manual_seed(2))
+        u, _ = m.sample()
+        _, _, w, flag = m.update(u, cost, reject, risk, collide)
+        assert set(torch.nonzero(w).flatten().tolist()) == want and flag == flag_want, mode
+    # a clear survivor: nothing changes in either mode
+    m = Mppi(MppiConfig(K=K, T=10, fallback_keep=2, colliding_survivors="fallback"), "cpu", torch.Generator().manual_seed(2))
+    u, _ = m.sample()
+    _, _, w, flag = m.update(u, cost, torch.arange(K) >= 4, risk, collide)  # rollout 3 survives and is clear
+    assert not flag and float(w[3]) == pytest.approx(1.0, abs=1e-6)
+    with pytest.raises(ValueError, match="colliding_survivors"):
+        MppiConfig(colliding_survivors="ignore")
