@@ -52,7 +52,7 @@ def test_verbose_flag_is_taken_off_before_hydra(monkeypatch):
     monkeypatch.setattr(app, "_task", lambda: seen.update(argv=list(app.sys.argv)))
     monkeypatch.setattr(app, "validate_overrides", lambda ovs, dirs=(): None)
     monkeypatch.setattr(app, "sweep_size", lambda ovs: 4)
-    monkeypatch.delenv("DUCCT_VERBOSE", raising=False)  # main sets these three; monkeypatch undoes them
+    monkeypatch.setenv("DUCCT_VERBOSE", "")  # main sets these three; monkeypatch undoes them (delenv of an unset one would not)
     monkeypatch.setenv("DUCCT_SWEEP_TOTAL", "")
     monkeypatch.setenv("DUCCT_SWEEP_START", "")
     monkeypatch.setattr(app.sys, "argv", ["ducct-run", "-m", "-v", "experiment=smoke"])

@@ -121,7 +121,7 @@ def test_exported_field_peaks_sit_on_the_pedestrians_while_playing(run_data, tmp
     # only the scene left of the export's side panel: its P_joint colour bar ends in the peak colour
     offsets = _offsets_while_playing((tmp_path / "replay.html").as_uri(),
                                      lambda h: metres_per_pixel(dist, math.radians(CAMERA_FOV_DEG), h), tmp_path,
-                                     x_max_frac=PANEL_FRACTION)
+                                     x_max_frac=PANEL_FRACTION + 0.05)  # the panel starts at ~0.81 of a 1600-px page
     print("export: heat-peak to ring offsets [m] per screenshot:", offsets)
     assert all(d <= LAG_TOL_M for shot in offsets for d in shot), offsets
 
