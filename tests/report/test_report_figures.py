@@ -136,3 +136,29 @@ def test_four_panels_are_two_by_two():
     from sim.harness.report.figures import _facet_layout
 
     assert [_facet_layout(n) for n in (1, 3, 4, 5, 6, 7)] == [(1, 1), (1, 3), (2, 2), (2, 3), (2, 3), (3, 3)]
+
+
+def test_ablation_boxplot_legend_names_c_pred_before_c_loc_in_the_tables_order(tmp_path, monkeypatch):
+    """The ablation's boxes are labelled "DUCCT-MPPI [C_pred=…, C_loc=…]" (C_pred first, as the
+    table's columns) and ordered as the table's rows: C_pred, then C_loc."""
+    from report_fakes import episode, make_run
+
+    from sim.harness.report import build, figures
+
+    seen = {}
+    real = figures.baseline_boxplots
+
+    def spy(runs, path, hue="controller", expected=None, hue_order=None):
+        seen.update(hue=hue, order=list(hue_order or []))
+        return real(runs, path, hue=hue, expected=expected, hue_order=hue_order)
+
+    monkeypatch.setattr(figures, "baseline_boxplots", spy)
+    n = 0
+    for pred in ("under", "over"):  # written in the opposite order on purpose
+        for loc in ("under", "over"):
+            make_run(tmp_path / "abl", n, "ducct", "c9p9", n, loc=loc, pred=pred, ep=episode(td=50.0 + n))
+            n += 1
+    build.build_report([tmp_path / "abl"], tmp_path / "out", make_figures=True)
+    assert seen["hue"] == "box_group"
+    assert seen["order"] == ["DUCCT-MPPI [C_pred=over, C_loc=over]", "DUCCT-MPPI [C_pred=over, C_loc=under]",
+                             "DUCCT-MPPI [C_pred=under, C_loc=over]", "DUCCT-MPPI [C_pred=under, C_loc=under]"], seen

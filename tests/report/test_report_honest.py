@@ -189,3 +189,23 @@ def test_a_scene_named_in_the_config_is_its_own_scenario(tmp_path):
     t = baseline_table(summary, reference.baseline())
     assert sorted(r[0].text for r in t.rows if r[0].text) == ["c3p3", "smoke"]
     assert [r[0].text for r in t.companion.rows] == ["c3p3"]  # the paper's values: the paper's scene only
+
+
+def test_a_paper_scenario_name_with_a_changed_layout_loses_the_papers_values(tmp_path):
+    """A run named c3p3 whose pedestrians differ from conf/scenario/c3p3.yaml is not the
+    paper's setup: the paper's companion table leaves it out, and the shipped layout itself
+    is the paper's."""
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    shipped = OmegaConf.to_container(OmegaConf.load(Path(__file__).resolve().parents[2] / "conf/scenario/c3p3.yaml"))
+    peds = [dict(p) for p in shipped["pedestrians"]]
+    peds[0]["speed"] = float(peds[0].get("speed", 1.0)) + 0.3  # one pedestrian walks faster
+    make_run(tmp_path / "s", 0, "ducct", "c3p3", 0, config={**PAPER, "scenario": {"name": "c3p3", "pedestrians": peds}},
+             ep=episode(td=40.0))
+    assert "scenario layout of c3p3 changed" in reference.scenario_diff({"name": "c3p3", "pedestrians": peds})
+    summary = collect_runs([tmp_path / "s"]).summary
+    t = baseline_table(summary, reference.baseline())
+    assert [r[0].text for r in t.rows if r[0].text] == ["c3p3"] and (t.companion is None or not t.companion.rows)
+    assert reference.scenario_diff({"name": "c3p3", "pedestrians": shipped["pedestrians"]}) == ""
