@@ -18,7 +18,7 @@ mppi:
   gamma: 0.015       # Nav2's default and bringup value
   all_rejected: least_risk   # least_risk | brake (docs/design.md §4)
   fallback_keep: 10
-  colliding_survivors: keep  # keep | fallback: the fallback also when every survivor collides (docs/results/colliding-survivors-dra-s100-104)
+  colliding_survivors: fallback  # fallback | keep: the fallback also when every survivor collides (docs/results/colliding-survivors-dra-s105-114)
   retry_attempt_limit: 1    # Nav2's: reset + resample once when every rollout collides
 path:                # the plan (a point every 0.05 m) pruned to 2.5 m ahead (Nav2 PathHandler)
   resolution: 0.05

@@ -46,9 +46,9 @@ class MppiConfig:
     all_rejected: str = "least_risk"  # least_risk | brake
     fallback_keep: int = 10
     # the chance constraint's survivors all in the costmap's lethal zone while clear rollouts
-    # exist: keep (weight the survivors, today's behaviour) | fallback (treat as all rejected:
-    # the least-risk clear rollouts); docs/results/baseline-navigator-s0-19, DRA's wall aborts
-    colliding_survivors: str = "keep"
+    # exist: fallback (treat as all rejected: the least-risk clear rollouts) | keep (weight
+    # the survivors); docs/results/colliding-survivors-dra-s105-114: 1 vs 9 DRA aborts
+    colliding_survivors: str = "fallback"
     retry_attempt_limit: int = 1  # Nav2's: resets + resamples when every rollout collides
 
     def __post_init__(self):
