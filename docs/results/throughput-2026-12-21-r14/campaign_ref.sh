@@ -1,8 +1,8 @@
 #!/bin/bash
 # campaign_ref.sh REF HEAD N OUT: N rounds, each runs the c9p9 episode bench of checkout REF and of HEAD (which goes
-# first alternates), alone on core 1, a speed probe before each.
+# first alternates), alone on core 1, a speed probe before each; START=K begins at round K.
 REF=$1; NEW=$2; N=$3; OUT=$4; PY=${PY:-/work/main/.venv/bin/python}; PROBE=${PROBE:-$(cd $(dirname $0)/.. && pwd)/throughput-2026-12-21-r13/probe.py}
-for i in $(seq $N); do
+for i in $(seq ${START:-1} $N); do
   if [ $((i % 2)) = 1 ]; then order="ref new"; else order="new ref"; fi
   for side in $order; do
     TREE=$REF; [ $side = new ] && TREE=$NEW
