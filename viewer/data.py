@@ -148,10 +148,8 @@ def world_info_from_config(cfg: Any) -> WorldInfo:
             setattr(info, attr, (float(val[0]), float(val[1])))
         except (TypeError, IndexError, ValueError, KeyError):
             pass
-    ctrl = _get(cfg, "controller", "name", default="")
-    target = _get(cfg, "controller", "_target_")
-    if runfolder.is_user_target(target) and str(ctrl) in ("", *runfolder.OUR_CONTROLLERS):
-        ctrl = runfolder.class_name(target)  # controller._target_=my_ext...: the class, not "ducct"
+    # controller._target_=my_ext...: the class's name, not "ducct"
+    ctrl = runfolder.controller_label(_get(cfg, "controller", "name", default=""), _get(cfg, "controller", "_target_"))
     scen = _get(cfg, "scenario", "name", default="")
     seed = _get(cfg, "seed", default="")
     info.title = " ".join(str(s) for s in (ctrl, scen, f"seed {seed}" if seed != "" else "") if s != "")

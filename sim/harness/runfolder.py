@@ -192,8 +192,13 @@ def controller_name(cfg, choice: str | None = None) -> str | None:
     if label is None and isinstance(cfg, dict):
         ctrl = cfg.get("controller")
         label = ctrl.get("name") if isinstance(ctrl, dict) else None
-    target = user_targets(cfg).get("controller._target_")
-    if target is not None and (label is None or str(label) in OUR_CONTROLLERS or not str(label)):
+    return controller_label(label, user_targets(cfg).get("controller._target_"))
+
+
+def controller_label(label, target) -> str | None:
+    """The rule of :func:`controller_name` on its two inputs: the group choice or
+    ``controller.name`` (``label``) and ``controller._target_`` (``target``)."""
+    if is_user_target(target) and (label is None or str(label) in OUR_CONTROLLERS or not str(label)):
         return class_name(target)
     return None if label is None else str(label)
 

@@ -44,8 +44,7 @@ from ducct.estimation.tracking import TrackerConfig
 from ducct.navigation.navigator import NavigatorConfig
 from ducct.planning.controller import ControllerConfig
 from sim.harness.evaluation import EvaluationConfig
-from sim.harness.jobconfig import (BASE_CONFIG, LOCALIZERS, builtin_targets, register_resolvers,  # noqa: F401
-                                   run_dirname, strip_default_targets)
+from sim.harness.jobconfig import BASE_CONFIG, LOCALIZERS, builtin_targets, register_resolvers
 from sim.harness.validate import check_config
 from sim.world.scenario import ScenarioConfig
 from sim.world.world import WorldConfig

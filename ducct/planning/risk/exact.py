@@ -156,7 +156,7 @@ class DiskTables(NamedTuple):
         return self._replace(lo=self.lo.to(dtype), inv_step=self.inv_step.to(dtype), coef=self.coef.to(dtype))
 
 
-def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_TABLE) -> torch.Tensor:
+def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, n_tab: int = RADIAL_TABLE) -> torch.Tensor:
     """``ncx2_cdf_2dof_radial`` for many distances a (M,) that share few stds s (M,).
 
     f_s(a) = P(|z| <= R), z ~ N(m, s^2 I), |m| = a, depends on a alone once s is fixed,
@@ -164,7 +164,7 @@ def ncx2_disk_table(a: torch.Tensor, s: torch.Tensor, R: float, nodes: int = 20,
     pair. So per distinct s it is tabulated (``disk_tables``) and read by cubic Hermite
     interpolation (``disk_lookup``). s < 1e-5 -> the indicator, as the radial form."""
     s_u, inv = torch.unique(s.to(torch.float64), return_inverse=True)  # sorted: deterministic
-    return disk_lookup(disk_tables(s_u, R, nodes, n_tab), a, inv)
+    return disk_lookup(disk_tables(s_u, R, n_tab), a, inv)
 
 
 def _disk_slope(a, s2, R):
@@ -173,7 +173,7 @@ def _disk_slope(a, s2, R):
     return -(R / s2) * torch.exp(-0.5 * (a - R) ** 2 / s2) * torch.special.i1e(a * R / s2)
 
 
-def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_TABLE) -> DiskTables:
+def disk_tables(s: torch.Tensor, R: float, n_tab: int = RADIAL_TABLE) -> DiskTables:
     """Tables of f_s(a) (see ``ncx2_disk_table``) for the stds s (U,), built in float64 on
     n_tab uniform nodes of [max(0, R - 6 s), R + 6 s] and stored as the cubic Hermite
     polynomial of each interval: the derivative at the nodes in closed form
@@ -183,11 +183,9 @@ def disk_tables(s: torch.Tensor, R: float, nodes: int = 20, n_tab: int = RADIAL_
     to degree 3, error <= D^5 max|f^(5)| / 2880 per interval on a smooth integrand over
     D = 0.09 s; the tables are within 1e-7 of scipy's ncx2 CDF on stds 5 mm-1.2 m, R =
     0.8). Cubic Hermite errs by <= max|f^(4)| D^4 / 384, D = 12 s / (n_tab - 1), i.e. <
-    3e-7 for n_tab = 128; outside the range f is 1 or 0 to < 1e-8. ``nodes`` is kept for
-    the signature (the values no longer come from the radial quadrature). The tables
+    3e-7 for n_tab = 128; outside the range f is 1 or 0 to < 1e-8. The tables
     depend on the stds alone: a caller builds them once per call for its (pedestrian,
     step) pairs and reads them for every rollout."""
-    del nodes
     f64 = torch.float64
     s = s.to(f64)
     ss = s.clamp(min=SD_FLOOR)
@@ -394,7 +392,7 @@ def _gathered(out, pi, ki, fn, width):
         dst.index_copy_(0, flat, fn(pp, flat))
 
 
-def _disk_pair_tables(S, R, nodes, lam=None):
+def _disk_pair_tables(S, R, lam=None):
     """The disk rules' per-pair data for covariances S (P, 2, 2): lam (P, 2), the
     isotropic mask (P,), the line order (P,) (0: none, ``_line_order``) and the
     isotropic-disk tables, one per distinct std of the pairs that read one: S's mean
@@ -403,11 +401,7 @@ def _disk_pair_tables(S, R, nodes, lam=None):
     if lam is None:
         lam = principal_frame(S)[0]
     P = lam.shape[0]
-    iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14  # (P,)
-    rest = (~iso).nonzero(as_tuple=True)[0]
-    n_line = torch.zeros(P, dtype=torch.long, device=lam.device)
-    if rest.numel():
-        n_line[rest] = _line_order(lam[rest])
+    iso, n_line = _disk_rule(lam)
     reads = iso | (n_line > 0)
     tab_row = torch.full((P,), -1, dtype=torch.long, device=lam.device)
     tabs = None
@@ -415,8 +409,19 @@ def _disk_pair_tables(S, R, nodes, lam=None):
         s_pair = torch.where(iso, 0.5 * (lam[:, 0] + lam[:, 1]), lam[:, 1]).clamp(min=0.0).sqrt()
         s_u, inv = torch.unique(s_pair[reads].to(torch.float64), return_inverse=True)  # sorted: deterministic
         tab_row[reads] = inv
-        tabs = disk_tables(s_u, R, nodes)
+        tabs = disk_tables(s_u, R)
     return lam, iso, n_line, (tabs, tab_row)
+
+
+def _disk_rule(lam):
+    """Which disk rule each pair of eigenvalues lam (P, 2) takes: the isotropic mask (P,)
+    and the Gauss-Hermite line order (P,) of the others (0: none fits, ``_line_order``)."""
+    iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14
+    n_line = torch.zeros(lam.shape[0], dtype=torch.long, device=lam.device)
+    rest = (~iso).nonzero(as_tuple=True)[0]
+    if rest.numel():
+        n_line[rest] = _line_order(lam[rest])
+    return iso, n_line
 
 
 def _pairwise_disk(m, S, R, fcs, fsn, nodes, tables=None, frame=None, dist=None):
@@ -438,12 +443,9 @@ def _pairwise_disk(m, S, R, fcs, fsn, nodes, tables=None, frame=None, dist=None)
     else:
         lam, c, s = principal_frame(S)
     if tables is None:  # built once per call, read by every rollout
-        _, iso, n_line, tables = _disk_pair_tables(S, R, nodes, lam)
+        _, iso, n_line, tables = _disk_pair_tables(S, R, lam)
     elif frame is None:
-        iso = (lam[:, 0] - lam[:, 1]) <= 1e-6 * (lam[:, 0] + lam[:, 1]) + 1e-14
-        n_line = torch.zeros(P, dtype=torch.long, device=m.device)
-        if bool((~iso).any()):
-            n_line[~iso] = _line_order(lam[~iso])
+        iso, n_line = _disk_rule(lam)
     tabs, tab_row = tables
     rest = (~iso).nonzero(as_tuple=True)[0]
     n_rest = int(rest.numel())
@@ -874,7 +876,7 @@ def _conditioned(cfg, positions, mean, cov, ped_sd, probs, lam_p, fcs, fsn, geo,
         T = mean.shape[1]
         ot_u = torch.unique(ped_o[ped_ok] * T + t_e.view(-1, 1).expand_as(ped_o)[ped_ok])
         lam_u, c_u, s_u = principal_frame(cov.reshape(-1, 2, 2).index_select(0, ot_u))
-        _, iso_u, nl_u, (tabs, rows) = _disk_pair_tables(None, geo[2], geo[5], lam_u)
+        _, iso_u, nl_u, (tabs, rows) = _disk_pair_tables(None, geo[2], lam_u)
         ot_idx = torch.full((mean.shape[0] * T,), -1, dtype=torch.long, device=positions.device)
         ot_idx[ot_u] = torch.arange(ot_u.shape[0], device=positions.device)
         geo = (*geo[:6], (tabs, ot_idx, lam_u, c_u, s_u, iso_u, nl_u, rows))

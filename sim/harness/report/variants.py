@@ -26,6 +26,8 @@ from typing import Any, Iterable, Mapping
 
 import pandas as pd
 
+from sim.harness import runfolder
+
 POOLABLE = ("seed",)  # the only key in which runs of one setup may differ
 PREFIX = "cfg:"
 _LONG = 32  # lists / mappings longer than this (a layout) are named by a digest in labels
@@ -109,9 +111,9 @@ def item_label(col: str, v) -> str:
         group = key.removesuffix("_target_").removesuffix(".") or "controller"
         if v is None or (isinstance(v, float) and math.isnan(v)):
             return f"{group}={'default' if col.startswith('ov:') else 'none'}"
-        return f"{group}={str(v).rsplit('.', 1)[-1]}"
+        return f"{group}={runfolder.class_name(v)}"
     lab = value_label(v)
-    return f"{short_key(col)}{lab}" if lab.startswith("#") else f"{short_key(col)}={lab}"
+    return f"{key}{lab}" if lab.startswith("#") else f"{key}={lab}"
 
 
 def describe_differences(summary: pd.DataFrame, keys: list[str], by: str | None = None,
