@@ -151,7 +151,7 @@ def _grad_cell(pot, gx, gy, n, W, ns):  # pragma: no cover - compiled
     """NavFn::gradCell: the normalised downhill gradient of cell n, cached in (gx, gy)."""
     if gx[n] + gy[n] > 0.0:
         return
-    if n < W or n > ns - W:
+    if n < W or n >= ns - W:  # NavFn: n > ns - nx, which at ns - nx reads past the grid
         return
     cv = pot[n]
     dx = np.float32(0.0)
@@ -203,7 +203,7 @@ def descend(pot2, gi, gj, si, sj, step):  # pragma: no cover - compiled
         if pot[near] < COST_NEUTRAL:
             out[npath, 0], out[npath, 1] = sj, si
             return out[:npath + 1]
-        if stc < W or stc > ns - W:
+        if stc < W or stc >= ns - W:  # NavFn's test is stc > ns - nx; at ns - nx it would read past the grid
             return out[:0]
         out[npath, 0] = np.float32(stc % W + dx)
         out[npath, 1] = np.float32(stc // W + dy)
