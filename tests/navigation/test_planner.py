@@ -131,3 +131,11 @@ def test_descend_follows_a_straight_potential():
     pts = descend(pot, 5, 38, 5, 2, 0.5)
     assert np.allclose(pts[:, 1], 5.0) and pts[0, 0] == 38.0 and pts[-1, 0] == 2.0
     assert np.all(np.diff(pts[:, 0]) < 0) and np.allclose(np.diff(pts[:-1, 0]), -0.5)
+
+
+def test_robot_in_the_goals_cell_gives_the_goal_twice():
+    # calcPath stops at once (the goal cell is the robot's, potential 0) with one point, and
+    # smoothApproachToGoal appends the goal: a zero-length plan (the controller takes its one point)
+    cm = GlobalCostmap(CostmapConfig(), CorridorMap.rectangle(10.0, 4.0))
+    path = NavfnPlanner(PlannerConfig()).plan(cm, np.array([8.01, 2.01]), np.array([8.0, 2.0]))
+    assert path.shape == (2, 2) and np.allclose(path, [[8.0, 2.0], [8.0, 2.0]])

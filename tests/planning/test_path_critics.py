@@ -41,6 +41,9 @@ def test_densify_spacing_and_ends():
     two = densify(torch.tensor([[0.0, 0.0], [1.0, 0.0], [1.0, 0.5]]), 0.25)
     torch.testing.assert_close(two, torch.tensor([[0, 0], [0.25, 0], [0.5, 0], [0.75, 0], [1, 0],
                                                   [1, 0.25], [1, 0.5]], dtype=torch.float32))
+    # NavFn's plan when the robot's cell is the goal's: the goal twice, zero length -> one point
+    torch.testing.assert_close(densify(torch.tensor([[38.0, 3.0], [38.0, 3.0]]), 0.25), torch.tensor([[38.0, 3.0]]))
+    torch.testing.assert_close(densify(torch.tensor([[1.0, 2.0]]), 0.25), torch.tensor([[1.0, 2.0]]))
 
 
 def test_local_path_prunes_and_marks_blocked_points():

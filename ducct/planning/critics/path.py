@@ -42,10 +42,14 @@ class PathConfig:
 
 
 def densify(path: torch.Tensor, resolution: float) -> torch.Tensor:
-    """Polyline (P, 2) -> points every ``resolution`` m along it, both ends kept. (M, 2)."""
+    """Polyline (P, 2) -> points every ``resolution`` m along it, both ends kept. (M, 2).
+    A path of zero length (NavFn's plan when the robot's cell is the goal's: the goal twice)
+    is its one point (1, 2)."""
     seg = path[1:] - path[:-1]
     length = torch.linalg.norm(seg, dim=-1)
     cum = torch.cat((length.new_zeros(1), torch.cumsum(length, 0)))
+    if not float(cum[-1]) > 0:
+        return path[:1].clone()
     s = torch.arange(0.0, float(cum[-1]), resolution, dtype=path.dtype, device=path.device)
     s = torch.cat((s, cum[-1:])) if float(cum[-1] - s[-1]) > 1e-6 else s
     i = torch.searchsorted(cum[1:-1].contiguous(), s.contiguous(), right=True)
