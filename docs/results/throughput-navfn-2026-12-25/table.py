@@ -1,6 +1,6 @@
 """The README's tables from this folder's campaign_{ref,new,new02}_ROUND.json and workload.jsonl:
 
-    python docs/results/throughput-navfn-2026-12-25/table.py [JSON_DIR]
+    python docs/results/throughput-navfn-2026-12-25/table.py [JSON_DIR (default run2/)]
 """
 
 import json
@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-JSON_DIR = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE
+JSON_DIR = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE / "run2"
 SIDES = ("ref", "new", "new02")
 rows: dict = {}
 for f in sorted(JSON_DIR.glob("campaign_*_*.json")):
@@ -32,7 +32,7 @@ for c in ("vanilla", "dra", "ducct"):
     a, b = med["new"] / med["ref"], med["new02"] / med["ref"]
     print(f"| {c} | {fmt('ref')} | {fmt('new')} | {a:.2f} ({per['new']:.2f}) | {ok(max(a, per['new']))} "
           f"| {b:.2f} ({per['new02']:.2f}) | {ok(max(b, per['new02']))} |")
-wl = HERE / "workload.jsonl"
+wl = HERE / "workload.jsonl"  # counted once, not per campaign
 if wl.exists():
     print()
     print("| controller | side | grid cells per cycle | rollout steps with a relevant pedestrian per cycle | pedestrians |")
