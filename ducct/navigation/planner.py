@@ -291,13 +291,13 @@ class NavfnPlanner:
         if not len(cells):
             return None
         path = cells[::-1].astype(np.float64) * costmap.res  # robot -> goal, mapToWorld
-        if len(path) >= 2 and np.sum((path[-1] - path[-2]) ** 2) > np.sum((best - path[-2]) ** 2):
-            path[-1] = best  # smoothApproachToGoal: the goal replaces a last point farther than it
-        elif len(path) >= 2 and np.sum((path[-1] - best) ** 2) < 1e-6:
+        # smoothApproachToGoal: the goal replaces a last point farther from the one before it,
+        # or one on the goal; else it is appended
+        if len(path) >= 2 and (np.sum((path[-1] - path[-2]) ** 2) > np.sum((best - path[-2]) ** 2)
+                               or np.sum((path[-1] - best) ** 2) < 1e-6):
             path[-1] = best
-        else:
-            path = np.vstack((path, best))
-        return path
+            return path
+        return np.vstack((path, best))
 
     def _potential(self, costmap: GlobalCostmap, pot: np.ndarray, xy) -> float:
         """NavfnPlanner::getPointPotential."""

@@ -44,7 +44,6 @@ from collections import defaultdict
 
 import numpy as np
 import torch
-from hydra import compose, initialize_config_dir
 
 from sim.harness.process import keep_freed_memory
 
@@ -80,15 +79,11 @@ class _Timer:
 
 def episode_row(controller: str, scenario: str, sim_s: float, seed: int, overrides: list[str]) -> dict:
     """Run one episode for ``sim_s`` simulated seconds and time its stages."""
-    from sim.harness.app import CONF_DIR
     from sim.harness.episode import Episode
-    from sim.harness.schema import register_configs, to_config
+    from sim.harness.schema import compose_config
 
-    register_configs()
-    ovs = [f"controller={controller}", f"scenario={scenario}", f"seed={seed}", "log.cycles=false",
-           f"episode.time_limit_s={sim_s}", *overrides]
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = to_config(compose(config_name="config", overrides=ovs))
+    cfg = compose_config([f"controller={controller}", f"scenario={scenario}", f"seed={seed}", "log.cycles=false",
+                          f"episode.time_limit_s={sim_s}", *overrides])
     if cfg.keep_freed_memory:  # as a ducct-run worker (the threads are --threads)
         keep_freed_memory()
     # the same episode first, unmeasured (a sweep worker's steady state): compiled, all of it,

@@ -362,6 +362,18 @@ def register_configs() -> None:
     register_resolvers()
 
 
+def compose_config(overrides: list[str]) -> Config:
+    """The validated Config that ``ducct-run OVERRIDES`` would run (conf/ and the command
+    line), composed without running it: for scripts and benches that build an Episode."""
+    from hydra import compose, initialize_config_dir
+
+    from sim.harness.app import CONF_DIR
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return to_config(compose(config_name="config", overrides=list(overrides)))
+
+
 def to_config(cfg: DictConfig) -> Config:
     """Composed DictConfig -> validated Config objects (runs every __post_init__).
 

@@ -14,14 +14,12 @@ import subprocess
 import sys
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 
 from ducct.messages import CorridorMap
 from ducct.navigation.costmap import CostmapConfig, GlobalCostmap
 from ducct.navigation.planner import COST_NEUTRAL, NavfnPlanner, PATH_STEP, descend, potential, traversal_cost
-from sim.harness.app import CONF_DIR
 from sim.harness.episode import Episode
-from sim.harness.schema import register_configs, to_config
+from sim.harness.schema import compose_config
 
 REF = sys.argv[1]
 SIM_S = float(sys.argv[2]) if len(sys.argv) > 2 else 60.0
@@ -65,11 +63,9 @@ for k in range(40):
     s, g = (tuple(int(v) for v in free[rng.integers(len(free))]) for _ in range(2))
     case(cm.cost, s, g, bool(k % 4 == 3), rows, f"random {k}")
 
-register_configs()
 for ctrl in ("dra", "ducct"):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = to_config(compose(config_name="config", overrides=[f"controller={ctrl}", "scenario=c9p9", "seed=0",
-                                                                "log.cycles=false", f"episode.time_limit_s={SIM_S}"]))
+    cfg = compose_config([f"controller={ctrl}", "scenario=c9p9", "seed=0",
+                          "log.cycles=false", f"episode.time_limit_s={SIM_S}"])
     ep = Episode(cfg, None)
     nav = ep.navigator
     plan = nav.planner.plan

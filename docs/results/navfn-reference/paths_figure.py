@@ -11,20 +11,16 @@ import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from hydra import compose, initialize_config_dir  # noqa: E402
 
-from sim.harness.app import CONF_DIR  # noqa: E402
 from sim.harness.episode import Episode  # noqa: E402
-from sim.harness.schema import register_configs, to_config  # noqa: E402
+from sim.harness.schema import compose_config  # noqa: E402
 
 spec = importlib.util.spec_from_file_location("oldplanner", sys.argv[1])
 old = importlib.util.module_from_spec(spec)
 sys.modules["oldplanner"] = old
 spec.loader.exec_module(old)
-register_configs()
-with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-    cfg = to_config(compose(config_name="config", overrides=["controller=dra", "scenario=c9p9", "seed=0",
-                                                            "log.cycles=false", "episode.time_limit_s=12"]))
+cfg = compose_config(["controller=dra", "scenario=c9p9", "seed=0",
+                      "log.cycles=false", "episode.time_limit_s=12"])
 ep = Episode(cfg, None)
 while not ep.done:
     ep.step()

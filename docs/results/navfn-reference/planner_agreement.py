@@ -11,22 +11,18 @@ import sys
 import time
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 from scipy.spatial import cKDTree
 
-from sim.harness.app import CONF_DIR
 from sim.harness.episode import Episode
-from sim.harness.schema import register_configs, to_config
+from sim.harness.schema import compose_config
 
 spec = importlib.util.spec_from_file_location("oldplanner", sys.argv[1])
 old = importlib.util.module_from_spec(spec)
 sys.modules["oldplanner"] = old  # its dataclass looks itself up there
 spec.loader.exec_module(old)
 ctrl, scen, seed, sim_s = sys.argv[2], sys.argv[3], int(sys.argv[4]), float(sys.argv[5])
-register_configs()
-with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-    cfg = to_config(compose(config_name="config", overrides=[f"controller={ctrl}", f"scenario={scen}", f"seed={seed}",
-                                                            "log.cycles=false", f"episode.time_limit_s={sim_s}"]))
+cfg = compose_config([f"controller={ctrl}", f"scenario={scen}", f"seed={seed}",
+                      "log.cycles=false", f"episode.time_limit_s={sim_s}"])
 ep = Episode(cfg, None)
 nav = ep.navigator
 new_plan = nav.planner.plan

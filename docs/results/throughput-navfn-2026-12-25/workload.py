@@ -2,7 +2,10 @@
 rollout steps with a relevant pedestrian, the grid cells the quadrature evaluates and the
 pedestrians. One JSON line; run it on a tree with PYTHONPATH=TREE:
 
-    PYTHONPATH=TREE python workload.py CONTROLLER [OVERRIDE ...]"""
+    PYTHONPATH=TREE python workload.py CONTROLLER [OVERRIDE ...]
+
+It composes its config by hand, not with sim.harness.schema.compose_config, because it must
+also run on 726deb8, which predates that helper."""
 import json, sys
 import numpy as np
 import ducct.planning.risk as R
